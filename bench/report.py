@@ -1,0 +1,708 @@
+"""The run report: report.html and its PNG plots, built from a run's output directory.
+
+This module owns what a person looks at first after a run: a header table from
+``summary.json``, the figures of merit computed here from ``truth.parquet`` and
+``fsw.parquet`` (osculating perigee and apogee, attitude-error statistics, orbit-EKF
+errors, energy error), and one PNG per plot beside a self-contained ``report.html``
+(relative links, inline CSS, no scripts). It reads only the files of the run, so it
+can be rebuilt at any time (``build_report(out_dir)``) and works on the files a
+crashed run left behind: a plot whose columns are missing is skipped with a note, a
+plot that fails is noted, and the report is still written. The small computing
+functions (:func:`osculating_perigee_apogee`, :func:`attitude_error_deg`, ...) are
+public so that tests and campaign scripts use the same arithmetic as the report.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+# WGS-84 Earth gravitational parameter (NIMA TR8350.2, Table 3.1); the value the run
+# loop's energy columns are specified with.
+MU_EARTH_M3PS2 = 3.986004418e14
+# WGS-84 equatorial radius (NIMA TR8350.2): perigee/apogee altitudes are radii minus this.
+R_EARTH_EQ_M = 6378137.0
+
+_MAX_PLOT_POINTS = 20000  # per line; a long mission is thinned by a stride for drawing only
+_AXES = ("x", "y", "z")
+
+
+# --------------------------------------------------------------------------- arithmetic
+
+def osculating_perigee_apogee(r_eci_m: np.ndarray, v_eci_mps: np.ndarray,
+                              mu_m3ps2: float = MU_EARTH_M3PS2) -> tuple[np.ndarray, np.ndarray]:
+    """Osculating perigee and apogee radii (m) of ECI states, shape (N, 3) or (3,).
+
+    From the two-body conic r = p / (1 + e cos ν) with p = h²/μ, h = r × v and the
+    eccentricity vector e = (v × h)/μ − r/|r| (Bate, Mueller & White 1971, ch. 1):
+    r_p = p/(1 + e), r_a = p/(1 − e); an unbound state (e >= 1) has r_a = inf.
+    """
+    r = np.asarray(r_eci_m, dtype=float)
+    v = np.asarray(v_eci_mps, dtype=float)
+    h = np.cross(r, v)
+    e = np.linalg.norm(np.cross(v, h) / mu_m3ps2 - r / np.linalg.norm(r, axis=-1, keepdims=True), axis=-1)
+    p = np.sum(h * h, axis=-1) / mu_m3ps2
+    r_p = p / (1.0 + e)
+    with np.errstate(divide="ignore"):
+        r_a = np.where(e < 1.0, p / np.where(e < 1.0, 1.0 - e, 1.0), np.inf)
+    return r_p, r_a
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product p ⊗ q of scalar-first quaternions, shape (..., 4)."""
+    pw, px, py, pz = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
+    qw, qx, qy, qz = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    ], axis=-1)
+
+
+def quat_error(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
+    """δq = q_true* ⊗ q_est, normalised, sign chosen with δq_w >= 0 (the shorter rotation)."""
+    qt = np.asarray(q_true, dtype=float)
+    qe = np.asarray(q_est, dtype=float)
+    qt = qt / np.linalg.norm(qt, axis=-1, keepdims=True)
+    qe = qe / np.linalg.norm(qe, axis=-1, keepdims=True)
+    conj = qt * np.array([1.0, -1.0, -1.0, -1.0])
+    dq = quat_multiply(conj, qe)
+    return dq * np.where(dq[..., :1] < 0, -1.0, 1.0)
+
+
+def attitude_error_deg(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
+    """Attitude error angle 2 acos(|δq_w|) in degrees, δq = q_true* ⊗ q_est.
+
+    Evaluated as 2 atan2(|δq_vec|, |δq_w|), the same angle without acos's loss of
+    precision near zero error.
+    """
+    dq = quat_error(q_true, q_est)
+    return np.degrees(2.0 * np.arctan2(np.linalg.norm(dq[..., 1:], axis=-1), np.abs(dq[..., 0])))
+
+
+def attitude_error_axes_rad(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
+    """Per-axis error in the body frame, 2 δq_vec (small-angle rotation vector, rad).
+
+    The same parameterisation as a multiplicative EKF's attitude error, δϑ = 2 δq_vec
+    (Markley & Crassidis 2014, ch. 6), so it compares with the filter's 1σ.
+    """
+    return 2.0 * quat_error(q_true, q_est)[..., 1:]
+
+
+def specific_energy_kepler(r_eci_m: np.ndarray, v_eci_mps: np.ndarray,
+                           mu_m3ps2: float = MU_EARTH_M3PS2) -> np.ndarray:
+    """Two-body specific energy v²/2 − μ/r (vis-viva; Bate, Mueller & White 1971, ch. 1), m²/s²."""
+    r = np.asarray(r_eci_m, dtype=float)
+    v = np.asarray(v_eci_mps, dtype=float)
+    return 0.5 * np.sum(v * v, axis=-1) - mu_m3ps2 / np.linalg.norm(r, axis=-1)
+
+
+def rms(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+# --------------------------------------------------------------------------- column access
+
+def _vec(df: pd.DataFrame | None, prefix: str, axes: tuple[str, ...] = _AXES) -> np.ndarray | None:
+    """Columns prefix_x, prefix_y, ... as an (N, k) array, or None if any is missing."""
+    if df is None:
+        return None
+    names = [f"{prefix}_{a}" for a in axes]
+    if not all(n in df.columns for n in names):
+        return None
+    return df[names].to_numpy(dtype=float)
+
+
+def _quat(df: pd.DataFrame | None, prefix: str) -> np.ndarray | None:
+    return _vec(df, prefix, ("w", "x", "y", "z"))
+
+
+def _indexed(df: pd.DataFrame | None, prefix: str) -> list[str]:
+    """Columns prefix_0 .. prefix_n in numeric order."""
+    if df is None:
+        return []
+    found = []
+    for name in df.columns:
+        tail = name[len(prefix) + 1:] if name.startswith(prefix + "_") else ""
+        if tail.isdigit():
+            found.append((int(tail), name))
+    return [name for _, name in sorted(found)]
+
+
+def merge_on_time(fsw: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame:
+    """fsw rows joined with the truth row at the same sim time (pandas merge_asof on t_s).
+
+    Exact instants first (both logs are written on plant ticks); if the two logs share
+    no instants, the nearest truth row within half a truth sample interval.
+    """
+    # merge_asof needs one key dtype: a log written with integer seconds still joins
+    left = fsw.assign(t_s=fsw["t_s"].astype("float64")).sort_values("t_s").reset_index(drop=True)
+    right = truth.drop(columns=[c for c in ("tick",) if c in truth.columns and c in fsw.columns])
+    right = right.assign(t_s=right["t_s"].astype("float64")).sort_values("t_s").reset_index(drop=True)
+    merged = pd.merge_asof(left, right, on="t_s", direction="nearest", tolerance=1e-6,
+                           suffixes=("", "_truth"))
+    probe = right.columns.drop("t_s")
+    matched = merged[probe[0]].notna() if len(probe) else pd.Series(False, index=merged.index)
+    if matched.sum() < 2 and len(right) > 1:
+        half = 0.5 * float(np.median(np.diff(right["t_s"].to_numpy())))
+        merged = pd.merge_asof(left, right, on="t_s", direction="nearest", tolerance=half,
+                               suffixes=("", "_truth"))
+        matched = merged[probe[0]].notna()
+    return merged[matched.to_numpy()].reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------- figures of merit
+
+def compute_figures(truth: pd.DataFrame | None, fsw: pd.DataFrame | None) -> dict[str, float]:
+    """The numbers the report states, from whatever columns exist (missing -> not stated)."""
+    out: dict[str, float] = {}
+    r, v = _vec(truth, "r_eci_m"), _vec(truth, "v_eci_mps")
+    if r is not None and v is not None and len(r):
+        r_p, r_a = osculating_perigee_apogee(r, v)
+        out["perigee_altitude_min_km"] = float(np.nanmin(r_p) - R_EARTH_EQ_M) / 1e3
+        out["apogee_altitude_max_km"] = float(np.nanmax(r_a) - R_EARTH_EQ_M) / 1e3
+        out["perigee_altitude_final_km"] = float(r_p[-1] - R_EARTH_EQ_M) / 1e3
+        out["apogee_altitude_final_km"] = float(r_a[-1] - R_EARTH_EQ_M) / 1e3
+    if truth is not None and {"energy_m2ps2", "energy_target_m2ps2"} <= set(truth.columns):
+        de = (truth["energy_m2ps2"] - truth["energy_target_m2ps2"]).to_numpy(dtype=float)
+        out["energy_error_mean_m2ps2"] = float(np.nanmean(de))
+        out["energy_error_rms_m2ps2"] = rms(de)
+    if truth is not None and "mass_kg" in truth.columns and len(truth):
+        out["mass_used_kg"] = float(truth["mass_kg"].iloc[0] - truth["mass_kg"].iloc[-1])
+    thrust_cols = _indexed(truth, "thrust_N")
+    if thrust_cols and "t_s" in truth.columns and len(truth) > 1:
+        total = truth[thrust_cols].sum(axis=1).to_numpy(dtype=float)
+        out["thrust_mean_mN"] = float(np.mean(total) * 1e3)
+        out["total_impulse_Ns"] = float(np.trapezoid(total, truth["t_s"].to_numpy(dtype=float)))
+    if truth is not None and "sun_fraction" in truth.columns and len(truth):
+        out["umbra_time_frac"] = float(np.mean(truth["sun_fraction"].to_numpy(dtype=float) <= 0.0))
+    wheel_cols = _indexed(truth, "wheel_speed_radps")
+    if wheel_cols:
+        out["wheel_speed_max_rpm"] = float(np.nanmax(np.abs(truth[wheel_cols].to_numpy(dtype=float)))
+                                           * 60.0 / (2.0 * math.pi))
+    if fsw is not None and "energy_error_m2ps2" in fsw.columns:
+        out["fsw_energy_error_rms_m2ps2"] = rms(fsw["energy_error_m2ps2"].to_numpy())
+    if fsw is not None and "thrust_cmd_N" in fsw.columns:
+        out["thrust_cmd_mean_mN"] = float(np.nanmean(fsw["thrust_cmd_N"].to_numpy(dtype=float)) * 1e3)
+    if truth is None or fsw is None or "t_s" not in truth.columns or "t_s" not in fsw.columns:
+        return out
+    both = merge_on_time(fsw, truth)
+    if not len(both):
+        return out
+    q_true = _quat(both, "q_ib")
+    nominal = (both["mode_name"] == "nominal").to_numpy() if "mode_name" in both.columns else None
+    for label, prefix in (("quest", "q_quest"), ("filter", "q_est")):
+        q = _quat(both, prefix)
+        if q_true is None or q is None:
+            continue
+        ok = np.all(np.isfinite(q), axis=1)
+        err = attitude_error_deg(q_true[ok], q[ok])
+        if not err.size:
+            continue
+        out[f"attitude_error_{label}_rms_deg"] = rms(err)
+        out[f"attitude_error_{label}_max_deg"] = float(np.max(err))
+        if nominal is not None and nominal[ok].any():
+            out[f"attitude_error_{label}_rms_nominal_deg"] = rms(err[nominal[ok]])
+    sigma = _vec(both, "att_sigma_rad")
+    q_est = _quat(both, "q_est")
+    if q_true is not None and q_est is not None and sigma is not None:
+        axes = attitude_error_axes_rad(q_true, q_est)
+        ok = np.all(np.isfinite(axes), axis=1) & np.all(np.isfinite(sigma), axis=1)
+        if ok.any():
+            out["attitude_within_3sigma_frac"] = float(np.mean(np.all(np.abs(axes[ok]) <= 3 * sigma[ok], axis=1)))
+    for name, est, tru, sig, scale in (("pos", "r_est_eci_m", "r_eci_m", "pos_sigma_m", 1.0),
+                                       ("vel", "v_est_eci_mps", "v_eci_mps", "vel_sigma_mps", 1.0)):
+        e_est, e_true = _vec(both, est), _vec(both, tru)
+        if e_est is None or e_true is None:
+            continue
+        err = e_est - e_true
+        unit = "m" if name == "pos" else "mps"
+        out[f"{name}_error_rms_{unit}"] = rms(np.linalg.norm(err, axis=1)) * scale
+        s = _vec(both, sig)
+        if s is not None:
+            ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(s), axis=1)
+            if ok.any():
+                out[f"{name}_within_3sigma_frac"] = float(np.mean(np.all(np.abs(err[ok]) <= 3 * s[ok], axis=1)))
+    return out
+
+
+# --------------------------------------------------------------------------- plots
+
+class _Skip(Exception):
+    """A plot whose inputs are not in this run's files (the message says which)."""
+
+
+@dataclass
+class _Run:
+    out_dir: Path
+    summary: dict[str, Any]
+    truth: pd.DataFrame | None
+    fsw: pd.DataFrame | None
+    notes: list[str] = field(default_factory=list)
+    _both: pd.DataFrame | None = None
+
+    def need_truth(self, *cols: str) -> pd.DataFrame:
+        return _need(self.truth, "truth.parquet", cols)
+
+    def need_fsw(self, *cols: str) -> pd.DataFrame:
+        return _need(self.fsw, "fsw.parquet", cols)
+
+    def both(self) -> pd.DataFrame:
+        if self._both is None:
+            self.need_truth("t_s")
+            self.need_fsw("t_s")
+            self._both = merge_on_time(self.fsw, self.truth)
+            if not len(self._both):
+                raise _Skip("truth.parquet and fsw.parquet share no sim times")
+        return self._both
+
+
+def _need(df: pd.DataFrame | None, name: str, cols: tuple[str, ...]) -> pd.DataFrame:
+    if df is None:
+        raise _Skip(f"{name} is not in the run directory")
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise _Skip(f"{name} has no column {', '.join(missing)}")
+    if not len(df):
+        raise _Skip(f"{name} is empty")
+    return df
+
+
+def _thin(n: int) -> slice:
+    return slice(None, None, max(1, math.ceil(n / _MAX_PLOT_POINTS)))
+
+
+def _time_axis(t_s: np.ndarray) -> tuple[np.ndarray, str]:
+    span = float(np.nanmax(t_s) - np.nanmin(t_s)) if len(t_s) else 0.0
+    if span > 3 * 86400:
+        return t_s / 86400.0, "sim time [d]"
+    if span > 3 * 3600:
+        return t_s / 3600.0, "sim time [h]"
+    if span > 600:
+        return t_s / 60.0, "sim time [min]"
+    return t_s, "sim time [s]"
+
+
+def _figure(rows: int = 1, height: float = 3.6) -> tuple[Figure, list]:
+    fig = Figure(figsize=(9.0, height * rows), layout="constrained")
+    axes = [fig.add_subplot(rows, 1, k + 1) for k in range(rows)]
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(useOffset=False)  # altitudes read as 400.2 km, not 0.2 + 4e2
+    return fig, axes
+
+
+def _log_y(ax) -> None:
+    """Log scale with plain numbers (0.1, 1, 10) and no clutter of minor labels."""
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _plot_altitude(run: _Run) -> tuple[Figure, str]:
+    truth = run.need_truth("t_s", *(f"r_eci_m_{a}" for a in _AXES), *(f"v_eci_mps_{a}" for a in _AXES))
+    sl = _thin(len(truth))
+    t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float)[sl])
+    r, v = _vec(truth, "r_eci_m")[sl], _vec(truth, "v_eci_mps")[sl]
+    r_p, r_a = osculating_perigee_apogee(r, v)
+    fig, (ax,) = _figure(height=4.0)
+    ax.plot(t, (np.linalg.norm(r, axis=1) - R_EARTH_EQ_M) / 1e3, lw=0.8, label="|r| − R_E")
+    ax.plot(t, (r_p - R_EARTH_EQ_M) / 1e3, lw=1.2, label="perigee (osculating)")
+    ax.plot(t, (r_a - R_EARTH_EQ_M) / 1e3, lw=1.2, label="apogee (osculating)")
+    if "altitude_m" in truth.columns:
+        ax.plot(t, truth["altitude_m"].to_numpy(dtype=float)[sl] / 1e3, lw=0.6, alpha=0.6, label="geodetic altitude")
+    ax.set(xlabel=xlabel, ylabel="altitude [km]", title="Altitude, osculating perigee and apogee")
+    ax.legend(loc="best", fontsize=8)
+    return fig, ("Radii minus the WGS-84 equatorial radius (6378.137 km); osculating elements from "
+                 "r and v with μ = 3.986004418e14 m³/s².")
+
+
+def _plot_energy(run: _Run) -> tuple[Figure, str]:
+    have_truth = run.truth is not None and {"t_s", "energy_m2ps2", "energy_target_m2ps2"} <= set(run.truth.columns)
+    have_fsw = run.fsw is not None and {"t_s", "energy_error_m2ps2"} <= set(run.fsw.columns)
+    if not (have_truth or have_fsw):
+        raise _Skip("neither truth energy_m2ps2/energy_target_m2ps2 nor fsw energy_error_m2ps2 is logged")
+    fig, (ax,) = _figure()
+    source = run.truth if have_truth else run.fsw
+    _, xlabel = _time_axis(source["t_s"].to_numpy(dtype=float))
+    if have_truth:
+        sl = _thin(len(run.truth))
+        t, _ = _time_axis(run.truth["t_s"].to_numpy(dtype=float))
+        de = (run.truth["energy_m2ps2"] - run.truth["energy_target_m2ps2"]).to_numpy(dtype=float)
+        ax.plot(t[sl], de[sl], lw=0.8, label="truth E − E_t")
+    if have_fsw:
+        sl = _thin(len(run.fsw))
+        t, _ = _time_axis(run.fsw["t_s"].to_numpy(dtype=float))
+        ax.plot(t[sl], run.fsw["energy_error_m2ps2"].to_numpy(dtype=float)[sl], lw=0.8, label="flight software estimate")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set(xlabel=xlabel, ylabel="E − E_t [m²/s²]", title="Specific orbital energy error (J2–J6)")
+    ax.legend(loc="best", fontsize=8)
+    return fig, "Sign as in seed extract 000: E − E_t, negative = below the target energy."
+
+
+def _plot_thrust(run: _Run) -> tuple[Figure, str]:
+    cols = _indexed(run.truth, "thrust_N")
+    have_cmd = run.fsw is not None and {"t_s", "thrust_cmd_N"} <= set(run.fsw.columns)
+    if not cols and not have_cmd:
+        raise _Skip("neither truth thrust_N_k nor fsw thrust_cmd_N is logged")
+    have_mass = run.truth is not None and "mass_kg" in run.truth.columns
+    fig, axes = _figure(rows=2 if have_mass else 1)
+    ax = axes[0]
+    xlabel = ""
+    if have_cmd:
+        sl = _thin(len(run.fsw))
+        t, xlabel = _time_axis(run.fsw["t_s"].to_numpy(dtype=float))
+        ax.step(t[sl], run.fsw["thrust_cmd_N"].to_numpy(dtype=float)[sl] * 1e3, where="post", lw=0.8, label="commanded")
+    if cols and "t_s" in run.truth.columns:
+        sl = _thin(len(run.truth))
+        t, xlabel = _time_axis(run.truth["t_s"].to_numpy(dtype=float))
+        ax.plot(t[sl], run.truth[cols].sum(axis=1).to_numpy(dtype=float)[sl] * 1e3, lw=0.8, label="actual (plant)")
+    ax.set(xlabel=xlabel, ylabel="thrust [mN]", title="Thrust")
+    ax.legend(loc="best", fontsize=8)
+    if have_mass:
+        sl = _thin(len(run.truth))
+        t, xlabel = _time_axis(run.truth["t_s"].to_numpy(dtype=float))
+        axes[1].plot(t[sl], run.truth["mass_kg"].to_numpy(dtype=float)[sl], lw=0.8)
+        axes[1].set(xlabel=xlabel, ylabel="mass [kg]")
+    return fig, "Commanded (flight software) and actual (plant, with thrust noise) thrust."
+
+
+def _plot_attitude(run: _Run) -> tuple[Figure, str]:
+    both = run.both()
+    q_true = _quat(both, "q_ib")
+    if q_true is None:
+        raise _Skip("truth.parquet has no q_ib_w/x/y/z")
+    estimates = [(label, _quat(both, p)) for label, p in (("QUEST", "q_quest"), ("attitude filter", "q_est"))]
+    estimates = [(label, q) for label, q in estimates if q is not None]
+    if not estimates:
+        raise _Skip("fsw.parquet has neither q_quest_* nor q_est_*")
+    sigma = _vec(both, "att_sigma_rad")
+    q_est = _quat(both, "q_est")
+    per_axis = sigma is not None and q_est is not None
+    fig, axes = _figure(rows=2 if per_axis else 1)
+    sl = _thin(len(both))
+    t, xlabel = _time_axis(both["t_s"].to_numpy(dtype=float))
+    ax = axes[0]
+    for label, q in estimates:
+        ax.plot(t[sl], attitude_error_deg(q_true, q)[sl], lw=0.8, label=label)
+    if sigma is not None:
+        ax.plot(t[sl], np.degrees(3 * np.linalg.norm(sigma, axis=1))[sl], "k--", lw=0.8, label="filter 3σ (‖σ‖)")
+    ax.set(xlabel=xlabel, ylabel="error angle [deg]", title="Attitude error against truth")
+    _log_y(ax)
+    ax.legend(loc="best", fontsize=8)
+    if per_axis:
+        err = np.degrees(attitude_error_axes_rad(q_true, q_est))
+        three = np.degrees(3 * sigma)
+        for k, a in enumerate(_AXES):
+            line, = axes[1].plot(t[sl], err[sl, k], lw=0.8, label=f"{a}")
+            axes[1].plot(t[sl], three[sl, k], lw=0.5, ls="--", color=line.get_color())
+            axes[1].plot(t[sl], -three[sl, k], lw=0.5, ls="--", color=line.get_color())
+        axes[1].set(xlabel=xlabel, ylabel="filter error [deg]", title="Filter error per body axis with ±3σ")
+        axes[1].legend(loc="best", fontsize=8, ncols=3)
+    return fig, "Error angle 2·acos|(q_truth* ⊗ q_est)_w|; per-axis error 2·δq_vec in the body frame."
+
+
+def _plot_rates(run: _Run) -> tuple[Figure, str]:
+    truth = run.need_truth("t_s", *(f"w_body_radps_{a}" for a in _AXES))
+    sl = _thin(len(truth))
+    t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float))
+    w = np.degrees(_vec(truth, "w_body_radps"))
+    fig, (ax,) = _figure()
+    for k, a in enumerate(_AXES):
+        ax.plot(t[sl], w[sl, k], lw=0.8, label=a)
+    ax.plot(t[sl], np.linalg.norm(w, axis=1)[sl], "k", lw=0.8, label="|ω|")
+    ax.set(xlabel=xlabel, ylabel="body rate [deg/s]", title="Body angular rate (truth)")
+    ax.legend(loc="best", fontsize=8, ncols=4)
+    return fig, "Angular rate of the body with respect to inertial space, body axes."
+
+
+def _plot_wheels(run: _Run) -> tuple[Figure, str]:
+    truth = run.need_truth("t_s")
+    speeds = _indexed(truth, "wheel_speed_radps")
+    if not speeds:
+        raise _Skip("truth.parquet has no wheel_speed_radps_n")
+    torques = _indexed(truth, "wheel_torque_Nm")
+    cmds = _indexed(run.fsw, "wheel_torque_cmd_Nm") if run.fsw is not None and "t_s" in run.fsw.columns else []
+    fig, axes = _figure(rows=2 if (torques or cmds) else 1)
+    sl = _thin(len(truth))
+    t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float))
+    for name in speeds:
+        axes[0].plot(t[sl], truth[name].to_numpy(dtype=float)[sl] * 60 / (2 * math.pi), lw=0.8,
+                     label=f"wheel {name.rsplit('_', 1)[1]}")
+    axes[0].set(xlabel=xlabel, ylabel="speed [rpm]", title="Reaction wheels")
+    axes[0].legend(loc="best", fontsize=8, ncols=4)
+    if torques or cmds:
+        for name in torques:
+            axes[1].plot(t[sl], truth[name].to_numpy(dtype=float)[sl] * 1e3, lw=0.8,
+                         label=f"actual {name.rsplit('_', 1)[1]}")
+        if cmds:
+            fsl = _thin(len(run.fsw))
+            tf, _ = _time_axis(run.fsw["t_s"].to_numpy(dtype=float))
+            for name in cmds:
+                axes[1].step(tf[fsl], run.fsw[name].to_numpy(dtype=float)[fsl] * 1e3, where="post", lw=0.6,
+                             ls="--", label=f"commanded {name.rsplit('_', 1)[1]}")
+        axes[1].set(xlabel=xlabel, ylabel="torque [mN·m]")
+        axes[1].legend(loc="best", fontsize=7, ncols=3)
+    return fig, "Wheel speeds relative to the body; motor torque applied (plant) and commanded (flight software)."
+
+
+def _plot_residuals(run: _Run) -> tuple[Figure, str]:
+    fsw = run.need_fsw("t_s")
+    cols = [c for c in fsw.columns if "resid" in c]
+    have_loss = "quest_loss" in fsw.columns
+    if not cols and not have_loss:
+        raise _Skip("fsw.parquet has no *resid* columns and no quest_loss")
+    fig, axes = _figure(rows=int(bool(cols)) + int(have_loss))
+    sl = _thin(len(fsw))
+    t, xlabel = _time_axis(fsw["t_s"].to_numpy(dtype=float))
+    k = 0
+    if cols:
+        for name in cols:
+            axes[0].plot(t[sl], fsw[name].to_numpy(dtype=float)[sl], lw=0.6, label=name)
+        axes[0].set(xlabel=xlabel, ylabel="residual", title="Sensor residuals")
+        axes[0].legend(loc="best", fontsize=7, ncols=3)
+        k = 1
+    if have_loss:
+        axes[k].plot(t[sl], fsw["quest_loss"].to_numpy(dtype=float)[sl], lw=0.6)
+        axes[k].set(xlabel=xlabel, ylabel="loss", title="QUEST loss function (Wahba)")
+        _log_y(axes[k])
+    return fig, "Measurement residuals as logged by the flight software (columns named *resid*)."
+
+
+def _plot_orbit_ekf(run: _Run) -> tuple[Figure, str]:
+    both = run.both()
+    r_est, r_true = _vec(both, "r_est_eci_m"), _vec(both, "r_eci_m")
+    v_est, v_true = _vec(both, "v_est_eci_mps"), _vec(both, "v_eci_mps")
+    if r_est is None or r_true is None:
+        raise _Skip("need r_est_eci_m_* (fsw) and r_eci_m_* (truth)")
+    rows = 2 if (v_est is not None and v_true is not None) else 1
+    fig, axes = _figure(rows=rows)
+    sl = _thin(len(both))
+    t, xlabel = _time_axis(both["t_s"].to_numpy(dtype=float))
+    panels = [(axes[0], r_est - r_true, _vec(both, "pos_sigma_m"), "position error [m]")]
+    if rows == 2:
+        panels.append((axes[1], v_est - v_true, _vec(both, "vel_sigma_mps"), "velocity error [m/s]"))
+    for ax, err, sigma, ylabel in panels:
+        for k, a in enumerate(_AXES):
+            line, = ax.plot(t[sl], err[sl, k], lw=0.7, label=a)
+            if sigma is not None:
+                ax.plot(t[sl], 3 * sigma[sl, k], lw=0.5, ls="--", color=line.get_color())
+                ax.plot(t[sl], -3 * sigma[sl, k], lw=0.5, ls="--", color=line.get_color())
+        ax.set(xlabel=xlabel, ylabel=ylabel)
+        ax.legend(loc="best", fontsize=8, ncols=3)
+    axes[0].set_title("Orbit EKF error (estimate − truth, ECI axes) with ±3σ")
+    return fig, "Flight-software orbit estimate against truth at common sim times (merge_asof on t_s)."
+
+
+def _plot_bus(run: _Run) -> tuple[Figure, str]:
+    latency = run.summary.get("bus_latency_ms")
+    load = run.summary.get("can_bus_load")
+    if not isinstance(latency, dict) and not isinstance(load, (int, float)):
+        raise _Skip("summary.json has no bus_latency_ms and no can_bus_load")
+    stats = {k: float(v) for k, v in (latency or {}).items() if isinstance(v, (int, float))}
+    fig, axes = _figure(rows=1, height=3.2)
+    ax = axes[0]
+    if stats:
+        ax.bar(list(stats), list(stats.values()), color="tab:blue")
+        ax.set(ylabel="latency [ms]", title="CAN bus latency (wall clock)")
+    else:
+        ax.set_axis_off()
+    if isinstance(load, (int, float)):
+        ax.text(0.99, 0.95, f"bus load {100 * float(load):.1f} %", transform=ax.transAxes, ha="right", va="top")
+    return fig, "Latency statistics and bus load as measured by the run loop (summary.json)."
+
+
+def _plot_ground_track(run: _Run) -> tuple[Figure, str]:
+    truth = run.need_truth("lat_deg", "lon_deg")
+    sl = _thin(len(truth))
+    lon = ((truth["lon_deg"].to_numpy(dtype=float) + 180.0) % 360.0) - 180.0
+    lat = truth["lat_deg"].to_numpy(dtype=float)
+    fig, (ax,) = _figure(height=4.5)
+    if "sun_fraction" in truth.columns:
+        points = ax.scatter(lon[sl], lat[sl], c=truth["sun_fraction"].to_numpy(dtype=float)[sl], s=2,
+                            cmap="cividis", vmin=0.0, vmax=1.0)
+        fig.colorbar(points, ax=ax, label="sun fraction (0 = umbra)")
+    else:
+        ax.scatter(lon[sl], lat[sl], s=2)
+    ax.set(xlim=(-180, 180), ylim=(-90, 90), xlabel="longitude [deg]", ylabel="latitude [deg]",
+           title="Ground track", xticks=range(-180, 181, 30), yticks=range(-90, 91, 30))
+    ax.set_aspect("equal")
+    return fig, "Geodetic latitude and longitude; colour shows eclipses. No coastline is drawn (none is shipped)."
+
+
+def _plot_modes(run: _Run) -> tuple[Figure, str]:
+    fsw = run.need_fsw("t_s", "mode")
+    t, xlabel = _time_axis(fsw["t_s"].to_numpy(dtype=float))
+    mode = fsw["mode"].to_numpy(dtype=float)
+    fig, (ax,) = _figure(height=2.8)
+    ax.step(t, mode, where="post", lw=1.0)
+    if "mode_name" in fsw.columns:
+        names = fsw.drop_duplicates("mode")[["mode", "mode_name"]]
+        ax.set_yticks(names["mode"].to_numpy(dtype=float), names["mode_name"].astype(str).tolist())
+    if "degraded" in fsw.columns:
+        bad = fsw["degraded"].to_numpy(dtype=bool)
+        if bad.any():
+            ax.fill_between(t, 0, 1, where=bad, transform=ax.get_xaxis_transform(), color="tab:red",
+                            alpha=0.2, step="post", label="degraded")
+            ax.legend(loc="best", fontsize=8)
+    ax.set(xlabel=xlabel, title="Flight-software mode")
+    return fig, "Mode timeline; shaded where the flight software reported degraded operation."
+
+
+# (file stem, section title, function): the order a person reads the report in.
+PLOTS: tuple[tuple[str, str, Callable[[_Run], tuple[Figure, str]]], ...] = (
+    ("altitude", "Altitude", _plot_altitude),
+    ("energy", "Energy error", _plot_energy),
+    ("thrust", "Thrust", _plot_thrust),
+    ("attitude_error", "Attitude error", _plot_attitude),
+    ("body_rate", "Body rate", _plot_rates),
+    ("wheels", "Reaction wheels", _plot_wheels),
+    ("residuals", "Sensor residuals", _plot_residuals),
+    ("orbit_ekf", "Orbit EKF", _plot_orbit_ekf),
+    ("bus", "Bus load and latency", _plot_bus),
+    ("ground_track", "Ground track", _plot_ground_track),
+    ("modes", "Modes", _plot_modes),
+)
+
+
+# --------------------------------------------------------------------------- html
+
+_CSS = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1000px; color: #222; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; margin-top: 1.6em; }
+table { border-collapse: collapse; margin: 0.5em 0; }
+td, th { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: left; }
+th { background: #f3f3f3; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
+img { max-width: 100%; } .note { color: #8a5a00; } .caption { color: #555; font-size: 0.9em; }
+"""
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, bool) or value is None:
+        return "—" if value is None else str(value).lower()
+    if isinstance(value, int):
+        return f"{value:,}"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return str(value)
+        return f"{value:.4g}" if abs(value) < 1e6 else f"{value:.4e}"
+    if isinstance(value, (dict, list)):
+        return html.escape(json.dumps(value, sort_keys=True))
+    return html.escape(str(value))
+
+
+def _rows(pairs: list[tuple[str, Any]], attr: str = "") -> str:
+    out = []
+    for key, value in pairs:
+        data = ""
+        if attr and isinstance(value, (int, float)) and not isinstance(value, bool):
+            data = f' data-{attr}="{html.escape(key)}" data-value="{float(value)!r}"'
+        cls = ' class="num"' if isinstance(value, (int, float)) and not isinstance(value, bool) else ""
+        out.append(f"<tr><th>{html.escape(key)}</th><td{cls}{data}>{_fmt(value)}</td></tr>")
+    return "<table>" + "".join(out) + "</table>"
+
+
+def _summary_pairs(summary: dict[str, Any]) -> list[tuple[str, Any]]:
+    keys = ("end_reason", "sim_time_s", "wall_time_s", "realtime_factor", "ticks", "missed_ticks",
+            "can_frames", "can_bus_load", "mavlink_messages", "seed", "scenario_hash")
+    pairs = [(k, summary[k]) for k in keys if k in summary]
+    pairs += [(f"metrics.{k}", v) for k, v in sorted((summary.get("metrics") or {}).items())]
+    return pairs
+
+
+def _scenario_name(summary: dict[str, Any]) -> str:
+    scenario = summary.get("scenario")
+    if isinstance(scenario, dict):
+        run = scenario.get("run") or {}
+        return str(run.get("name") or "run")
+    return str(scenario or "run")
+
+
+def _read_parquet(path: Path, notes: list[str]) -> pd.DataFrame | None:
+    if not path.is_file():
+        notes.append(f"{path.name} is not in the run directory: plots from it are skipped.")
+        return None
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # a crashed run can leave a truncated file: report, never crash
+        notes.append(f"{path.name} could not be read ({type(exc).__name__}: {exc}).")
+        return None
+
+
+def build_report(out_dir: Path) -> Path:
+    """Write report.html and its PNGs into ``out_dir`` from the run's files; return the HTML path."""
+    out_dir = Path(out_dir)
+    notes: list[str] = []
+    summary: dict[str, Any] = {}
+    summary_path = out_dir / "summary.json"
+    if summary_path.is_file():
+        try:
+            summary = json.loads(summary_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            notes.append(f"summary.json could not be read ({exc}).")
+    else:
+        notes.append("summary.json is not in the run directory.")
+    run = _Run(out_dir, summary, _read_parquet(out_dir / "truth.parquet", notes),
+               _read_parquet(out_dir / "fsw.parquet", notes), notes)
+
+    try:
+        figures = compute_figures(run.truth, run.fsw)
+    except Exception as exc:
+        figures = {}
+        notes.append(f"figures of merit could not be computed ({type(exc).__name__}: {exc}).")
+
+    sections = []
+    for stem, title, plot in PLOTS:
+        png = out_dir / f"{stem}.png"
+        try:
+            fig, caption = plot(run)
+            fig.savefig(png, dpi=90)
+        except _Skip as why:
+            png.unlink(missing_ok=True)  # never show a stale plot from an earlier build
+            sections.append(f'<h2>{html.escape(title)}</h2><p class="note" data-skipped="{stem}">'
+                            f"Plot skipped: {html.escape(str(why))}.</p>")
+            continue
+        except Exception as exc:
+            png.unlink(missing_ok=True)
+            sections.append(f'<h2>{html.escape(title)}</h2><p class="note" data-skipped="{stem}">'
+                            f"Plot failed: {html.escape(type(exc).__name__)}: {html.escape(str(exc))}.</p>")
+            continue
+        sections.append(f'<h2>{html.escape(title)}</h2><img src="{png.name}" alt="{html.escape(title)}">'
+                        f'<p class="caption">{html.escape(caption)}</p>')
+
+    renders = sorted(out_dir.glob("render_*.png"))
+    if renders:
+        views = "".join(f'<img src="{p.name}" alt="{html.escape(p.stem)}">' for p in renders)
+    else:
+        views = '<p class="note">Rendering not available on this machine.</p>'
+    sections.append(f"<h2>Spacecraft views</h2>{views}")
+
+    name = _scenario_name(summary)
+    note_html = "".join(f'<li class="note">{html.escape(n)}</li>' for n in notes)
+    page = (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        f"<title>CubeSat Bench run: {html.escape(name)}</title><style>{_CSS}</style></head><body>"
+        f"<h1>Run {html.escape(name)}</h1>"
+        f"<p>{html.escape(str((summary.get('scenario') or {}).get('run', {}).get('description', '')) if isinstance(summary.get('scenario'), dict) else '')}</p>"
+        f"<h2>Summary</h2>{_rows(_summary_pairs(summary), 'summary')}"
+        f"<h2>Figures of merit</h2>{_rows(sorted(figures.items()), 'figure')}"
+        + (f"<ul>{note_html}</ul>" if notes else "")
+        + "".join(sections)
+        + (f"<h2>Versions</h2>{_rows(sorted((summary.get('versions') or {}).items()))}" if summary.get("versions") else "")
+        + "</body></html>\n"
+    )
+    report = out_dir / "report.html"
+    report.write_text(page, encoding="utf-8")
+    return report

@@ -1,0 +1,109 @@
+"""Speed figures of the wire contract: CAN frame throughput and lockstep tick rate per transport.
+
+``run()`` returns flat figures (unit in the name) for ``make bench-perf``:
+frames/s one way between two processes over python-can-remote (and SocketCAN
+vcan0 when present), between two threads on python-can's in-process virtual
+bus, lockstep ticks/s with the default traffic (two processes over
+python-can-remote, classic and CAN FD packed; two threads over virtual), and
+the worst-case bus load of the default traffic.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from protocols.can_codec import bus_load  # noqa: E402
+from protocols.loopback import run_blast, run_fsw, run_plant  # noqa: E402
+from protocols.traffic import DEFAULT_TRAFFIC, with_rate  # noqa: E402
+from protocols.transport import RemoteServer, vcan_available  # noqa: E402
+
+N_FRAMES = 20_000
+N_TICKS = 2_000
+
+
+def _peer(args, tmp):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen([sys.executable, "-m", "protocols.loopback", *args], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _two_process(spec: str, first: list, second: list, tmp: Path, timeout_s: float = 180.0):
+    ready = tmp / "ready"
+    if ready.exists():
+        ready.unlink()
+    a = _peer([*first, "--spec", spec, "--ready-file", str(ready), "--out", str(tmp / "a.json")], tmp)
+    b = None
+    try:
+        t_end = time.monotonic() + 30
+        while not ready.exists():
+            if a.poll() is not None or time.monotonic() > t_end:
+                raise RuntimeError("peer did not start")
+            time.sleep(0.05)
+        b = _peer([*second, "--spec", spec, "--out", str(tmp / "b.json")], tmp)
+        b.wait(timeout_s)
+        a.wait(timeout_s)
+        return json.loads((tmp / "a.json").read_text()), json.loads((tmp / "b.json").read_text())
+    finally:
+        for p in (a, b):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(5)
+
+
+def _fps(spec, tmp):
+    rx, _ = _two_process(spec, ["rx", "--ticks", str(N_FRAMES)], ["tx", "--ticks", str(N_FRAMES)], tmp)
+    return rx["frames_per_s"] if rx["in_order"] and rx["frames"] == N_FRAMES else float("nan")
+
+
+def _tps(spec, tmp, fd=False):
+    extra = ["--fd-pack"] if fd else []
+    _, plant = _two_process(spec, ["fsw", "--ticks", str(N_TICKS), *extra],
+                            ["plant", "--ticks", str(N_TICKS), *extra], tmp)
+    return plant["ticks_per_s"] if plant["acked"] == N_TICKS else float("nan")
+
+
+def _virtual_pair(fn_a, fn_b):
+    out = {}
+    th = threading.Thread(target=lambda: out.setdefault("a", fn_a()))
+    th.start()
+    time.sleep(0.2)
+    out["b"] = fn_b()
+    th.join(60)
+    return out["a"], out["b"]
+
+
+def run() -> dict:
+    res = {}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        with RemoteServer(fd=True) as srv:
+            res["can_fps_remote"] = _fps(srv.spec, tmp)
+            res["lockstep_tps_remote"] = _tps(srv.spec, tmp)
+            res["lockstep_tps_remote_fd"] = _tps(srv.spec, tmp, fd=True)
+        if vcan_available("vcan0"):
+            res["can_fps_socketcan"] = _fps("socketcan:vcan0", tmp)
+            res["lockstep_tps_socketcan"] = _tps("socketcan:vcan0", tmp)
+    # python-can's virtual bus exists inside one process: two threads.
+    rx, _ = _virtual_pair(lambda: run_blast("virtual:bench-fps", "rx", N_FRAMES),
+                          lambda: run_blast("virtual:bench-fps", "tx", N_FRAMES))
+    res["can_fps_virtual"] = rx["frames_per_s"]
+    _, plant = _virtual_pair(lambda: run_fsw("virtual:bench-ls", N_TICKS, idle_timeout_s=5),
+                             lambda: run_plant("virtual:bench-ls", N_TICKS))
+    res["lockstep_tps_virtual"] = plant["ticks_per_s"]
+    res["can_bus_load_default_pct"] = 100.0 * bus_load(DEFAULT_TRAFFIC)
+    res["can_bus_load_imu100hz_pct"] = 100.0 * bus_load(with_rate(DEFAULT_TRAFFIC, ["GYRO", "ACCEL"], 100.0))
+    return res
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(), indent=1))

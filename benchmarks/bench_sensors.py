@@ -1,0 +1,36 @@
+"""Cost of the emulated sensors per plant tick.
+
+`run()` steps the quick-start `default_suite` (GPS 1 Hz, magnetometer, six CSS, FSS,
+IMU and three tachometers at 10 Hz) with a 10 Hz plant tick, so every 10 Hz device
+samples at every tick, and reports the mean wall time per tick (best of a few repeats,
+to keep other load on a shared machine out of the figure).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sensors import default_suite
+from sensors.synthetic import synthetic_truth
+
+TICK_US = 100_000
+
+
+def run(n_ticks: int = 3000, repeats: int = 3) -> dict:
+    truths = [synthetic_truth(k, TICK_US) for k in range(n_ticks)]
+    best_s = np.inf
+    n_frames = 0
+    for r in range(repeats):
+        suite = default_suite(run_seed=r, tick_us=TICK_US)
+        t0 = time.perf_counter()
+        n_frames = 0
+        for truth in truths:
+            n_frames += len(suite.step(truth))
+        best_s = min(best_s, time.perf_counter() - t0)
+    return {"sensors_tick_us": best_s / n_ticks * 1e6, "sensors_frames_per_tick": n_frames / n_ticks}
+
+
+if __name__ == "__main__":
+    print(run())

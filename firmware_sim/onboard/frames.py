@@ -1,0 +1,89 @@
+"""Approximate ECI (GCRF) ↔ ECEF (ITRF) rotation for the flight code.
+
+Owns the onboard Earth orientation: r_GCRF = Pᵀ Nᵀ R₃(−GAST) r_ITRF with IAU 1976
+precession (Lieske 1977; Vallado 4th ed., eq. 3-88), the four largest nutation
+terms (Meeus 1998, ch. 22: 0.5″ in Δψ, 0.1″ in Δε), GMST of IAU 1982 (Vallado
+4th ed., eq. 3-47) plus the equation of the equinoxes.  Polar motion (≲ 0.3″)
+and the frame bias (23 mas) are ignored.  Against IAU 2006/2000A (SOFA c2t06a)
+the rotation agrees within about 1″ (≈ 30 m at orbit radius) when the same
+UT1 is used; UT1 − UTC (``dut1_s``, |dut1| < 0.9 s) must be supplied by the
+ground, since 1 s of it is 480 m along track at orbit radius.  Velocities use
+v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from firmware_sim.orbit.models import OMEGA_EARTH_RADPS
+
+_AS2R = np.pi / (180.0 * 3600.0)
+
+
+def _r1(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array(((1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c)))
+
+
+def _r2(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array(((c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c)))
+
+
+def _r3(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array(((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0)))
+
+
+def precession_matrix(jd_tt: float) -> np.ndarray:
+    """P: mean J2000 (≈ GCRF) → mean of date, IAU 1976 (Vallado eq. 3-88)."""
+    t = (jd_tt - 2451545.0) / 36525.0
+    zeta = (2306.2181 * t + 0.30188 * t * t + 0.017998 * t ** 3) * _AS2R
+    theta = (2004.3109 * t - 0.42665 * t * t - 0.041833 * t ** 3) * _AS2R
+    z = (2306.2181 * t + 1.09468 * t * t + 0.018203 * t ** 3) * _AS2R
+    return _r3(-z) @ _r2(theta) @ _r3(-zeta)
+
+
+def _nutation(jd_tt):
+    """Δψ, Δε, mean obliquity ε̄ [rad] (Meeus 1998, eqs. 22.2 and low-accuracy terms)."""
+    t = (jd_tt - 2451545.0) / 36525.0
+    om = np.radians(125.04452 - 1934.136261 * t)
+    ls = np.radians(280.4665 + 36000.7698 * t)
+    lm = np.radians(218.3165 + 481267.8813 * t)
+    dpsi = (-17.20 * np.sin(om) - 1.32 * np.sin(2 * ls) - 0.23 * np.sin(2 * lm)
+            + 0.21 * np.sin(2 * om)) * _AS2R
+    deps = (9.20 * np.cos(om) + 0.57 * np.cos(2 * ls) + 0.10 * np.cos(2 * lm)
+            - 0.09 * np.cos(2 * om)) * _AS2R
+    eps = (84381.448 - 46.8150 * t - 0.00059 * t * t + 0.001813 * t ** 3) * _AS2R
+    return dpsi, deps, eps
+
+
+def gast_rad(jd_ut1: float, jd_tt: float) -> float:
+    """Greenwich apparent sidereal time: GMST (IAU 1982) + Δψ cos ε̄."""
+    t = (jd_ut1 - 2451545.0) / 36525.0
+    gmst_s = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
+              + 0.093104 * t * t - 6.2e-6 * t ** 3)
+    dpsi, _, eps = _nutation(jd_tt)
+    return (gmst_s % 86400.0) / 86400.0 * 2.0 * np.pi + dpsi * np.cos(eps)
+
+
+def ecef_to_eci_matrix(jd_utc: float, jd_tt: float, dut1_s: float = 0.0) -> np.ndarray:
+    """M with r_ECI = M r_ECEF (GCRF ← ITRF, approximate; see module doc)."""
+    dpsi, deps, eps = _nutation(jd_tt)
+    N = _r1(-(eps + deps)) @ _r3(-dpsi) @ _r1(eps)     # mean of date → true of date
+    P = precession_matrix(jd_tt)
+    return P.T @ N.T @ _r3(-gast_rad(jd_utc + dut1_s / 86400.0, jd_tt))
+
+
+def ecef_to_eci(r_ecef_m, v_ecef_mps, M):
+    """ECEF state → ECI state with the matrix of :func:`ecef_to_eci_matrix`."""
+    r = np.asarray(r_ecef_m, float)
+    v = np.asarray(v_ecef_mps, float)
+    w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
+    return M @ r, M @ (v + np.cross(w, r))
+
+
+def eci_to_ecef(r_eci_m, v_eci_mps, M):
+    """ECI state → ECEF state (inverse of :func:`ecef_to_eci`)."""
+    r = M.T @ np.asarray(r_eci_m, float)
+    w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
+    return r, M.T @ np.asarray(v_eci_mps, float) - np.cross(w, r)

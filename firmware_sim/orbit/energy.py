@@ -1,0 +1,67 @@
+"""Energy-hold thrust controller of seed thesis 000 §3.1 (Eqs. 4–10).
+
+Owns the along-track thrust command that holds the specific mechanical energy
+of a target orbit: E = ½v² − (μ/r)[1 − Σ J_l (R_E/r)^l P_l(z/r)] (Eq. 4, l = 2..6,
+inertial speed), the energy error and the proportional law of Eq. 10 with its
+clamp to [T_min, T_max].  Sign convention: the error is reported as
+``e_minus_et = E_est − E_t`` (the sign of seed 000 §5.3 / Fig. 16, extract-000
+§5 "Sign convention"); the thrust law uses the deficit ΔE = E_t − E_est of Eq. 5,
+so positive ΔE means more thrust.  The gain is a parameter in one of two forms,
+because the printed C = 40 cannot reproduce the thesis (extract-000 §5, "Major
+inconsistency"):
+
+* ``"normalised"`` (Eq. 10 as printed): T = C · T_max · ΔE / |E_t|; the thesis
+  behaviour needs C_eff ≈ 8·10⁵ with energies in m²/s² (extract-000 §9);
+* ``"absolute"``: T = K · ΔE, K in N per m²/s² (≈ 4.6e−6 reproduces the thesis).
+
+The command is a force along +T̂ of the estimated velocity (Phase II); the
+controller keeps no state (10 Hz, zero-order hold by the caller).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from firmware_sim.orbit.models import ForceModelSpec, specific_energy
+
+
+@dataclass(frozen=True)
+class EnergyControllerSpec:
+    """Frozen controller constants.  ``target_energy_m2ps2`` is E_t (Eq. 4 of the
+    target orbit, computed once: :func:`target_energy`); ``gain`` is C
+    (``gain_form="normalised"``) or K [N/(m²/s²)] (``"absolute"``)."""
+    target_energy_m2ps2: float
+    gain: float = 8.0e5
+    gain_form: str = "normalised"
+    t_min_N: float = 0.060e-3
+    t_max_N: float = 0.175e-3
+    force: ForceModelSpec = ForceModelSpec()
+
+    def __post_init__(self):
+        if self.gain_form not in ("normalised", "absolute"):
+            raise ValueError("gain_form must be 'normalised' or 'absolute'")
+
+
+class EnergyCommand(NamedTuple):
+    """``thrust_t_N``: clamped thrust along +T̂; ``e_minus_et_m2ps2``: E_est − E_t;
+    ``thrust_unclamped_N``: the law before the clamp."""
+    thrust_t_N: float
+    e_minus_et_m2ps2: float
+    thrust_unclamped_N: float
+
+
+def target_energy(r_eci_m, v_eci_mps, force: ForceModelSpec = ForceModelSpec()) -> float:
+    """E_t [m²/s²] of the target orbit's state (seed thesis 000 Eq. 4)."""
+    return specific_energy(r_eci_m, v_eci_mps, force)
+
+
+def energy_thrust(spec: EnergyControllerSpec, r_eci_m, v_eci_mps) -> EnergyCommand:
+    """Thrust command of seed thesis 000 Eq. 10 from the estimated state."""
+    e_est = specific_energy(r_eci_m, v_eci_mps, spec.force)
+    delta_e = spec.target_energy_m2ps2 - e_est          # Eq. 5: deficit > 0 → thrust
+    if spec.gain_form == "normalised":
+        t_cmd = spec.gain * spec.t_max_N * delta_e / abs(spec.target_energy_m2ps2)   # Eq. 10
+    else:
+        t_cmd = spec.gain * delta_e
+    t_clamped = min(spec.t_max_N, max(spec.t_min_N, t_cmd))
+    return EnergyCommand(t_clamped, -delta_e, t_cmd)

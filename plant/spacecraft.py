@@ -1,0 +1,325 @@
+"""Spacecraft specification: the frozen description of one spacecraft, read from TOML.
+
+A `SpacecraftSpec` is everything about the vehicle that does not change during a run
+(the MjModel of our own code): the bus box and its faces, deployable plates, reaction
+wheels, thrusters with their propellant, magnetorquers. It is validated once, when
+loaded (an unknown key, a wrong type or a non-physical value is refused with the key
+path named), and it computes its own mass properties as a function of the propellant
+left, which is the reference the MuJoCo model is checked against.
+
+Body frame: origin at the geometric centre of the bus box, +z along the long axis.
+All positions are body-frame metres from that origin.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+def _unit_vector(v: list[float]) -> list[float]:
+    n = math.sqrt(sum(x * x for x in v))
+    if n < 1e-9:
+        raise ValueError("must be a non-zero vector")
+    return [x / n for x in v]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SurfaceSpec(_Strict):
+    """Aerodynamic and optical properties of a surface."""
+
+    accommodation: float = Field(1.0, ge=0.0, le=1.0, description="energy accommodation coefficient (Sentman)")
+    wall_temperature_K: float = Field(300.0, gt=0.0)
+    absorbed: float = Field(0.7, ge=0.0, le=1.0)
+    specular: float = Field(0.1, ge=0.0, le=1.0)
+    diffuse: float = Field(0.2, ge=0.0, le=1.0)
+    aero_model: Literal["sentman", "specular"] = "sentman"
+
+    @model_validator(mode="after")
+    def _fractions_sum_to_one(self):
+        total = self.absorbed + self.specular + self.diffuse
+        if abs(total - 1.0) > 1e-6:
+            raise ValueError(f"absorbed + specular + diffuse must equal 1 (got {total:.6g})")
+        return self
+
+
+class PlateSpec(_Strict):
+    """A flat plate: a deployable panel, a wing or a drag fin."""
+
+    name: str
+    area_m2: float = Field(gt=0.0)
+    normal: Vec3
+    cp_m: Vec3 = Field(description="centre of pressure, body frame")
+    hinge_m: Vec3 | None = None
+    two_sided: bool = True
+    mass_kg: float = Field(0.0, ge=0.0)
+    surface: SurfaceSpec | None = None  # None: the bus surface
+
+    _unit = field_validator("normal")(lambda v: _unit_vector(v))
+
+
+class WheelSpec(_Strict):
+    name: str
+    axis: Vec3
+    position_m: Vec3 = [0.0, 0.0, 0.0]
+    rotor_inertia_kgm2: float = Field(gt=0.0, description="about the spin axis")
+    transverse_inertia_kgm2: float | None = Field(None, gt=0.0)
+    mass_kg: float = Field(0.13, ge=0.0)
+    max_torque_Nm: float = Field(gt=0.0)
+    max_speed_radps: float = Field(gt=0.0)
+    coulomb_friction_Nm: float = Field(0.0, ge=0.0)
+    viscous_friction_Nmps: float = Field(0.0, ge=0.0, description="N*m per rad/s")
+    torque_resolution_Nm: float = Field(0.0, ge=0.0)
+
+    _unit = field_validator("axis")(lambda v: _unit_vector(v))
+
+
+class ThrusterSpec(_Strict):
+    name: str
+    position_m: Vec3
+    direction: Vec3 = Field(description="direction of the force on the spacecraft, body frame")
+    misalignment_deg: float = Field(0.0, ge=0.0, le=90.0)
+    misalignment_azimuth_deg: float = 0.0
+    thrust_min_N: float = Field(0.0, ge=0.0)
+    thrust_max_N: float = Field(gt=0.0)
+    isp_s: float = Field(gt=0.0)
+    noise_frac: float = Field(0.0, ge=0.0, lt=1.0, description="uniform +/- fraction of the command")
+    ramp_up_s: float = Field(0.0, ge=0.0)
+    ramp_down_s: float = Field(0.0, ge=0.0)
+    min_impulse_bit_Ns: float = Field(0.0, ge=0.0)
+    propellant_kg: float = Field(0.0, ge=0.0)
+    tank_position_m: Vec3 = [0.0, 0.0, 0.0]
+
+    _unit = field_validator("direction")(lambda v: _unit_vector(v))
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.thrust_min_N > self.thrust_max_N:
+            raise ValueError("thrust_min_N must not exceed thrust_max_N")
+        return self
+
+    def force_direction_body(self) -> np.ndarray:
+        """The actual force direction: the nominal one tilted by the misalignment."""
+        d = np.asarray(self.direction, float)
+        if self.misalignment_deg == 0.0:
+            return d
+        # a perpendicular basis, then tilt toward the azimuth by the misalignment angle
+        ref = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e1 = np.cross(d, ref)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(d, e1)
+        az = math.radians(self.misalignment_azimuth_deg)
+        tilt = math.radians(self.misalignment_deg)
+        return math.cos(tilt) * d + math.sin(tilt) * (math.cos(az) * e1 + math.sin(az) * e2)
+
+
+class MagnetorquerSpec(_Strict):
+    max_dipole_Am2: Vec3 = [0.2, 0.2, 0.2]
+
+
+class BusSpec(_Strict):
+    size_m: Vec3 = [0.1, 0.1, 0.3405]
+    dry_mass_kg: float = Field(gt=0.0, description="everything but propellant, wheels and plates included")
+    com_offset_m: Vec3 = Field([0.0, 0.0, 0.0], description="centre of mass of the dry structure, body frame")
+    inertia_kgm2: list[list[float]] | None = Field(
+        None, description="dry inertia about the dry centre of mass, body axes (3x3); computed when absent")
+    faces: bool = Field(True, description="generate the six bus faces as plates")
+    surface: SurfaceSpec = SurfaceSpec()
+
+    @field_validator("size_m")
+    @classmethod
+    def _positive(cls, v):
+        if min(v) <= 0:
+            raise ValueError("every box dimension must be positive")
+        return v
+
+    @field_validator("inertia_kgm2")
+    @classmethod
+    def _inertia(cls, v):
+        if v is None:
+            return v
+        a = np.asarray(v, float)
+        if a.shape != (3, 3) or not np.allclose(a, a.T, atol=1e-12):
+            raise ValueError("inertia must be a symmetric 3x3 matrix")
+        if np.linalg.eigvalsh(a).min() <= 0:
+            raise ValueError("inertia must be positive definite")
+        return v
+
+
+class SpacecraftSpec(_Strict):
+    name: str = "spacecraft"
+    description: str = ""
+    bus: BusSpec
+    plates: list[PlateSpec] = []
+    wheels: list[WheelSpec] = []
+    thrusters: list[ThrusterSpec] = []
+    magnetorquers: MagnetorquerSpec | None = None
+
+    @model_validator(mode="after")
+    def _mass_budget(self):
+        parts = sum(w.mass_kg for w in self.wheels) + sum(p.mass_kg for p in self.plates)
+        if parts >= self.bus.dry_mass_kg:
+            raise ValueError(f"wheels and plates ({parts:.4g} kg) weigh more than the dry mass "
+                             f"({self.bus.dry_mass_kg:.4g} kg)")
+        return self
+
+    # ---- derived geometry -------------------------------------------------
+
+    @property
+    def propellant_kg(self) -> float:
+        return sum(t.propellant_kg for t in self.thrusters)
+
+    def all_plates(self) -> "PlateArrays":
+        """Every plate of the vehicle as arrays: bus faces first, then deployables."""
+        rows = []
+        if self.bus.faces:
+            hx, hy, hz = (0.5 * s for s in self.bus.size_m)
+            sx, sy, sz = self.bus.size_m
+            for n, c, a in (((1, 0, 0), (hx, 0, 0), sy * sz), ((-1, 0, 0), (-hx, 0, 0), sy * sz),
+                            ((0, 1, 0), (0, hy, 0), sx * sz), ((0, -1, 0), (0, -hy, 0), sx * sz),
+                            ((0, 0, 1), (0, 0, hz), sx * sy), ((0, 0, -1), (0, 0, -hz), sx * sy)):
+                rows.append((a, n, c, False, self.bus.surface))
+        for p in self.plates:
+            rows.append((p.area_m2, p.normal, p.cp_m, p.two_sided, p.surface or self.bus.surface))
+        return PlateArrays.from_rows(rows)
+
+    # ---- mass properties --------------------------------------------------
+
+    def structure_mass_kg(self) -> float:
+        """Dry mass less wheels and plates: the box structure."""
+        return self.bus.dry_mass_kg - sum(w.mass_kg for w in self.wheels) - sum(p.mass_kg for p in self.plates)
+
+    def wheel_inertia_body(self, w: WheelSpec) -> np.ndarray:
+        """Rotor inertia tensor of one wheel about its own centre, body axes."""
+        a = np.asarray(w.axis, float)
+        jt = w.transverse_inertia_kgm2 if w.transverse_inertia_kgm2 is not None else 0.5 * w.rotor_inertia_kgm2
+        return jt * (np.eye(3) - np.outer(a, a)) + w.rotor_inertia_kgm2 * np.outer(a, a)
+
+    def _propellant_parts(self, propellant_kg: float):
+        """Propellant as point masses at the tanks, shared in proportion to the loads."""
+        total = self.propellant_kg
+        out = []
+        for t in self.thrusters:
+            mp = propellant_kg * (t.propellant_kg / total) if total > 0 else 0.0
+            if mp > 0:
+                out.append((mp, np.asarray(t.tank_position_m, float), np.zeros((3, 3))))
+        return out
+
+    def _dry_parts(self, include_wheels: bool):
+        """(mass, position, own inertia about own centre) of the dry parts."""
+        if self.bus.inertia_kgm2 is not None:
+            # the given dry inertia already holds the wheels and plates
+            m = self.bus.dry_mass_kg
+            c = np.asarray(self.bus.com_offset_m, float)
+            i = np.asarray(self.bus.inertia_kgm2, float)
+            if include_wheels:
+                return [(m, c, i)]
+            parts = [(m, c, i)]
+            for w in self.wheels:  # remove each wheel: negative mass at its place
+                parts.append((-w.mass_kg, np.asarray(w.position_m, float), -self.wheel_inertia_body(w)))
+            return parts
+        ms = self.structure_mass_kg()
+        sx, sy, sz = self.bus.size_m
+        parts = [(ms, np.asarray(self.bus.com_offset_m, float),
+                  ms / 12.0 * np.diag([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2]))]
+        parts += [(p.mass_kg, np.asarray(p.cp_m, float), np.zeros((3, 3))) for p in self.plates if p.mass_kg > 0]
+        if include_wheels:
+            parts += [(w.mass_kg, np.asarray(w.position_m, float), self.wheel_inertia_body(w)) for w in self.wheels]
+        return parts
+
+    def mass_properties(self, propellant_kg: float | None = None, include_wheels: bool = True):
+        """Mass (kg), centre of mass (body, m) and inertia about the CoM (kg m^2, body axes).
+
+        With `include_wheels=False` the wheels are left out (the MuJoCo wheel bodies
+        carry them); the result is then that of the spacecraft body alone.
+        """
+        if propellant_kg is None:
+            propellant_kg = self.propellant_kg
+        parts = self._dry_parts(include_wheels) + self._propellant_parts(propellant_kg)
+        m = sum(p[0] for p in parts)
+        com = sum(p[0] * p[1] for p in parts) / m
+        inertia = np.zeros((3, 3))
+        for mi, ri, ii in parts:
+            d = ri - com
+            inertia += ii + mi * (d @ d * np.eye(3) - np.outer(d, d))
+        return m, com, inertia
+
+
+class PlateArrays:
+    """All plates as contiguous arrays, the form the force kernels take."""
+
+    __slots__ = ("area_m2", "normal_body", "cp_body_m", "two_sided", "accommodation",
+                 "wall_temperature_K", "absorbed", "specular", "diffuse", "specular_aero")
+
+    @classmethod
+    def from_rows(cls, rows) -> "PlateArrays":
+        self = cls()
+        self.area_m2 = np.array([r[0] for r in rows], float)
+        self.normal_body = np.array([r[1] for r in rows], float).reshape(-1, 3)
+        self.cp_body_m = np.array([r[2] for r in rows], float).reshape(-1, 3)
+        self.two_sided = np.array([r[3] for r in rows], bool)
+        s = [r[4] for r in rows]
+        self.accommodation = np.array([x.accommodation for x in s], float)
+        self.wall_temperature_K = np.array([x.wall_temperature_K for x in s], float)
+        self.absorbed = np.array([x.absorbed for x in s], float)
+        self.specular = np.array([x.specular for x in s], float)
+        self.diffuse = np.array([x.diffuse for x in s], float)
+        self.specular_aero = np.array([x.aero_model == "specular" for x in s], bool)
+        return self
+
+    def __len__(self) -> int:
+        return len(self.area_m2)
+
+
+class SpecError(ValueError):
+    """A spacecraft file that cannot be used; the message names the key path and the fix."""
+
+
+def _format_errors(err: ValidationError, source: str) -> str:
+    lines = [f"{source}: invalid spacecraft specification"]
+    for e in err.errors():
+        path = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        lines.append(f"  {path}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def spec_from_dict(data: dict, source: str = "<dict>") -> SpacecraftSpec:
+    try:
+        return SpacecraftSpec.model_validate(data)
+    except ValidationError as err:
+        raise SpecError(_format_errors(err, source)) from None
+
+
+def load_spacecraft(path: str | Path, overrides: dict | None = None) -> SpacecraftSpec:
+    """Read and validate a spacecraft TOML file; `overrides` is merged on top (nested dicts)."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"spacecraft file not found: {path} (give a path to a TOML file, e.g. spacecraft/3u.toml)")
+    with path.open("rb") as f:
+        try:
+            data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as err:
+            raise SpecError(f"{path}: not valid TOML: {err}") from None
+    if overrides:
+        data = _merge(data, overrides)
+    return spec_from_dict(data, str(path))
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out

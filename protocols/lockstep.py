@@ -1,0 +1,325 @@
+"""The lockstep handshake between the plant (clock owner) and the flight software.
+
+It owns the tick protocol, identical on every transport: the plant sends SYNC,
+(BENCH_CONFIG + BENCH_EPOCH at start and every 10 s of sim time), the tick's
+sample frames and TICK_END; the flight software runs one cycle on the frames
+received since the previous tick, sends its actuator frames (each carrying
+tick_mod mod 256) and TICK_ACK echoing SYNC.t_us.  The plant advances on that
+ACK, or after a bounded number of SYNC resends (same t_us) proceeds with the
+last commands it holds; a duplicate SYNC makes the flight software resend its
+answer without stepping again.  In real-time mode the plant uses absolute
+wall-clock deadlines t0 + k*dt/factor and never waits past them.  Both ends
+count every loss, retry, late frame and timeout in ``stats``.  ``LossyBus``
+is the seeded frame-dropping wrapper the tests use to prove it.
+"""
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Callable, Iterable, Mapping, Sequence
+
+import can
+import numpy as np
+
+from protocols.can_codec import CanCodec, DecodedFrame
+from protocols.transport import FramePipe
+
+CONFIG_PERIOD_US = 10_000_000  # BENCH_CONFIG / BENCH_EPOCH repeat, sim time
+COMMAND_MESSAGES = frozenset({"WHEEL_TORQUE_CMD_0", "WHEEL_TORQUE_CMD_1", "WHEEL_SPEED_CMD_0",
+                              "WHEEL_SPEED_CMD_1", "THRUST_CMD", "MTQ_CMD"})
+
+
+def command_key(frame: DecodedFrame):
+    """Key under which a command is held: one THRUST_CMD per thruster, else per message."""
+    if frame.name == "THRUST_CMD":
+        return ("THRUST_CMD", frame.signals["thruster_id"])
+    return frame.name
+
+
+@dataclass(frozen=True, slots=True)
+class TickResult:
+    """What the plant got for one tick."""
+
+    tick: int
+    t_us: int
+    acked: bool                       # TICK_ACK echoing t_us arrived in time
+    attempts: int                     # SYNC transmissions (1 = no retry)
+    fresh: Mapping                    # command frames answering this tick, by command_key
+    commands: Mapping                 # latest command held for each key (fresh or older)
+    ack: DecodedFrame | None
+
+
+class LockstepServer:
+    """Plant side of the handshake (the clock owner).
+
+    ``step(tick, t_us, sample_frames)`` runs one tick and returns a
+    ``TickResult``.  ``timeout_s`` bounds each wait for TICK_ACK; after
+    ``max_retries`` resends the tick is given up.  ``realtime_factor`` (None =
+    as fast as the flight software answers) turns on absolute deadlines.
+    """
+
+    def __init__(self, pipe: FramePipe, codec: CanCodec, *, tick_us: int,
+                 epoch_mjd_day: int = 0, epoch_tod_us: int = 0, run_id: int = 0,
+                 timeout_s: float = 0.05, max_retries: int = 5,
+                 realtime_factor: float | None = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep):
+        self.pipe, self.codec = pipe, codec
+        self.tick_us = int(tick_us)
+        self._config_raw = ({"tick_us": self.tick_us, "epoch_mjd_day": int(epoch_mjd_day)},
+                            {"epoch_tod_us": int(epoch_tod_us), "run_id": int(run_id)})
+        self.timeout_s = timeout_s
+        self.max_retries = max_retries
+        self.realtime_factor = realtime_factor
+        self._clock, self._sleep = clock, sleep
+        self._t0: float | None = None
+        self._k0 = 0
+        self._last_config_period: int | None = None
+        self._commands: dict = {}
+        self.stats = Counter()
+
+    # Wall-clock start of tick k in real-time mode (t0 + k*dt/factor).
+    def _tick_start(self, tick: int) -> float:
+        return self._t0 + (tick - self._k0) * (self.tick_us * 1e-6) / self.realtime_factor
+
+    def step(self, tick: int, t_us: int, sample_frames: Sequence[can.Message] = ()) -> TickResult:
+        codec, st = self.codec, self.stats
+        deadline = None
+        if self.realtime_factor:
+            if self._t0 is None:
+                self._t0, self._k0 = self._clock(), tick
+            start = self._tick_start(tick)
+            deadline = self._tick_start(tick + 1)
+            now = self._clock()
+            if now < start:
+                self._sleep(start - now)
+            elif now >= deadline:
+                st["overruns"] += 1  # the plant itself is a whole tick late
+        sync = codec.encode("SYNC", {"t_us": t_us, "tick_mod": tick % 65536})
+        burst = []
+        period = t_us // CONFIG_PERIOD_US
+        if period != self._last_config_period:
+            self._last_config_period = period
+            burst.append(codec.encode("BENCH_CONFIG", self._config_raw[0]))
+            burst.append(codec.encode("BENCH_EPOCH", self._config_raw[1]))
+        burst.extend(sample_frames)
+        end = codec.encode("TICK_END", {"tick_mod": tick % 65536, "n_frames": min(len(burst), 255),
+                                        "t_lo_us": t_us % (1 << 32)})
+        self.pipe.send([sync, *burst, end])
+        st["ticks"] += 1
+        st["sync_sent"] += 1
+        st["frames_sent"] += len(burst) + 2
+
+        fresh: dict = {}
+        ack = None
+        attempts = 1
+        while True:
+            ack = self._wait_ack(tick, t_us, fresh, deadline)
+            if ack is not None:
+                break
+            if attempts > self.max_retries or (deadline is not None and self._clock() >= deadline):
+                st["timeouts"] += 1
+                break
+            self.pipe.send([sync, end])  # same t_us: the fsw answers idempotently
+            attempts += 1
+            st["retries"] += 1
+            st["sync_sent"] += 1
+        self._commands.update(fresh)
+        if ack is not None:
+            st["acked"] += 1
+            n_cmds = ack.signals["n_cmds"]
+            if n_cmds != len(fresh):
+                st["ack_cmd_count_mismatch"] += 1
+        if deadline is not None:
+            now = self._clock()
+            if now < deadline:
+                self._sleep(deadline - now)
+        return TickResult(tick, t_us, ack is not None, attempts, MappingProxyType(fresh),
+                          MappingProxyType(dict(self._commands)), ack)
+
+    def _wait_ack(self, tick: int, t_us: int, fresh: dict, deadline: float | None):
+        codec, st = self.codec, self.stats
+        limit = self._clock() + self.timeout_s
+        if deadline is not None:
+            limit = min(limit, deadline)
+        tick_mod8 = tick % 256
+        while True:
+            remaining = limit - self._clock()
+            if remaining <= 0:
+                return None
+            msg = self.pipe.recv(remaining)
+            if msg is None:
+                return None
+            d = codec.decode(msg)
+            if d is None:
+                st["malformed"] += 1
+                continue
+            if d.name == "TICK_ACK":
+                if d.signals["t_us"] == t_us:
+                    return d
+                st["late_frames"] += 1  # an answer to an earlier tick (duplicate or slow)
+                st["stale_acks"] += 1
+            elif d.name in COMMAND_MESSAGES:
+                if d.signals["tick_mod"] == tick_mod8:
+                    key = command_key(d)
+                    if key in fresh:
+                        st["duplicate_commands"] += 1  # resent after a duplicate SYNC
+                    fresh[key] = d
+                    st["commands_received"] += 1
+                else:
+                    st["late_frames"] += 1
+            else:
+                st["other_frames"] += 1  # heartbeats, health: the bench logs them
+
+
+@dataclass(frozen=True, slots=True)
+class TickInput:
+    """One flight-software cycle's input: the SYNC and the frames since the last tick."""
+
+    tick_mod: int         # SYNC.tick_mod (tick mod 65536)
+    t_us: int             # SYNC.t_us
+    sync: DecodedFrame
+    frames: tuple[DecodedFrame, ...]   # in arrival order, SYNC/TICK_END excluded
+    expected_frames: int  # TICK_END.n_frames (frames the plant sent for this tick)
+
+
+OnTick = Callable[[TickInput], Sequence[can.Message]]
+
+
+class LockstepClient:
+    """Flight-software side of the handshake.
+
+    ``poll(timeout_s)`` reads frames (bounded: at most ``max_frames``), and
+    when a tick's TICK_END arrives calls ``on_tick(TickInput)`` once, sends
+    the returned command frames and TICK_ACK (``status()`` gives fsw_mode and
+    degraded).  A repeated SYNC for an answered tick resends the stored answer
+    without calling ``on_tick`` again.  Returns the number of ticks answered.
+    """
+
+    def __init__(self, pipe: FramePipe, codec: CanCodec, on_tick: OnTick,
+                 status: Callable[[], tuple[int, int]] = lambda: (0, 0)):
+        self.pipe, self.codec = pipe, codec
+        self.on_tick, self.status = on_tick, status
+        self._open: DecodedFrame | None = None        # SYNC of the tick being received
+        self._frames: list[DecodedFrame] = []
+        self._answered_t_us: int | None = None
+        self._answer: list[can.Message] = []
+        self.stats = Counter()
+
+    def poll(self, timeout_s: float = 0.0, max_frames: int = 1000) -> int:
+        answered = 0
+        wait = timeout_s
+        for _ in range(max_frames):
+            msg = self.pipe.recv(wait)
+            if msg is None:
+                break
+            wait = 0.0 if answered else timeout_s
+            answered += self._handle(msg)
+            if answered:
+                wait = 0.0
+        return answered
+
+    def _handle(self, msg: can.Message) -> int:
+        st = self.stats
+        d = self.codec.decode(msg)
+        if d is None:
+            st["malformed"] += 1
+            return 0
+        if d.name == "SYNC":
+            t_us = d.signals["t_us"]
+            if t_us == self._answered_t_us:
+                st["duplicate_syncs"] += 1
+                self.pipe.send(self._answer)
+                st["answers_resent"] += 1
+                return 0
+            if self._open is not None:
+                if self._open.signals["t_us"] == t_us:
+                    st["duplicate_syncs_open"] += 1
+                    return 0
+                st["missed_ticks"] += 1   # the plant gave up on the open tick
+            self._open = d
+            return 0
+        if d.name == "TICK_END":
+            sync = self._open
+            if sync is None or sync.signals["tick_mod"] != d.signals["tick_mod"] \
+                    or sync.signals["t_us"] % (1 << 32) != d.signals["t_lo_us"]:
+                st["orphan_tick_ends"] += 1  # its SYNC was lost or already answered
+                return 0
+            frames, self._frames, self._open = tuple(self._frames), [], None
+            if len(frames) != d.signals["n_frames"]:
+                st["sample_frames_lost"] += abs(d.signals["n_frames"] - len(frames))
+            cmds = list(self.on_tick(TickInput(sync.signals["tick_mod"], sync.signals["t_us"],
+                                               sync, frames, d.signals["n_frames"])))
+            mode, degraded = self.status()
+            ack = self.codec.encode("TICK_ACK", {"t_us": sync.signals["t_us"], "fsw_mode": mode,
+                                                 "degraded": degraded, "n_cmds": len(cmds)})
+            self._answer = cmds + [ack]
+            self._answered_t_us = sync.signals["t_us"]
+            self.pipe.send(self._answer)
+            st["ticks"] += 1
+            st["commands_sent"] += len(cmds)
+            return 1
+        # Samples of a tick whose SYNC was lost still belong to the next cycle.
+        self._frames.append(d)
+        st["frames"] += 1
+        return 0
+
+
+class LossyBus(can.BusABC):
+    """Test wrapper dropping a fraction of the frames of given ids, seeded.
+
+    Drops on send (``drop_on='send'``) or on receive; ``stats['dropped']``
+    counts drops, and ``stats[name-or-id]`` by arbitration id.  Forwards
+    ``send_batch`` frame by frame through the drop decision.
+    """
+
+    def __init__(self, inner: can.BusABC, drop_ids: Iterable[int], fraction: float,
+                 rng: np.random.Generator, drop_on: str = "send"):
+        self.inner = inner
+        self.drop_ids = frozenset(drop_ids)
+        self.fraction = float(fraction)
+        self.rng = rng
+        self.drop_on = drop_on
+        self.stats = Counter()
+        self._inner_batch = getattr(inner, "send_batch", None)
+        super().__init__(channel=getattr(inner, "channel_info", "lossy"))
+
+    def _drop(self, msg: can.Message) -> bool:
+        if msg.arbitration_id in self.drop_ids and self.rng.random() < self.fraction:
+            self.stats["dropped"] += 1
+            self.stats[msg.arbitration_id] += 1
+            return True
+        return False
+
+    def send(self, msg: can.Message, timeout=None) -> None:
+        if self.drop_on == "send" and self._drop(msg):
+            return
+        self.inner.send(msg, timeout)
+
+    def send_batch(self, msgs: Sequence[can.Message]) -> None:
+        keep = [m for m in msgs if not (self.drop_on == "send" and self._drop(m))]
+        if not keep:
+            return
+        if self._inner_batch is not None:
+            self._inner_batch(keep)
+        else:
+            for m in keep:
+                self.inner.send(m)
+
+    def _recv_internal(self, timeout):
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            msg = self.inner.recv(remaining)
+            if msg is None:
+                return None, False
+            if self.drop_on == "recv" and self._drop(msg):
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None, False
+                continue
+            return msg, False
+
+    def shutdown(self) -> None:
+        super().shutdown()

@@ -1,0 +1,389 @@
+"""CAN transports: opening a python-can bus from a configuration string, and the frame pipe.
+
+It owns the mapping from a transport spec ("virtual:NAME", "remote:HOST:PORT",
+"socketcan:vcan0", "udp_multicast:GROUP", "pcan:PCAN_USBBUS1", or a python-can
+config dict) to a ``can.BusABC``; the python-can-remote server lifecycle
+(``RemoteServer``, a subprocess on 127.0.0.1 serving a ``virtual`` bus); the
+choice of the best transport on this machine; and ``FramePipe``, the one way
+the lockstep ends send and receive frames: batched writes where the bus allows
+it, optional CAN FD packing, and dropping of the node's own echoed frames.
+
+Measured python-can-remote behaviour (see tests/integration/test_bus_remote.py):
+frames arrive in send order and none are lost over loopback; a client does not
+receive its own frames (the server gives each client its own ``virtual`` bus
+with ``receive_own_messages=False``).  Echo filtering in ``FramePipe`` is kept
+for transports that do echo (``udp_multicast``).
+"""
+from __future__ import annotations
+
+import collections
+import os
+import select
+import socket
+import subprocess
+import sys
+import time
+from typing import Iterable, Mapping, Sequence
+
+import can
+
+from protocols.can_codec import FD_PACK_ID, fd_pack, fd_unpack
+
+DEFAULT_VIRTUAL_CHANNEL = "cubesat"
+DEFAULT_REMOTE_HOST = "127.0.0.1"
+DEFAULT_REMOTE_PORT = 54701  # python-can-remote's default
+
+
+# --------------------------------------------------------------- remote bus
+def _ws_frame(payload: bytes, mask: bool = True, opcode: int = 0x2) -> bytes:
+    # RFC 6455 section 5.2 frame with FIN set (0x2 binary, 0xA pong); payloads
+    # here are < 126 bytes (one CAN or CAN FD frame in python-can-remote's
+    # binary encoding: type byte, >dIBB header, data).
+    n = len(payload)
+    if n > 125:
+        raise ValueError("websocket payload too long for a one-byte length")
+    if not mask:
+        return bytes((0x80 | opcode, n)) + payload
+    key = os.urandom(4)
+    stream = int.from_bytes((key * ((n + 3) // 4))[:n], "big")
+    return bytes((0x80 | opcode, 0x80 | n)) + key + (int.from_bytes(payload, "big") ^ stream).to_bytes(n, "big")
+
+
+class FastRemoteBus(can.BusABC):
+    """python-can-remote client with batched writes and buffered reads.
+
+    Same server and wire protocol as ``can_remote.RemoteBus`` (which opens the
+    connection and does the bus request), but: ``send_batch`` writes a whole
+    tick's frames with one ``sendall`` instead of one per frame; reads take
+    everything the socket holds in one ``recv`` and parse websocket frames
+    from a buffer (one syscall per burst instead of three per frame);
+    Nagle's algorithm is off so a short batch is never held back.
+    """
+
+    def __init__(self, channel: str, **config):
+        from can_remote.client import RemoteBus
+        from can_remote.protocol import BINARY_MSG_STRUCT, BINARY_MESSAGE_TYPE
+
+        self._inner = RemoteBus(channel, **config)
+        self._sock = self._inner.socket
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._ws = self._inner.remote_protocol._ws
+        self._struct = BINARY_MSG_STRUCT
+        self._type = BINARY_MESSAGE_TYPE
+        self._buf = bytearray()
+        self.channel_info = self._inner.channel_info
+        super().__init__(channel)
+
+    def fileno(self):
+        return self._sock.fileno()
+
+    def _encode(self, msg: can.Message) -> bytes:
+        from can_remote.protocol import IS_EXTENDED_ID, IS_FD, IS_BRS, IS_REMOTE_FRAME
+        flags = ((IS_EXTENDED_ID if msg.is_extended_id else 0) | (IS_FD if msg.is_fd else 0)
+                 | (IS_BRS if msg.bitrate_switch else 0) | (IS_REMOTE_FRAME if msg.is_remote_frame else 0))
+        head = self._struct.pack(msg.timestamp or 0.0, msg.arbitration_id, len(msg.data), flags)
+        return _ws_frame(bytes((self._type,)) + head + bytes(msg.data), mask=True)
+
+    def send(self, msg: can.Message, timeout=None) -> None:
+        self.send_batch((msg,))
+
+    def send_batch(self, msgs: Sequence[can.Message]) -> None:
+        blob = b"".join(self._encode(m) for m in msgs)
+        ws = self._ws
+        with ws._send_lock:
+            if ws.closed:
+                raise can.CanOperationError("python-can-remote connection is closed")
+            self._sock.sendall(blob)
+
+    def _parse_one(self) -> can.Message | None:
+        from can_remote.protocol import IS_EXTENDED_ID, IS_FD, IS_BRS, IS_REMOTE_FRAME, RemoteError
+        buf = self._buf
+        while len(buf) >= 2:
+            opcode, n = buf[0] & 0x0F, buf[1] & 0x7F
+            hdr = 2
+            if n == 126:
+                if len(buf) < 4:
+                    return None
+                n, hdr = int.from_bytes(buf[2:4], "big"), 4
+            elif n == 127:
+                if len(buf) < 10:
+                    return None
+                n, hdr = int.from_bytes(buf[2:10], "big"), 10
+            if buf[1] & 0x80:
+                hdr += 4  # the server does not mask; tolerate it anyway below
+            if len(buf) < hdr + n:
+                return None
+            payload = bytes(buf[hdr:hdr + n])
+            if buf[1] & 0x80:
+                key = buf[hdr - 4:hdr]
+                payload = bytes(b ^ key[i % 4] for i, b in enumerate(payload))
+            del buf[:hdr + n]
+            if opcode == 0x2 and payload and payload[0] == self._type:
+                ts, arb, dlc, flags = self._struct.unpack_from(payload, 1)
+                return can.Message(timestamp=ts, arbitration_id=arb, dlc=dlc,
+                                   is_extended_id=bool(flags & IS_EXTENDED_ID),
+                                   is_remote_frame=bool(flags & IS_REMOTE_FRAME),
+                                   is_fd=bool(flags & IS_FD), bitrate_switch=bool(flags & IS_BRS),
+                                   data=payload[15:], is_rx=True)
+            if opcode == 0x1:
+                import json
+                event = json.loads(payload.decode("utf-8"))
+                if isinstance(event, dict) and event.get("type") == "error":
+                    raise RemoteError(event.get("payload"))
+            elif opcode == 0x9:  # ping
+                with self._ws._send_lock:
+                    self._sock.sendall(_ws_frame(payload, True, opcode=0xA))
+            elif opcode == 0x8:
+                raise can.CanOperationError("python-can-remote server closed the connection")
+        return None
+
+    def _recv_internal(self, timeout):
+        msg = self._parse_one()
+        if msg is not None:
+            return msg, False
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            ready, _, _ = select.select([self._sock], [], [], remaining)
+            if not ready:
+                return None, False
+            chunk = self._sock.recv(65536)
+            if not chunk:
+                raise can.CanOperationError("python-can-remote connection lost")
+            self._buf += chunk
+            msg = self._parse_one()
+            if msg is not None:
+                return msg, False
+            if deadline is not None and time.monotonic() >= deadline:
+                return None, False
+
+    def shutdown(self) -> None:
+        if self._is_shutdown:
+            return
+        try:
+            self._inner.shutdown()
+        except Exception:
+            pass
+        finally:
+            super().shutdown()
+
+
+# --------------------------------------------------------------- open a bus
+def parse_spec(spec: str | Mapping) -> dict:
+    """Turn a transport spec into python-can ``Bus`` keyword arguments."""
+    if isinstance(spec, Mapping):
+        cfg = dict(spec)
+        if "spec" in cfg:
+            base = parse_spec(cfg.pop("spec"))
+            base.update(cfg)
+            return base
+        if "bustype" in cfg and "interface" not in cfg:
+            cfg["interface"] = cfg.pop("bustype")
+        if "interface" not in cfg:
+            raise ValueError(f"transport config needs an 'interface': {spec!r}")
+        return cfg
+    text = str(spec).strip()
+    iface, _, rest = text.partition(":")
+    iface = iface.strip().lower()
+    if iface == "virtual":
+        return {"interface": "virtual", "channel": rest or DEFAULT_VIRTUAL_CHANNEL}
+    if iface == "remote":
+        if "://" in rest:
+            url = rest
+        else:
+            host, _, port = rest.rpartition(":")
+            if not port.isdigit():  # "remote:HOST" or "remote:"
+                host, port = rest, ""
+            url = f"ws://{host or DEFAULT_REMOTE_HOST}:{int(port or DEFAULT_REMOTE_PORT)}/"
+        return {"interface": "remote", "channel": url}
+    if not rest:
+        raise ValueError(f"transport spec {spec!r} needs a channel: 'interface:channel'")
+    return {"interface": iface, "channel": rest}
+
+
+def open_bus(spec: str | Mapping, **kw) -> can.BusABC:
+    """Open a python-can bus from configuration only.
+
+    ``kw`` are passed to the python-can interface (e.g. ``fd=True``,
+    ``bitrate=1_000_000``, ``receive_own_messages``).  ``remote`` specs use
+    ``FastRemoteBus`` (python-can-remote with batched writes).
+    """
+    cfg = parse_spec(spec)
+    cfg.update(kw)
+    iface = cfg.pop("interface")
+    channel = cfg.pop("channel", None)
+    if iface == "remote":
+        return FastRemoteBus(channel, **cfg)
+    return can.Bus(interface=iface, channel=channel, **cfg)
+
+
+def vcan_available(name: str = "vcan0") -> bool:
+    """True if a SocketCAN interface ``name`` can be opened on this kernel."""
+    af_can = getattr(socket, "AF_CAN", None)
+    if af_can is None or not sys.platform.startswith("linux"):
+        return False
+    if not os.path.exists(f"/sys/class/net/{name}"):
+        return False
+    try:
+        s = socket.socket(af_can, socket.SOCK_RAW, socket.CAN_RAW)
+    except OSError:
+        return False
+    try:
+        s.bind((name,))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+def best_transport(vcan: str = "vcan0") -> tuple[str, str]:
+    """(spec, reason): socketcan on ``vcan`` when present, else python-can-remote."""
+    if vcan_available(vcan):
+        return f"socketcan:{vcan}", f"SocketCAN interface {vcan} is up, so frames go through the kernel CAN stack."
+    if getattr(socket, "AF_CAN", None) is None:
+        why = "this Python/kernel has no SocketCAN (socket.AF_CAN is missing)"
+    else:
+        why = f"SocketCAN exists but {vcan} is absent (create it with `make vcan`)"
+    return (f"remote:{DEFAULT_REMOTE_HOST}:{DEFAULT_REMOTE_PORT}",
+            f"{why.capitalize()}, so the bench serves a virtual bus to both processes "
+            f"with python-can-remote on {DEFAULT_REMOTE_HOST} (loopback TCP, ordered and lossless).")
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class RemoteServer:
+    """python-can-remote server subprocess on 127.0.0.1 serving a virtual bus.
+
+    Use as a context manager; ``spec`` is the transport spec clients open.
+    Start waits until the port accepts connections; exit always stops the
+    process (terminate, then kill after ``stop_timeout_s``).
+    """
+
+    def __init__(self, port: int | None = None, channel: str = DEFAULT_VIRTUAL_CHANNEL,
+                 start_timeout_s: float = 10.0, stop_timeout_s: float = 3.0,
+                 fd: bool = False):
+        self.host = "127.0.0.1"
+        self.port = port
+        self.channel = channel
+        self.start_timeout_s = start_timeout_s
+        self.stop_timeout_s = stop_timeout_s
+        self.fd = fd
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def spec(self) -> str:
+        return f"remote:{self.host}:{self.port}"
+
+    def start(self) -> "RemoteServer":
+        if self.port is None:
+            self.port = free_tcp_port(self.host)
+        cmd = [sys.executable, "-m", "can_remote", "-i", "virtual", "-c", self.channel,
+               "-H", self.host, "-p", str(self.port), "-v"]
+        if self.fd:
+            cmd.append("--fd")
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + self.start_timeout_s
+        while True:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"python-can-remote server exited with {self.proc.returncode}")
+            try:
+                with socket.create_connection((self.host, self.port), timeout=0.2):
+                    return self
+            except OSError:
+                if time.monotonic() > deadline:
+                    self.stop()
+                    raise TimeoutError(f"python-can-remote server not listening on {self.port}")
+                time.sleep(0.05)
+
+    def stop(self) -> None:
+        proc, self.proc = self.proc, None
+        if proc is None or proc.poll() is not None:
+            return
+        proc.terminate()
+        try:
+            proc.wait(self.stop_timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(self.stop_timeout_s)
+
+    def __enter__(self) -> "RemoteServer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def open_pipe(spec: str | Mapping, ignore_ids: Iterable[int] = (), **kw) -> "FramePipe":
+    """Open a bus by configuration and wrap it in a ``FramePipe``.
+
+    A dict spec may carry ``"fd_pack": true`` to select the CAN FD packing
+    mode (SocketCAN buses are then opened with ``fd=True``); everything else
+    goes to ``open_bus``.
+    """
+    cfg = dict(spec) if isinstance(spec, Mapping) else {"spec": spec}
+    fd = bool(cfg.pop("fd_pack", False))
+    if fd and parse_spec(cfg).get("interface") == "socketcan":
+        cfg.setdefault("fd", True)
+    return FramePipe(open_bus(cfg, **kw), ignore_ids, fd_pack=fd)
+
+
+# --------------------------------------------------------------- frame pipe
+class FramePipe:
+    """Send and receive frames on a bus: batching, FD packing, own-echo filter.
+
+    ``ignore_ids`` are arbitration ids this node transmits (for example
+    ``codec.ids_sent_by("PLANT")``); received frames with those ids are the
+    node's own echo on transports that reflect it and are dropped (counted in
+    ``stats['own_echo']``).  With ``fd_pack=True`` a batch goes out as CAN FD
+    frames packing up to six classic frames each; packed frames are unpacked on
+    receive whatever the local setting, so the two ends may differ.
+    """
+
+    def __init__(self, bus: can.BusABC, ignore_ids: Iterable[int] = (), fd_pack: bool = False):
+        self.bus = bus
+        self.ignore_ids = frozenset(ignore_ids)
+        self.fd_pack = fd_pack
+        self._pending: collections.deque[can.Message] = collections.deque()
+        self._batch = getattr(bus, "send_batch", None)
+        self.stats = collections.Counter()
+
+    def send(self, frames: Sequence[can.Message]) -> None:
+        if not frames:
+            return
+        out = fd_pack(frames) if self.fd_pack else frames
+        if self._batch is not None:
+            self._batch(out)
+        else:
+            for f in out:
+                self.bus.send(f)
+        self.stats["sent"] += len(frames)
+        self.stats["bus_writes"] += len(out)
+
+    def recv(self, timeout: float | None = 0.0) -> can.Message | None:
+        """Next received frame, or None when none arrives within ``timeout`` s."""
+        if self._pending:
+            self.stats["received"] += 1
+            return self._pending.popleft()
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            msg = self.bus.recv(remaining)
+            if msg is None:
+                return None
+            frames = fd_unpack(msg) if msg.arbitration_id == FD_PACK_ID else (msg,)
+            for f in frames:
+                if f.arbitration_id in self.ignore_ids:
+                    self.stats["own_echo"] += 1
+                    continue
+                self._pending.append(f)
+            if self._pending:
+                self.stats["received"] += 1
+                return self._pending.popleft()
+            if deadline is not None and time.monotonic() >= deadline:
+                return None

@@ -1,0 +1,92 @@
+"""GPS receiver emulator (CAN messages GPS_TIME, GPS_POS_XY, GPS_POS_Z_VX, GPS_VEL_YZ).
+
+Reports the ECEF (ITRF) position and velocity of the measured instant with per-axis
+white noise, an optional first-order Gauss-Markov correlated error per axis (the slowly
+wandering error of a navigation solution) and constant biases; the GPS week and time of
+week come from the plant's time scale (`plant.environment.time.gps_week_tow`, leap
+seconds applied). Fix status: 3D once the time to first fix has elapsed and outside
+outage windows, otherwise no fix, invalid and zero position/velocity. One sample is four
+frames, GPS_TIME first. Error channels (for a bias_step fault): x, y, z in m, then
+vx, vy, vz in m/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.environment.time import gps_week_tow
+from plant.truth import TruthSample
+
+from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
+from .errors import ChannelErrorSpec, CountField, make_error_spec, make_error_state, measure, to_counts
+
+POS_FIELD = CountField(lsb=0.01, bits=32, signed=True)    # GPS x, y, z: i32, factor 0.01 m
+VEL_FIELD = CountField(lsb=0.001, bits=32, signed=True)   # GPS vx, vy, vz: i32, factor 0.001 m/s
+
+FIX_NONE, FIX_2D, FIX_3D = 0, 1, 2
+MS_PER_WEEK = 604_800_000
+
+_PARAMS = ("pos_noise_m", "vel_noise_mps", "pos_bias_m", "vel_bias_mps", "pos_gm_sigma_m", "pos_gm_tau_s",
+           "vel_gm_sigma_mps", "vel_gm_tau_s", "ttff_s")
+
+
+@dataclass(frozen=True)
+class GpsSpec:
+    name: str
+    timing: SensorTiming
+    availability: Availability
+    errors: ChannelErrorSpec   # 6 channels: ECEF x, y, z (m), vx, vy, vz (m/s)
+    ttff_us: int               # sim time of the first fix (time to first fix after start)
+
+
+class GpsReceiver(Sensor):
+    device_class = "gps"
+
+    def __init__(self, spec: GpsSpec, run_seed: int):
+        super().__init__(spec, run_seed)
+        self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
+
+    @classmethod
+    def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> GpsReceiver:
+        check_params(cls.device_class, params, _PARAMS)
+        timing, availability = common_from_params(params, tick_us)
+
+        def pair(key_pos, key_vel, default):
+            pos = np.broadcast_to(np.asarray(params.get(key_pos, default), dtype=float), (3,))
+            vel = np.broadcast_to(np.asarray(params.get(key_vel, default), dtype=float), (3,))
+            return np.concatenate([pos, vel])
+
+        errors = make_error_spec(
+            6, timing.dt_s,
+            bias=pair("pos_bias_m", "vel_bias_mps", 0.0),
+            noise_sigma=pair("pos_noise_m", "vel_noise_mps", 0.0),
+            gm_sigma=pair("pos_gm_sigma_m", "vel_gm_sigma_mps", 0.0),
+            gm_tau_s=pair("pos_gm_tau_s", "vel_gm_tau_s", np.inf))
+        spec = GpsSpec(name, timing, availability, errors, int(round(float(params.get("ttff_s", 0.0)) * 1e6)))
+        return cls(spec, run_seed)
+
+    def _error_states(self) -> dict:
+        return {"pv": self.err}
+
+    def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
+        pv = measure(self.spec.errors, self.err, np.concatenate([truth.r_ecef_m, truth.v_ecef_mps]))
+        week, tow_s = gps_week_tow(truth.jd_utc)
+        tow_ms = int(round(tow_s * 1000.0))
+        if tow_ms >= MS_PER_WEEK:  # rounding up into the next week
+            week, tow_ms = week + 1, tow_ms - MS_PER_WEEK
+        fix = FIX_3D if available and truth.t_us >= self.spec.ttff_us else FIX_NONE
+        if fix == FIX_NONE:
+            x = y = z = vx = vy = vz = 0
+        else:
+            (x, y, z), _ = to_counts(pv[:3], POS_FIELD)
+            (vx, vy, vz), _ = to_counts(pv[3:], VEL_FIELD)
+        valid = int(fix != FIX_NONE)
+        return [
+            ("GPS_TIME", {"week": week & 0xFFFF, "tow_ms": tow_ms,
+                          "valid": valid, "fix": fix, **trailer}),
+            ("GPS_POS_XY", {"x": x, "y": y}),
+            ("GPS_POS_Z_VX", {"z": z, "vx": vx}),
+            ("GPS_VEL_YZ", {"vy": vy, "vz": vz}),
+        ]
