@@ -1,11 +1,12 @@
 """Speed figures of the wire contract: CAN frame throughput and lockstep tick rate per transport.
 
 ``run()`` returns flat figures (unit in the name) for ``make bench-perf``:
-frames/s one way between two processes over python-can-remote (and SocketCAN
-vcan0 when present), between two threads on python-can's in-process virtual
-bus, lockstep ticks/s with the default traffic (two processes over
-python-can-remote, classic and CAN FD packed; two threads over virtual), and
-the worst-case bus load of the default traffic.
+frames/s one way between two processes over python-can-remote's server
+("remote"), over protocols.can_hub ("hub", same client protocol) and over
+SocketCAN vcan0 when present, and between two threads on python-can's
+in-process virtual bus; lockstep ticks/s with the default traffic (two
+processes, classic and CAN FD packed, with the relay's and the fsw's CPU per
+tick; two threads over virtual); the worst-case bus load of the default traffic.
 """
 from __future__ import annotations
 
@@ -37,7 +38,19 @@ def _peer(args, tmp):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _two_process(spec: str, first: list, second: list, tmp: Path, timeout_s: float = 180.0):
+def _cpu_s(pid: int | None) -> float:
+    """User + system CPU seconds of a process (Linux /proc; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, TypeError):
+        return float("nan")
+
+
+def _two_process(spec: str, first: list, second: list, tmp: Path, timeout_s: float = 180.0,
+                 watch_pid: int | None = None, cpu: dict | None = None):
+    """Run peer ``first`` (waits for the other), then ``second``; optionally record
+    CPU seconds used meanwhile by ``first`` and by process ``watch_pid``."""
     ready = tmp / "ready"
     if ready.exists():
         ready.unlink()
@@ -49,9 +62,16 @@ def _two_process(spec: str, first: list, second: list, tmp: Path, timeout_s: flo
             if a.poll() is not None or time.monotonic() > t_end:
                 raise RuntimeError("peer did not start")
             time.sleep(0.05)
+        c0 = (_cpu_s(a.pid), _cpu_s(watch_pid))
         b = _peer([*second, "--spec", spec, "--out", str(tmp / "b.json")], tmp)
+        c1 = c0
+        while b.poll() is None:  # sample until the second peer ends
+            c1 = (_cpu_s(a.pid), _cpu_s(watch_pid))
+            time.sleep(0.02)
         b.wait(timeout_s)
         a.wait(timeout_s)
+        if cpu is not None:
+            cpu["first_s"], cpu["watched_s"] = c1[0] - c0[0], c1[1] - c0[1]
         return json.loads((tmp / "a.json").read_text()), json.loads((tmp / "b.json").read_text())
     finally:
         for p in (a, b):
@@ -65,10 +85,11 @@ def _fps(spec, tmp):
     return rx["frames_per_s"] if rx["in_order"] and rx["frames"] == N_FRAMES else float("nan")
 
 
-def _tps(spec, tmp, fd=False):
+def _tps(spec, tmp, fd=False, server_pid=None, cpu=None):
     extra = ["--fd-pack"] if fd else []
     _, plant = _two_process(spec, ["fsw", "--ticks", str(N_TICKS), *extra],
-                            ["plant", "--ticks", str(N_TICKS), *extra], tmp)
+                            ["plant", "--ticks", str(N_TICKS), *extra], tmp,
+                            watch_pid=server_pid, cpu=cpu)
     return plant["ticks_per_s"] if plant["acked"] == N_TICKS else float("nan")
 
 
@@ -86,10 +107,17 @@ def run() -> dict:
     res = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        with RemoteServer(fd=True) as srv:
-            res["can_fps_remote"] = _fps(srv.spec, tmp)
-            res["lockstep_tps_remote"] = _tps(srv.spec, tmp)
-            res["lockstep_tps_remote_fd"] = _tps(srv.spec, tmp, fd=True)
+        # python-can-remote's own server ("remote") and protocols.can_hub ("hub").
+        for name, impl in (("remote", "can_remote"), ("hub", "hub")):
+            with RemoteServer(impl=impl) as srv:
+                res[f"can_fps_{name}"] = _fps(srv.spec, tmp)
+                # Where the time goes: CPU per tick of the relay server and of the
+                # fsw process (the plant's share is the rest of the wall time).
+                for key, fd in ((name, False), (f"{name}_fd", True)):
+                    cpu = {}
+                    res[f"lockstep_tps_{key}"] = _tps(srv.spec, tmp, fd=fd, server_pid=srv.proc.pid, cpu=cpu)
+                    res[f"lockstep_{key}_server_cpu_us_per_tick"] = 1e6 * cpu["watched_s"] / N_TICKS
+                    res[f"lockstep_{key}_fsw_cpu_us_per_tick"] = 1e6 * cpu["first_s"] / N_TICKS
         if vcan_available("vcan0"):
             res["can_fps_socketcan"] = _fps("socketcan:vcan0", tmp)
             res["lockstep_tps_socketcan"] = _tps("socketcan:vcan0", tmp)

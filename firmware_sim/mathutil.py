@@ -139,18 +139,37 @@ def unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
+@njit(cache=True)
+def ntw_dcm_kernel(r, v):
+    t = v / np.sqrt(v @ v)
+    h = np.cross(r, v)
+    w = h / np.sqrt(h @ h)
+    n = np.cross(t, w)
+    c = np.empty((3, 3))
+    c[:, 0] = n
+    c[:, 1] = t
+    c[:, 2] = w
+    return c
+
+
+@njit(cache=True)
+def lvlh_dcm_kernel(r, v):
+    rh = r / np.sqrt(r @ r)
+    h = np.cross(r, v)
+    hh = h / np.sqrt(h @ h)
+    c = np.empty((3, 3))
+    c[:, 0] = rh
+    c[:, 1] = np.cross(hh, rh)
+    c[:, 2] = hh
+    return c
+
+
 def ntw_to_eci(r_eci_m, v_eci_mps):
     """NTW → ECI matrix with columns [N̂ T̂ Ŵ]; T̂ = v/|v|, Ŵ = r×v/|r×v|,
     N̂ = T̂ × Ŵ (Vallado's right-handed NTW; seed extract-000 §2.1 on the sign)."""
-    t = unit(v_eci_mps)
-    w = unit(np.cross(r_eci_m, v_eci_mps))
-    n = np.cross(t, w)
-    return np.column_stack((n, t, w))
+    return ntw_dcm_kernel(np.asarray(r_eci_m, float), np.asarray(v_eci_mps, float))
 
 
 def lvlh_to_eci(r_eci_m, v_eci_mps):
     """RSW/LVLH → ECI matrix with columns [r̂ θ̂ ĥ] (seed thesis 001, Eq. 2.9)."""
-    r = unit(r_eci_m)
-    h = unit(np.cross(r_eci_m, v_eci_mps))
-    th = np.cross(h, r)
-    return np.column_stack((r, th, h))
+    return lvlh_dcm_kernel(np.asarray(r_eci_m, float), np.asarray(v_eci_mps, float))

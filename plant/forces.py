@@ -26,7 +26,9 @@ import math
 import numba
 import numpy as np
 
-from plant.environment import gravity, plates as plate_models
+from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
+from plant.environment import frames, geomagnetic, gravity, sun
+from plant.environment import plates as plate_models
 
 # ---- parameter block layout (indices into P) ------------------------------------
 N_USERDATA = 0       # total length of the block (read by the callback)
@@ -70,9 +72,79 @@ MAGIC_VALUE = 7.2973525693e-3
 REF_R = 84            # 84..86 floating origin at T0: position (GCRF, m)
 REF_V = 87            # 87..89 its velocity (m/s)
 REF_A = 90            # 90..92 its constant acceleration over the tick (m/s^2)
-PARAM_HEADER = 96
-PLATE_STRIDE = 14    # area, n(3), cp(3) from the body origin, two_sided, accommodation, Tw,
-                     # absorbed, specular, diffuse, specular_aero
+# -- the tick's environment refresh (plant.forces.env_update): configuration and caches
+ALT_MODE = 96         # 0 geodetic altitude, 1 spherical |r| - R_eq(WGS-84)
+ECLIPSE = 97          # 0 none, 1 conical, 2 cylindrical
+POLE_ECI = 98         # 1: zonal terms about GCRF z (seed theses), 0: about the CIP
+FIDELITY = 99         # 0 6dof, 1 orbit
+T_US = 100            # sim time now, integer microseconds held in a float64 (exact to 2^53)
+TICK_US = 101
+SUBSTEPS = 102
+TAI1 = 103            # scenario epoch, two-part JD(TAI)
+TAI2 = 104
+DAY_T0_US = 105       # [DAY_T0_US, DAY_T1_US): sim times of the cached UTC day
+DAY_T1_US = 106
+DAT_S = 107           # TAI - UTC (s) on that day
+TT_UTC_D = 108        # TT - UTC (days) on that day, as GcrfItrfCache holds it
+FRAMES_CADENCE = 109  # precession-nutation grid spacing (s)
+NODE = 110            # grid index of C_LO (NaN: none yet)
+C_LO = 111            # 111..119 C (GCRF -> CIRS) at the lower grid node
+C_HI = 120            # 120..128 at the upper node
+JD_U1 = 129           # two-part JD(UTC) now
+JD_U2 = 130
+JD_UTC = 131          # its single-float sum
+R_FI = 132            # 132..140 GCRF -> ITRF now
+RDOT_FI = 141         # 141..149 its time derivative
+R_ECI = 150           # 150..152 CoM position now (GCRF, m)
+V_ECI = 153           # 153..155 CoM velocity now
+R_ECEF = 156          # 156..158
+V_ECEF = 159          # 159..161 relative to the rotating Earth
+LLH = 162             # 162..164 WGS-84 lat, lon (rad), h (m)
+ALT = 165             # altitude fed to the 1-D models / MSIS (m)
+B_ECI_NT = 166        # 166..168 truth field at its last refresh, GCRF (nT)
+NEXT_DENSITY_US = 169
+NEXT_FIELD_US = 170
+FIELD_CADENCE_US = 171
+YEAR = 172            # calendar year cached for the WMM decimal year
+YEAR_J0 = 173         # JD(UTC) of its 1 January 0h
+YEAR_DAYS = 174       # days in that year
+WMM_EPOCH = 175       # decimal year of the coefficients' epoch
+WMM_RREF = 176        # reference radius (m)
+R_ORIGIN = 177        # 177..179 6dof: GCRF position of MuJoCo's floating origin (body origin at T0)
+V_ORIGIN = 180        # 180..182 its velocity
+X_ORBIT = 183         # 183..188 orbit fidelity: CoM state [r, v] (GCRF)
+R_IB = 189            # 189..197 orbit fidelity: body -> GCRF attitude held over the tick
+PERR = 198            # 198..206 pointing error (body -> commanded body), row-major
+PERR_ON = 207
+WHEEL_TORQUE = 208    # 208..213 motor torque delivered over the tick (N m)
+WHEEL_TMAX = 214      # 214..219 per wheel: maximum torque (N m)
+WHEEL_RES = 220       # 220..225 torque resolution (N m), 0 none
+WHEEL_WMAX = 226      # 226..231 speed limit (rad/s)
+DIPOLE_MAX = 232      # 232..234 magnetorquer clamp (A m^2), 0 = none fitted
+WHEEL_GAIN = 235      # speed-mode proportional gain (N m s)
+DAY_JD1 = 236         # JD(UTC) of the cached day's midnight
+DAY_LEN_S = 237       # its length in SI seconds (86401 on a leap-second day)
+NODE_WANT = 238       # grid node env_update asked for (with NEED_NODE)
+WMM_FROM = 239        # validity of the field model, decimal years [from, to)
+WMM_TO = 240
+SCRATCH = 256         # 256..383 work space of the kernels (no heap allocation per stage)
+PARAM_HEADER = 384
+PLATE_STRIDE = 17    # area, n(3), cp(3) from the body origin, two_sided, accommodation, Tw,
+                     # absorbed, specular, diffuse, specular_aero, cp(3) from the CoM
+
+# scratch slots: each caller level has its own, so nested kernels never overwrite
+_S_G = SCRATCH             # gravity_eci output inside wrench_com (3)
+_S_AF = SCRATCH + 3        # zonal / SH acceleration (3)
+_S_FK = SCRATCH + 6        # one plate's force (3)
+_S_STAGE = SCRATCH + 16    # wrench_6dof_stage: R(9) rc(3) vc(3) F(3) T(3) fng(3)
+_S_ORBIT = SCRATCH + 48    # orbit_rk4_step: k(24) xs(6) F(3) T(3) fng(3) w0(3)
+_S_ENV = SCRATCH + 96      # env_update / truth: g(3) sun(3) b_ecef(3) R(9) f(3) t(3) fng(3) w(3)
+
+# flags returned by env_update: what the plant must refresh in Python before going on
+NEED_DAY = 1          # a new UTC day (TAI - UTC, or a leap-second day: slow path)
+NEED_NODE = 2         # the precession-nutation grid moved on
+NEED_YEAR = 4         # a new calendar year for the WMM decimal year
+NEED_DENSITY = 8      # density refresh due (done after the call: the tick is complete)
 
 
 def block_size(n_plates: int, sh_degree: int) -> int:
@@ -105,27 +177,26 @@ def gravity_eci(P, t, r, out):
         out[0] = k * r[0]; out[1] = k * r[1]; out[2] = k * r[2]
         return
     # pole frame (CIRS) coordinates
-    rp = np.empty(3)
-    for i in range(3):
-        rp[i] = P[NPB + 3 * i] * r[0] + P[NPB + 3 * i + 1] * r[1] + P[NPB + 3 * i + 2] * r[2]
-    ap = np.empty(3)
+    rp0 = P[NPB] * r[0] + P[NPB + 1] * r[1] + P[NPB + 2] * r[2]
+    rp1 = P[NPB + 3] * r[0] + P[NPB + 4] * r[1] + P[NPB + 5] * r[2]
+    rp2 = P[NPB + 6] * r[0] + P[NPB + 7] * r[1] + P[NPB + 8] * r[2]
+    a = P[_S_AF:_S_AF + 3]
     if model == 1:
-        gravity.accel_zonal_kernel(rp[0], rp[1], rp[2], mu, P[R_EQ], P[J0:J0 + 1 + int(P[ZONAL_DEG])], ap)
+        gravity.accel_zonal_kernel(rp0, rp1, rp2, mu, P[R_EQ], P[J0:J0 + 1 + int(P[ZONAL_DEG])], a)
+        ap0 = a[0]; ap1 = a[1]; ap2 = a[2]
     else:
         # Earth-fixed: rotate by the Earth rotation angle at the stage time
         theta = P[ERA0] + P[OMEGA_E] * (t - P[T0])
         c = math.cos(theta); s = math.sin(theta)
-        rf = np.empty(3)
-        rf[0] = c * rp[0] + s * rp[1]; rf[1] = -s * rp[0] + c * rp[1]; rf[2] = rp[2]
         n = int(P[SH_DEG])
         o = sh_offset(P)
         nc = (n + 1) * (n + 1)
-        af = np.empty(3)
-        gravity.accel_sh_kernel(rf[0], rf[1], rf[2], mu, P[R_EQ], P[o:o + nc].reshape((n + 1, n + 1)),
-                                P[o + nc:o + 2 * nc].reshape((n + 1, n + 1)), n, af)
-        ap[0] = c * af[0] - s * af[1]; ap[1] = s * af[0] + c * af[1]; ap[2] = af[2]
+        gravity.accel_sh_kernel(c * rp0 + s * rp1, -s * rp0 + c * rp1, rp2, mu, P[R_EQ],
+                                P[o:o + nc].reshape((n + 1, n + 1)),
+                                P[o + nc:o + 2 * nc].reshape((n + 1, n + 1)), n, a)
+        ap0 = c * a[0] - s * a[1]; ap1 = s * a[0] + c * a[1]; ap2 = a[2]
     for i in range(3):
-        out[i] = P[NPB + i] * ap[0] + P[NPB + 3 + i] * ap[1] + P[NPB + 6 + i] * ap[2]
+        out[i] = P[NPB + i] * ap0 + P[NPB + 3 + i] * ap1 + P[NPB + 6 + i] * ap2
 
 
 @numba.njit(cache=True)
@@ -134,97 +205,91 @@ def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
 
     r, v: CoM position and velocity (GCRF); R: body->GCRF rotation; w_body: body rate.
     f_ng_body receives the non-gravitational specific force (body, m/s^2), what an
-    accelerometer at the CoM measures.
+    accelerometer at the CoM measures. No heap allocation: the plate table is read
+    in place from P and the work vectors live in P's scratch region.
     """
     m = P[MASS]
-    g = np.empty(3)
+    g = P[_S_G:_S_G + 3]
     gravity_eci(P, t, r, g)
-    Fb = np.zeros(3)
-    Tb = np.zeros(3)
-    for i in range(3):
-        Fb[i] = P[F_THR + i]
-        Tb[i] = P[TAU_THR + i]
+    Fb0 = P[F_THR]; Fb1 = P[F_THR + 1]; Fb2 = P[F_THR + 2]
+    Tb0 = P[TAU_THR]; Tb1 = P[TAU_THR + 1]; Tb2 = P[TAU_THR + 2]
     n_pl = int(P[N_PLATES])
-    base = PARAM_HEADER
-    com = P[COM:COM + 3]
     if n_pl > 0 and (P[AERO_ON] > 0 or (P[SRP_ON] > 0 and P[SUN_FRAC] > 0)):
-        area = np.empty(n_pl); nrm = np.empty((n_pl, 3)); cp = np.empty((n_pl, 3))
-        two = np.empty(n_pl, dtype=np.bool_); acc = np.empty(n_pl); tw = np.empty(n_pl)
-        ab = np.empty(n_pl); sp = np.empty(n_pl); di = np.empty(n_pl); spa = np.empty(n_pl)
-        for k in range(n_pl):
-            o = base + PLATE_STRIDE * k
-            area[k] = P[o]
-            for i in range(3):
-                nrm[k, i] = P[o + 1 + i]
-                cp[k, i] = P[o + 4 + i] - com[i]
-            two[k] = P[o + 7] > 0.5; acc[k] = P[o + 8]; tw[k] = P[o + 9]
-            ab[k] = P[o + 10]; sp[k] = P[o + 11]; di[k] = P[o + 12]; spa[k] = P[o + 13]
-        fk = np.zeros(3); tk = np.zeros(3)
+        tab = P[PARAM_HEADER:PARAM_HEADER + PLATE_STRIDE * n_pl].reshape((n_pl, PLATE_STRIDE))
+        area = tab[:, 0]; nrm = tab[:, 1:4]; two = tab[:, 7]; acc = tab[:, 8]; tw = tab[:, 9]
+        ab = tab[:, 10]; sp = tab[:, 11]; di = tab[:, 12]; cpc = tab[:, 14:17]
+        fk = P[_S_FK:_S_FK + 3]
         if P[AERO_ON] > 0:
             # relative wind of the co-rotating atmosphere, in the body frame
             we = P[OMEGA_E]
             pole0 = P[NPB + 6]; pole1 = P[NPB + 7]; pole2 = P[NPB + 8]
-            vr = np.empty(3)
-            vr[0] = v[0] - we * (pole1 * r[2] - pole2 * r[1])
-            vr[1] = v[1] - we * (pole2 * r[0] - pole0 * r[2])
-            vr[2] = v[2] - we * (pole0 * r[1] - pole1 * r[0])
-            vb = np.empty(3)
-            for i in range(3):
-                vb[i] = R[0, i] * vr[0] + R[1, i] * vr[1] + R[2, i] * vr[2]
-            vn = math.sqrt(vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2])
+            vr0 = v[0] - we * (pole1 * r[2] - pole2 * r[1])
+            vr1 = v[1] - we * (pole2 * r[0] - pole0 * r[2])
+            vr2 = v[2] - we * (pole0 * r[1] - pole1 * r[0])
+            vb0 = R[0, 0] * vr0 + R[1, 0] * vr1 + R[2, 0] * vr2
+            vb1 = R[0, 1] * vr0 + R[1, 1] * vr1 + R[2, 1] * vr2
+            vb2 = R[0, 2] * vr0 + R[1, 2] * vr1 + R[2, 2] * vr2
+            v2 = vb0 * vb0 + vb1 * vb1 + vb2 * vb2
             rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
             h = rn - P[R_ALT]
             rho = P[RHO0] * math.exp(-(h - P[H0]) / P[HSCALE])
             lift = P[LIFT_ON] > 0
-            # plate by plate: each has its own gas-surface model, and without lift only the
-            # component along the wind is kept (a drag-only model), torque included
-            for k in range(n_pl):
-                model = plate_models.AERO_SPECULAR if spa[k] > 0.5 else plate_models.AERO_SENTMAN
-                plate_models.aero_force_torque_kernel(area[k:k + 1], nrm[k:k + 1], cp[k:k + 1], two[k:k + 1],
-                                                      acc[k:k + 1], tw[k:k + 1], vb, rho, P[T_ATM], P[M_MEAN],
-                                                      model, fk, tk)
-                if not lift and vn > 0:
-                    d = (fk[0] * vb[0] + fk[1] * vb[1] + fk[2] * vb[2]) / (vn * vn)
-                    for i in range(3):
-                        fk[i] = d * vb[i]
-                    tk[0] = cp[k, 1] * fk[2] - cp[k, 2] * fk[1]
-                    tk[1] = cp[k, 2] * fk[0] - cp[k, 0] * fk[2]
-                    tk[2] = cp[k, 0] * fk[1] - cp[k, 1] * fk[0]
-                for i in range(3):
-                    Fb[i] += fk[i]; Tb[i] += tk[i]
+            if v2 > 0.0 and rho != 0.0:
+                vn = math.sqrt(v2)
+                ux = vb0 / vn; uy = vb1 / vn; uz = vb2 / vn
+                s = plate_models._speed_ratio(vn, P[T_ATM], P[M_MEAN])
+                # plate by plate: each has its own gas-surface model, and without lift only
+                # the component along the wind is kept (a drag-only model), torque included
+                for k in range(n_pl):
+                    model = plate_models.AERO_SPECULAR if tab[k, 13] > 0.5 else plate_models.AERO_SENTMAN
+                    plate_models._plate_aero(k, area, nrm, two, acc, tw, ux, uy, uz, v2, rho * v2, s,
+                                             P[M_MEAN], model, fk)
+                    f0 = fk[0]; f1 = fk[1]; f2 = fk[2]
+                    if not lift:
+                        d = (f0 * vb0 + f1 * vb1 + f2 * vb2) / v2
+                        f0 = d * vb0; f1 = d * vb1; f2 = d * vb2
+                    Fb0 += f0; Fb1 += f1; Fb2 += f2
+                    Tb0 += cpc[k, 1] * f2 - cpc[k, 2] * f1
+                    Tb1 += cpc[k, 2] * f0 - cpc[k, 0] * f2
+                    Tb2 += cpc[k, 0] * f1 - cpc[k, 1] * f0
         if P[SRP_ON] > 0 and P[SUN_FRAC] > 0:
-            sb = np.empty(3)
-            for i in range(3):
-                sb[i] = R[0, i] * P[SUN] + R[1, i] * P[SUN + 1] + R[2, i] * P[SUN + 2]
-            plate_models.srp_force_torque_kernel(area, nrm, cp, two, ab, sp, di, sb, P[FLUX], P[SUN_FRAC], fk, tk)
-            for i in range(3):
-                Fb[i] += fk[i]; Tb[i] += tk[i]
+            sb0 = R[0, 0] * P[SUN] + R[1, 0] * P[SUN + 1] + R[2, 0] * P[SUN + 2]
+            sb1 = R[0, 1] * P[SUN] + R[1, 1] * P[SUN + 1] + R[2, 1] * P[SUN + 2]
+            sb2 = R[0, 2] * P[SUN] + R[1, 2] * P[SUN + 1] + R[2, 2] * P[SUN + 2]
+            p_srp = P[FLUX] / plate_models.C_LIGHT_MPS * P[SUN_FRAC]
+            for k in range(n_pl):
+                plate_models._plate_srp(k, area, nrm, two, ab, sp, di, sb0, sb1, sb2, p_srp, fk)
+                Fb0 += fk[0]; Fb1 += fk[1]; Fb2 += fk[2]
+                Tb0 += cpc[k, 1] * fk[2] - cpc[k, 2] * fk[1]
+                Tb1 += cpc[k, 2] * fk[0] - cpc[k, 0] * fk[2]
+                Tb2 += cpc[k, 0] * fk[1] - cpc[k, 1] * fk[0]
     rn2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     if P[GG_ON] > 0:
         # 3 mu / r^3 (u x I u), u the nadir-to-zenith unit vector in body (Wertz 1978, eq. 17-43)
         rn = math.sqrt(rn2)
-        u = np.empty(3)
-        for i in range(3):
-            u[i] = (R[0, i] * r[0] + R[1, i] * r[1] + R[2, i] * r[2]) / rn
-        Iu = np.empty(3)
-        for i in range(3):
-            Iu[i] = P[INERTIA + 3 * i] * u[0] + P[INERTIA + 3 * i + 1] * u[1] + P[INERTIA + 3 * i + 2] * u[2]
+        u0 = (R[0, 0] * r[0] + R[1, 0] * r[1] + R[2, 0] * r[2]) / rn
+        u1 = (R[0, 1] * r[0] + R[1, 1] * r[1] + R[2, 1] * r[2]) / rn
+        u2 = (R[0, 2] * r[0] + R[1, 2] * r[1] + R[2, 2] * r[2]) / rn
+        I = INERTIA
+        Iu0 = P[I] * u0 + P[I + 1] * u1 + P[I + 2] * u2
+        Iu1 = P[I + 3] * u0 + P[I + 4] * u1 + P[I + 5] * u2
+        Iu2 = P[I + 6] * u0 + P[I + 7] * u1 + P[I + 8] * u2
         k = 3.0 * P[MU] / (rn2 * rn)
-        Tb[0] += k * (u[1] * Iu[2] - u[2] * Iu[1])
-        Tb[1] += k * (u[2] * Iu[0] - u[0] * Iu[2])
-        Tb[2] += k * (u[0] * Iu[1] - u[1] * Iu[0])
+        Tb0 += k * (u1 * Iu2 - u2 * Iu1)
+        Tb1 += k * (u2 * Iu0 - u0 * Iu2)
+        Tb2 += k * (u0 * Iu1 - u1 * Iu0)
     if P[MAG_ON] > 0:
-        bb = np.empty(3)
-        for i in range(3):
-            bb[i] = R[0, i] * P[B_ECI] + R[1, i] * P[B_ECI + 1] + R[2, i] * P[B_ECI + 2]
+        bb0 = R[0, 0] * P[B_ECI] + R[1, 0] * P[B_ECI + 1] + R[2, 0] * P[B_ECI + 2]
+        bb1 = R[0, 1] * P[B_ECI] + R[1, 1] * P[B_ECI + 1] + R[2, 1] * P[B_ECI + 2]
+        bb2 = R[0, 2] * P[B_ECI] + R[1, 2] * P[B_ECI + 1] + R[2, 2] * P[B_ECI + 2]
         mx = P[DIPOLE]; my = P[DIPOLE + 1]; mz = P[DIPOLE + 2]
-        Tb[0] += my * bb[2] - mz * bb[1]
-        Tb[1] += mz * bb[0] - mx * bb[2]
-        Tb[2] += mx * bb[1] - my * bb[0]
+        Tb0 += my * bb2 - mz * bb1
+        Tb1 += mz * bb0 - mx * bb2
+        Tb2 += mx * bb1 - my * bb0
     for i in range(3):
-        F_eci[i] = m * g[i] + R[i, 0] * Fb[0] + R[i, 1] * Fb[1] + R[i, 2] * Fb[2]
-        tau_body[i] = Tb[i]
-        f_ng_body[i] = Fb[i] / m
+        F_eci[i] = m * g[i] + R[i, 0] * Fb0 + R[i, 1] * Fb1 + R[i, 2] * Fb2
+    tau_body[0] = Tb0; tau_body[1] = Tb1; tau_body[2] = Tb2
+    f_ng_body[0] = Fb0 / m; f_ng_body[1] = Fb1 / m; f_ng_body[2] = Fb2 / m
 
 
 @numba.njit(cache=True)
@@ -244,34 +309,34 @@ def wrench_6dof_stage(P, t, qpos, qvel, qfrc):
     torque); RK4 integrates the quadratic r_ref exactly, so the scheme is RK4 of the
     inertial motion.
     """
-    R = np.empty((3, 3))
+    o = _S_STAGE
+    R = P[o:o + 9].reshape((3, 3))
+    rc = P[o + 9:o + 12]; vc = P[o + 12:o + 15]
+    F = P[o + 15:o + 18]; T = P[o + 18:o + 21]; fng = P[o + 21:o + 24]
     _quat_to_mat(qpos[3:7], R)
     com = P[COM:COM + 3]
     w = qvel[3:6]
     tau = t - P[T0]
-    rc = np.empty(3); vc = np.empty(3)
-    wxc = np.empty(3)
-    wxc[0] = w[1] * com[2] - w[2] * com[1]
-    wxc[1] = w[2] * com[0] - w[0] * com[2]
-    wxc[2] = w[0] * com[1] - w[1] * com[0]
+    wxc0 = w[1] * com[2] - w[2] * com[1]
+    wxc1 = w[2] * com[0] - w[0] * com[2]
+    wxc2 = w[0] * com[1] - w[1] * com[0]
     for i in range(3):
         rref = P[REF_R + i] + tau * (P[REF_V + i] + 0.5 * tau * P[REF_A + i])
         vref = P[REF_V + i] + tau * P[REF_A + i]
         rc[i] = rref + (qpos[i] + (R[i, 0] * com[0] + R[i, 1] * com[1] + R[i, 2] * com[2]))
-        vc[i] = vref + (qvel[i] + (R[i, 0] * wxc[0] + R[i, 1] * wxc[1] + R[i, 2] * wxc[2]))
-    F = np.empty(3); T = np.empty(3); fng = np.empty(3)
+        vc[i] = vref + (qvel[i] + (R[i, 0] * wxc0 + R[i, 1] * wxc1 + R[i, 2] * wxc2))
     wrench_com(P, t, rc, vc, R, w, F, T, fng)
     m = P[MASS]
     for i in range(3):
         F[i] -= m * P[REF_A + i]
     # torque about the body origin = torque about the CoM + com x F (body frame)
-    Fb = np.empty(3)
-    for i in range(3):
-        Fb[i] = R[0, i] * F[0] + R[1, i] * F[1] + R[2, i] * F[2]
+    Fb0 = R[0, 0] * F[0] + R[1, 0] * F[1] + R[2, 0] * F[2]
+    Fb1 = R[0, 1] * F[0] + R[1, 1] * F[1] + R[2, 1] * F[2]
+    Fb2 = R[0, 2] * F[0] + R[1, 2] * F[1] + R[2, 2] * F[2]
     qfrc[0] += F[0]; qfrc[1] += F[1]; qfrc[2] += F[2]
-    qfrc[3] += T[0] + com[1] * Fb[2] - com[2] * Fb[1]
-    qfrc[4] += T[1] + com[2] * Fb[0] - com[0] * Fb[2]
-    qfrc[5] += T[2] + com[0] * Fb[1] - com[1] * Fb[0]
+    qfrc[3] += T[0] + com[1] * Fb2 - com[2] * Fb1
+    qfrc[4] += T[1] + com[2] * Fb0 - com[0] * Fb2
+    qfrc[5] += T[2] + com[0] * Fb1 - com[1] * Fb0
     nw = int(P[N_WHEELS])
     for k in range(nw):
         wk = qvel[6 + k]
@@ -286,13 +351,14 @@ def orbit_rk4_step(P, t, h, x, R_ib):
     """One RK4 step of the point-mass translational state x = [r, v] (GCRF), in place.
 
     The attitude R_ib is held over the step (it is given, not integrated, in the
-    `orbit` fidelity). Returns the non-gravitational specific force in body at the
-    step start.
+    `orbit` fidelity). The non-gravitational specific force in body at the step start
+    is left in P[_S_ORBIT + 33 : + 36].
     """
-    w0 = np.zeros(3)
-    F = np.empty(3); T = np.empty(3); fng = np.empty(3); fng0 = np.empty(3)
-    k = np.empty((4, 6))
-    xs = np.empty(6)
+    o = _S_ORBIT
+    k = P[o:o + 24].reshape((4, 6))
+    xs = P[o + 24:o + 30]
+    F = P[o + 30:o + 33]; T = P[o + 33:o + 36]; fng = P[o + 36:o + 39]; w0 = P[o + 39:o + 42]
+    w0[0] = 0.0; w0[1] = 0.0; w0[2] = 0.0
     m = P[MASS]
     for s in range(4):
         if s == 0:
@@ -305,11 +371,363 @@ def orbit_rk4_step(P, t, h, x, R_ib):
                 xs[i] = x[i] + c * h * k[s - 1, i]
             ts = t + c * h
         wrench_com(P, ts, xs[0:3], xs[3:6], R_ib, w0, F, T, fng)
-        if s == 0:
-            fng0[:] = fng
         for i in range(3):
             k[s, i] = xs[3 + i]
             k[s, 3 + i] = F[i] / m
     for i in range(6):
         x[i] += h / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
-    return fng0
+
+
+# ---- the tick: actuators in, environment refresh out ------------------------------
+
+@numba.njit(cache=True)
+def wheel_torque_kernel(P, speed_radps, mode, value):
+    """Motor torque of each wheel for its command (same law as actuators.wheel_torque).
+
+    Speed mode (1): the wheel's own proportional loop, gain P[WHEEL_GAIN]; then the
+    clamp to the maximum torque, the quantisation to the torque resolution (rounding
+    half to even, as Python's round) and the driver's refusal to accelerate the rotor
+    beyond its speed limit. Written into P[WHEEL_TORQUE + k].
+    """
+    for k in range(int(P[N_WHEELS])):
+        if mode[k] == 1:
+            t = P[WHEEL_GAIN] * (value[k] - speed_radps[k])
+        else:
+            t = value[k]
+        tmax = P[WHEEL_TMAX + k]
+        t = min(max(t, -tmax), tmax)
+        res = P[WHEEL_RES + k]
+        if res > 0:
+            t = np.rint(t / res) * res
+        if abs(speed_radps[k]) >= P[WHEEL_WMAX + k] and t * speed_radps[k] > 0:
+            t = 0.0
+        P[WHEEL_TORQUE + k] = t
+
+
+@numba.njit(cache=True)
+def _clamp_dipole(P, dipole_cmd):
+    for i in range(3):
+        mx = P[DIPOLE_MAX + i]
+        P[DIPOLE + i] = min(max(dipole_cmd[i], -mx), mx)
+
+
+@numba.njit(cache=True)
+def com_state_6dof(P, qpos, qvel, r, v):
+    """CoM position and velocity (GCRF) from the floating origin and MuJoCo's state."""
+    R = P[_S_ENV + 9:_S_ENV + 18].reshape((3, 3))
+    _quat_to_mat(qpos[3:7], R)
+    com = P[COM:COM + 3]
+    w = qvel[3:6]
+    wxc0 = w[1] * com[2] - w[2] * com[1]
+    wxc1 = w[2] * com[0] - w[0] * com[2]
+    wxc2 = w[0] * com[1] - w[1] * com[0]
+    for i in range(3):
+        r[i] = P[R_ORIGIN + i] + (qpos[i] + (R[i, 0] * com[0] + R[i, 1] * com[1] + R[i, 2] * com[2]))
+        v[i] = P[V_ORIGIN + i] + (qvel[i] + (R[i, 0] * wxc0 + R[i, 1] * wxc1 + R[i, 2] * wxc2))
+
+
+@numba.njit(cache=True)
+def pre_6dof(P, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd):
+    """Before mj_step: wheel torques into ctrl, dipole clamp, floating-origin anchor."""
+    nw = int(P[N_WHEELS])
+    wheel_torque_kernel(P, qvel[6:6 + nw], wheel_mode, wheel_value)
+    for k in range(nw):
+        ctrl[k] = P[WHEEL_TORQUE + k]
+    _clamp_dipole(P, dipole_cmd)
+    t0 = P[T_US] * 1e-6
+    r = P[_S_ENV + 18:_S_ENV + 21]; v = P[_S_ENV + 21:_S_ENV + 24]
+    com_state_6dof(P, qpos, qvel, r, v)
+    g = P[_S_ENV:_S_ENV + 3]
+    gravity_eci(P, t0, r, g)
+    for i in range(3):
+        P[REF_R + i] = P[R_ORIGIN + i]
+        P[REF_V + i] = P[V_ORIGIN + i]
+        P[REF_A + i] = g[i]
+    P[T0] = t0
+    return t0
+
+
+@numba.njit(cache=True)
+def post_6dof(P, qpos, qvel):
+    """After mj_step: move the floating origin on by the tick and zero MuJoCo's offset."""
+    tau = P[TICK_US] * 1e-6
+    for i in range(3):
+        a = P[REF_A + i]
+        P[R_ORIGIN + i] = (P[R_ORIGIN + i] + tau * (P[V_ORIGIN + i] + 0.5 * tau * a)) + qpos[i]
+        P[V_ORIGIN + i] = (P[V_ORIGIN + i] + tau * a) + qvel[i]
+        qpos[i] = 0.0
+        qvel[i] = 0.0
+    P[T_US] += P[TICK_US]
+
+
+@numba.njit(cache=True)
+def env_update(P, wmm, qpos, qvel, t_end_us):
+    """Refresh the tick-held environment in P at sim time P[T_US]; returns NEED_* flags.
+
+    In order: UTC (TAI - UTC of the cached day), GCRF -> ITRF (C interpolated on its
+    grid, ERA exact), the CoM state, ITRF state and geodetic position, Sun and shadow,
+    the geomagnetic field on its cadence, and whether the density is due. A missing
+    cache (new day, grid node or year) returns its flag before anything is written
+    that depends on it; the plant refreshes the cache and calls again (idempotent).
+    ``t_end_us``: the last tick of a batch (step_many); before it, values only the
+    truth needs (geodetic, field when the dynamics do not use it) are skipped.
+    """
+    t_us = P[T_US]
+    full = t_us >= t_end_us
+    if not (P[DAY_T0_US] <= t_us < P[DAY_T1_US]):
+        return NEED_DAY
+    # UTC within the cached day: SOFA's iauUtctai inverted, the day of DAY_LEN_S SI
+    # seconds (86400, or 86401 with a leap second at its end) mapped onto one day of JD
+    u1 = P[DAY_JD1]
+    u2 = (t_us - P[DAY_T0_US]) / (P[DAY_LEN_S] * 1e6)
+    # GcrfItrfCache: C on the TT grid, linear in between (frames module docstring)
+    t_tt_days = (u1 - JD_J2000) + (u2 + P[TT_UTC_D])
+    x = t_tt_days * 86400.0 / P[FRAMES_CADENCE]
+    kn = math.floor(x)
+    if kn != P[NODE]:
+        P[NODE_WANT] = kn
+        return NEED_NODE
+    P[JD_U1] = u1; P[JD_U2] = u2
+    jd = u1 + u2
+    P[JD_UTC] = jd
+    sgrid = x - kn
+    era = frames.earth_rotation_angle(u1, u2)
+    ce = math.cos(era); se = math.sin(era)
+    w_e = frames.OMEGA_ERA_RADPS
+    eci_pole = P[POLE_ECI] > 0
+    for j in range(3):
+        c0 = (1.0 - sgrid) * P[C_LO + j] + sgrid * P[C_HI + j]
+        c1 = (1.0 - sgrid) * P[C_LO + 3 + j] + sgrid * P[C_HI + 3 + j]
+        c2 = (1.0 - sgrid) * P[C_LO + 6 + j] + sgrid * P[C_HI + 6 + j]
+        P[R_FI + j] = ce * c0 + se * c1
+        P[R_FI + 3 + j] = -se * c0 + ce * c1
+        P[R_FI + 6 + j] = c2
+        P[RDOT_FI + j] = w_e * (-se * c0 + ce * c1)
+        P[RDOT_FI + 3 + j] = w_e * (-ce * c0 - se * c1)
+        P[RDOT_FI + 6 + j] = 0.0
+        if eci_pole:
+            P[NPB + j] = 1.0 if j == 0 else 0.0
+            P[NPB + 3 + j] = 1.0 if j == 1 else 0.0
+            P[NPB + 6 + j] = 1.0 if j == 2 else 0.0
+        else:
+            P[NPB + j] = c0; P[NPB + 3 + j] = c1; P[NPB + 6 + j] = c2
+    if eci_pole:
+        era = math.atan2(P[R_FI + 1], P[R_FI])
+    P[ERA0] = era
+    P[T0] = t_us * 1e-6
+    # the CoM state now
+    r = P[R_ECI:R_ECI + 3]; v = P[V_ECI:V_ECI + 3]
+    if P[FIDELITY] == 0:
+        com_state_6dof(P, qpos, qvel, r, v)
+    else:
+        for i in range(3):
+            r[i] = P[X_ORBIT + i]; v[i] = P[X_ORBIT + 3 + i]
+    rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    density_due = P[AERO_ON] > 0 and t_us >= P[NEXT_DENSITY_US]
+    field_due = t_us >= P[NEXT_FIELD_US]
+    field_eval = field_due and (full or P[MAG_ON] > 0 or t_us + P[FIELD_CADENCE_US] > t_end_us)
+    if full or density_due or field_eval:
+        for i in range(3):
+            P[R_ECEF + i] = P[R_FI + 3 * i] * r[0] + P[R_FI + 3 * i + 1] * r[1] + P[R_FI + 3 * i + 2] * r[2]
+            P[V_ECEF + i] = (P[R_FI + 3 * i] * v[0] + P[R_FI + 3 * i + 1] * v[1] + P[R_FI + 3 * i + 2] * v[2]
+                             + P[RDOT_FI + 3 * i] * r[0] + P[RDOT_FI + 3 * i + 1] * r[1]
+                             + P[RDOT_FI + 3 * i + 2] * r[2])
+    if full or density_due:
+        frames.ecef_to_geodetic_kernel(P[R_ECEF], P[R_ECEF + 1], P[R_ECEF + 2], P[LLH:LLH + 3])
+        P[ALT] = P[LLH + 2] if P[ALT_MODE] == 0 else rn - R_EQ_WGS84_M
+    # Sun, flux, shadow
+    rs = P[_S_ENV + 3:_S_ENV + 6]
+    sun.sun_position_almanac_gcrf_kernel(jd, rs)
+    d0 = rs[0] - r[0]; d1 = rs[1] - r[1]; d2 = rs[2] - r[2]
+    dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    P[SUN] = d0 / dn; P[SUN + 1] = d1 / dn; P[SUN + 2] = d2 / dn
+    P[FLUX] = sun.solar_flux_kernel(r, rs)
+    ecl = int(P[ECLIPSE])
+    if ecl == 0:
+        P[SUN_FRAC] = 1.0
+    elif ecl == 1:
+        P[SUN_FRAC] = sun.shadow_fraction_conical_kernel(r, rs, R_SUN_M, R_EARTH_SHADOW_M)
+    else:
+        P[SUN_FRAC] = sun.shadow_fraction_cylindrical_kernel(r, rs, R_EARTH_SHADOW_M)
+    # geomagnetic field (truth), GCRF, on its cadence
+    if field_due:
+        if field_eval:
+            # decimal year as NOAA defines it (plant.environment.time.decimal_year)
+            jd1 = math.floor(jd - 0.5) + 0.5
+            jd2 = jd - jd1
+            if not (P[YEAR_J0] <= jd1 < P[YEAR_J0] + P[YEAR_DAYS]):
+                return NEED_YEAR
+            year = P[YEAR] + ((jd1 - P[YEAR_J0]) + jd2) / P[YEAR_DAYS]
+            if not (P[WMM_FROM] <= year < P[WMM_TO]):
+                return NEED_YEAR                # the plant raises the model's validity error
+            dt_yr = year - P[WMM_EPOCH]
+            g_t = wmm[4]; h_t = wmm[5]
+            n1 = wmm.shape[1]
+            for a in range(n1):
+                for b in range(n1):
+                    g_t[a, b] = wmm[0, a, b] + dt_yr * wmm[2, a, b]
+                    h_t[a, b] = wmm[1, a, b] + dt_yr * wmm[3, a, b]
+            be = P[_S_ENV + 6:_S_ENV + 9]
+            geomagnetic.b_ecef_kernel(g_t, h_t, P[WMM_RREF], P[R_ECEF:R_ECEF + 3], be)
+            for i in range(3):
+                bi = P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2]
+                P[B_ECI_NT + i] = bi
+                P[B_ECI + i] = bi * 1e-9
+        P[NEXT_FIELD_US] = t_us + P[FIELD_CADENCE_US]
+    return NEED_DENSITY if density_due else 0
+
+
+@numba.njit(cache=True)
+def post_6dof_env(P, wmm, qpos, qvel):
+    """post_6dof then env_update: the whole Python-free part after mj_step."""
+    post_6dof(P, qpos, qvel)
+    return env_update(P, wmm, qpos, qvel, P[T_US])
+
+
+@numba.njit(cache=True)
+def velocity_pointing(P, R):
+    """Orbit-fidelity attitude: +z along the velocity, +x along the orbit normal, then
+    the pointing error (R = R_vel @ R_err), from the CoM state in P[X_ORBIT]."""
+    x = P[X_ORBIT:X_ORBIT + 6]
+    vn = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
+    t0 = x[3] / vn; t1 = x[4] / vn; t2 = x[5] / vn
+    w0 = x[1] * x[5] - x[2] * x[4]
+    w1 = x[2] * x[3] - x[0] * x[5]
+    w2 = x[0] * x[4] - x[1] * x[3]
+    wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    w0 /= wn; w1 /= wn; w2 /= wn
+    y0 = t1 * w2 - t2 * w1
+    y1 = t2 * w0 - t0 * w2
+    y2 = t0 * w1 - t1 * w0
+    if P[PERR_ON] > 0:
+        for i in range(3):
+            e0 = P[PERR + i]; e1 = P[PERR + 3 + i]; e2 = P[PERR + 6 + i]
+            R[0, i] = w0 * e0 + y0 * e1 + t0 * e2
+            R[1, i] = w1 * e0 + y1 * e1 + t1 * e2
+            R[2, i] = w2 * e0 + y2 * e1 + t2 * e2
+    else:
+        R[0, 0] = w0; R[0, 1] = y0; R[0, 2] = t0
+        R[1, 0] = w1; R[1, 1] = y1; R[1, 2] = t1
+        R[2, 0] = w2; R[2, 1] = y2; R[2, 2] = t2
+
+
+@numba.njit(cache=True)
+def orbit_run(P, wmm, qpos, qvel, dipole_cmd, n, t_end_us):
+    """Up to n orbit-fidelity ticks with the commands held; returns (ticks done, flags).
+
+    Each tick: the commanded attitude, `SUBSTEPS` RK4 steps, the environment refresh.
+    Stops early, after the tick, when env_update asks the plant for a cache refresh.
+    """
+    _clamp_dipole(P, dipole_cmd)
+    R = P[R_IB:R_IB + 9].reshape((3, 3))
+    x = P[X_ORBIT:X_ORBIT + 6]
+    ns = int(P[SUBSTEPS])
+    h = P[TICK_US] * 1e-6 / ns
+    for i in range(n):
+        velocity_pointing(P, R)
+        t0 = P[T_US] * 1e-6
+        for k in range(ns):
+            orbit_rk4_step(P, t0 + k * h, h, x, R)
+        P[T_US] += P[TICK_US]
+        flags = env_update(P, wmm, qpos, qvel, t_end_us)
+        if flags:
+            return i + 1, flags
+    return n, 0
+
+
+@numba.njit(cache=True)
+def truth_fill(P, qpos, qvel, out):
+    """The truth vectors now into out: r(3) v(3) q(4) w(3) b_body_nT(3) sun_body(3)
+    f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3)."""
+    R = P[_S_ENV + 9:_S_ENV + 18].reshape((3, 3))
+    r = out[0:3]; v = out[3:6]
+    w = P[_S_ENV + 33:_S_ENV + 36]
+    nw = int(P[N_WHEELS])
+    if P[FIDELITY] == 0:
+        com_state_6dof(P, qpos, qvel, r, v)     # leaves R from qpos
+        for i in range(4):
+            out[6 + i] = qpos[3 + i]
+        for i in range(3):
+            w[i] = qvel[3 + i]
+        for k in range(nw):
+            out[22 + k] = qvel[6 + k]
+    else:
+        for i in range(9):
+            R[i // 3, i % 3] = P[R_IB + i]
+        for i in range(3):
+            r[i] = P[X_ORBIT + i]; v[i] = P[X_ORBIT + 3 + i]; w[i] = 0.0
+        # Shepperd's method, w >= 0 (as quat_from_matrix)
+        tr = R[0, 0] + R[1, 1] + R[2, 2]
+        if tr > 0:
+            s = 2.0 * math.sqrt(tr + 1.0)
+            q0 = 0.25 * s; q1 = (R[2, 1] - R[1, 2]) / s; q2 = (R[0, 2] - R[2, 0]) / s; q3 = (R[1, 0] - R[0, 1]) / s
+        elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+            s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+            q0 = (R[2, 1] - R[1, 2]) / s; q1 = 0.25 * s; q2 = (R[0, 1] + R[1, 0]) / s; q3 = (R[0, 2] + R[2, 0]) / s
+        elif R[1, 1] > R[2, 2]:
+            s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+            q0 = (R[0, 2] - R[2, 0]) / s; q1 = (R[0, 1] + R[1, 0]) / s; q2 = 0.25 * s; q3 = (R[1, 2] + R[2, 1]) / s
+        else:
+            s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+            q0 = (R[1, 0] - R[0, 1]) / s; q1 = (R[0, 2] + R[2, 0]) / s; q2 = (R[1, 2] + R[2, 1]) / s; q3 = 0.25 * s
+        qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        if q0 < 0:
+            qn = -qn
+        out[6] = q0 / qn; out[7] = q1 / qn; out[8] = q2 / qn; out[9] = q3 / qn
+        for k in range(nw):
+            out[22 + k] = 0.0
+    for i in range(3):
+        out[10 + i] = w[i]
+        out[13 + i] = R[0, i] * P[B_ECI_NT] + R[1, i] * P[B_ECI_NT + 1] + R[2, i] * P[B_ECI_NT + 2]
+        out[16 + i] = R[0, i] * P[SUN] + R[1, i] * P[SUN + 1] + R[2, i] * P[SUN + 2]
+    F = P[_S_ENV + 24:_S_ENV + 27]; T = P[_S_ENV + 27:_S_ENV + 30]
+    wrench_com(P, P[T_US] * 1e-6, r, v, R, w, F, T, out[19:22])
+    for k in range(nw):
+        out[22 + nw + k] = P[WHEEL_TORQUE + k]
+    o = 22 + 2 * nw
+    for i in range(3):
+        out[o + i] = P[R_ECEF + i]
+        out[o + 3 + i] = P[V_ECEF + i]
+
+
+@numba.njit(cache=True)
+def evaluate_states(P, wmm, r_eci, v_eci, q_ib, F_eci, tau_body, b_body_nT):
+    """Environment and wrench at many states at the plant's current instant.
+
+    Per state: ITRF position, the WMM field (coefficients at the instant, wmm[4:6]),
+    the shadow of the state's own position, density by the tick's scale-height
+    extrapolation, and the full wrench_com (gravity, plates with drag/lift and SRP,
+    gravity gradient, magnetic torque). Used for Monte Carlo clouds and the benchmarks.
+    """
+    R = P[_S_ENV + 9:_S_ENV + 18].reshape((3, 3))
+    rs = P[_S_ENV + 3:_S_ENV + 6]
+    sun.sun_position_almanac_gcrf_kernel(P[JD_UTC], rs)
+    w0 = P[_S_ENV + 33:_S_ENV + 36]
+    fng = P[_S_ENV + 30:_S_ENV + 33]
+    re = P[_S_ENV + 18:_S_ENV + 21]; be = P[_S_ENV + 6:_S_ENV + 9]
+    w0[0] = 0.0; w0[1] = 0.0; w0[2] = 0.0
+    b_saved = P[B_ECI:B_ECI + 3].copy()
+    frac_saved = P[SUN_FRAC]
+    sun_saved = P[SUN:SUN + 3].copy()
+    ecl = int(P[ECLIPSE])
+    for k in range(r_eci.shape[0]):
+        r = r_eci[k]
+        for i in range(3):
+            re[i] = P[R_FI + 3 * i] * r[0] + P[R_FI + 3 * i + 1] * r[1] + P[R_FI + 3 * i + 2] * r[2]
+        geomagnetic.b_ecef_kernel(wmm[4], wmm[5], P[WMM_RREF], re, be)
+        for i in range(3):
+            P[B_ECI + i] = 1e-9 * (P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2])
+        d0 = rs[0] - r[0]; d1 = rs[1] - r[1]; d2 = rs[2] - r[2]
+        dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        P[SUN] = d0 / dn; P[SUN + 1] = d1 / dn; P[SUN + 2] = d2 / dn
+        if ecl == 1:
+            P[SUN_FRAC] = sun.shadow_fraction_conical_kernel(r, rs, R_SUN_M, R_EARTH_SHADOW_M)
+        elif ecl == 2:
+            P[SUN_FRAC] = sun.shadow_fraction_cylindrical_kernel(r, rs, R_EARTH_SHADOW_M)
+        _quat_to_mat(q_ib[k], R)
+        wrench_com(P, P[T_US] * 1e-6, r, v_eci[k], R, w0, F_eci[k], tau_body[k], fng)
+        for i in range(3):
+            b_body_nT[k, i] = 1e9 * (R[0, i] * P[B_ECI] + R[1, i] * P[B_ECI + 1] + R[2, i] * P[B_ECI + 2])
+    P[B_ECI:B_ECI + 3] = b_saved
+    P[SUN_FRAC] = frac_saved
+    P[SUN:SUN + 3] = sun_saved

@@ -52,7 +52,8 @@ def spacecraft_mjcf(spec: SpacecraftSpec, timestep_s: float = 0.1, propellant_kg
         f'<mujoco model={quoteattr(spec.name)}>',
         '  <compiler angle="radian" autolimits="true" boundmass="0" boundinertia="0"/>',
         f'  <option timestep="{timestep_s!r}" integrator="{integrator}" gravity="0 0 0" density="0" viscosity="0">',
-        '    <flag contact="disable" gravity="disable"/>',
+        # no contacts, joint limits or equalities: the constraint stage has nothing to do
+    '    <flag contact="disable" gravity="disable" constraint="disable"/>',
         '  </option>',
         '  <visual><global offwidth="800" offheight="600"/><map znear="0.01" zfar="50"/></visual>',
         '  <worldbody>',

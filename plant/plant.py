@@ -17,16 +17,18 @@ measured in the tests.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
+import erfa
 import mujoco
 import numpy as np
 
 from plant import actuators, forces, passive
-from plant.constants import (GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M, R_EQ_WGS84_M)
-from plant.environment import atmosphere, frames, geomagnetic, gravity, sun
-from plant.environment.time import Epoch, decimal_year
+from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, JD_J2000, R_EQ_EGM96_M, SECONDS_PER_DAY
+from plant.environment import atmosphere, frames, geomagnetic, gravity
+from plant.environment.time import Epoch, decimal_year, split_jd, split_jd_parts
 from plant.mjcf import spacecraft_mjcf
 from plant.spacecraft import SpacecraftSpec
 from plant.truth import TruthSample
@@ -58,6 +60,8 @@ class EnvironmentConfig:
 
 
 _GRAVITY_MODELS = {"pointmass": 0, "zonal": 1, "sh": 2}
+_ECLIPSE_MODELS = {"none": 0, "conical": 1, "cylindrical": 2}
+_WHEEL_SPEED_GAIN_NMS = 2e-5       # the wheels' own speed loop (actuators.wheel_torque's default)
 
 
 def _atmosphere_spec(env: EnvironmentConfig):
@@ -98,6 +102,19 @@ def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
     return np.column_stack([w, y, t])
 
 
+_TRUTH_FIELDS = tuple(f.name for f in dataclasses.fields(TruthSample))
+
+
+def _truth_sample(**values) -> TruthSample:
+    """A TruthSample without the frozen dataclass's per-field __setattr__ (a third of the
+    cost of truth()): the same object as TruthSample(**values) when every field is given."""
+    if len(values) != len(_TRUTH_FIELDS):
+        return TruthSample(**values)
+    s = object.__new__(TruthSample)
+    s.__dict__.update(values)
+    return s
+
+
 class Plant:
     """The truth plant. Build once from the frozen specs; `step()` advances one tick."""
 
@@ -109,6 +126,9 @@ class Plant:
             raise ValueError(f"run.fidelity: unknown fidelity {fidelity!r} (expected 6dof or orbit)")
         if tick_us <= 0 or tick_us % substeps:
             raise ValueError("tick_us must be a positive multiple of substeps")
+        if env.eclipse not in _ECLIPSE_MODELS:
+            raise ValueError(f"environment.eclipse: unknown model {env.eclipse!r} "
+                             "(expected conical, cylindrical or none)")
         self.spec = spacecraft
         self.env = env
         self.epoch = epoch
@@ -116,27 +136,26 @@ class Plant:
         self.tick_us = int(tick_us)
         self.dt_s = tick_us * 1e-6
         self.substeps = int(substeps)
-        self.tick = 0
-        self.t_us = 0
         seeds = np.random.SeedSequence(seed, spawn_key=(0x504C414E,))  # "PLAN": plant's own streams
         self.n_wheels = len(spacecraft.wheels)
         if self.n_wheels > forces.MAX_WHEELS:
             raise ValueError(f"at most {forces.MAX_WHEELS} wheels are supported")
         self.wheel_cmd = actuators.WheelCommands.zeros(self.n_wheels)
-        self.wheel_torque = np.zeros(self.n_wheels)
         self.thrusters = actuators.ThrusterState.initial(spacecraft, seeds)
+        self._thrust_active = False
         self.dipole_cmd = np.zeros(3)
         self.pointing_error_q = None if pointing_error_q is None else np.asarray(pointing_error_q, float)
 
         self.plates = spacecraft.all_plates()
         sh_deg = env.sh_degree if env.gravity == "sh" else 0
         n_user = forces.block_size(len(self.plates), sh_deg)
-        self._frames = frames.GcrfItrfCache(env.frames_cadence_s)
         self._atm = _atmosphere_spec(env)
         self._mag = geomagnetic.load_model(env.magnetic_model)
-        self._next_density_us = 0
-        self._next_field_us = 0
-        self._b_eci_nT = np.zeros(3)
+        nm = self._mag.n_max + 1
+        # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh
+        self._wmm = np.zeros((6, nm, nm))
+        self._wmm[0], self._wmm[1] = self._mag.g_nT, self._mag.h_nT
+        self._wmm[2], self._wmm[3] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
 
         r0 = np.asarray(r_eci_m, float)
         v0 = np.asarray(v_eci_mps, float)
@@ -154,22 +173,30 @@ class Plant:
             self.P = self.data.userdata
             passive.install()
             self._body = self.model.body("spacecraft").id
+            # MjData's arrays are fixed views of its buffer: fetch them once
+            self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         else:
             self.model = self.data = None
             self.P = np.zeros(n_user)
-            self.x = np.concatenate([r0, v0])
-            self.R_ib = quat_to_matrix(q0)
+            self._qpos = np.zeros(7 + self.n_wheels)
+            self._qvel = np.zeros(6 + self.n_wheels)
+            self._ctrl = np.zeros(self.n_wheels)
         self._init_block(sh_deg)
         self._update_mass_properties()
+        P = self.P
         if fidelity == "6dof":
             R = quat_to_matrix(q0)
-            com = self.P[forces.COM:forces.COM + 3]
+            com = P[forces.COM:forces.COM + 3]
             w = np.asarray(w_body_radps, float)
             # the body origin's GCRF state; MuJoCo holds it relative to the floating origin
-            self.r_origin = r0 - R @ com
-            self.v_origin = v0 - R @ np.cross(w, com)
+            P[forces.R_ORIGIN:forces.R_ORIGIN + 3] = r0 - R @ com
+            P[forces.V_ORIGIN:forces.V_ORIGIN + 3] = v0 - R @ np.cross(w, com)
             self.data.qpos[3:7] = q0
             self.data.qvel[3:6] = w
+        else:
+            P[forces.X_ORBIT:forces.X_ORBIT + 6] = np.concatenate([r0, v0])
+            P[forces.R_IB:forces.R_IB + 9] = quat_to_matrix(q0).ravel()
+        self._truth_len = 28 + 2 * self.n_wheels
         self._update_environment()
 
     # ---- parameter block ----------------------------------------------------------
@@ -194,9 +221,41 @@ class Plant:
         P[forces.OMEGA_E] = frames.OMEGA_ERA_RADPS
         P[forces.NPB:forces.NPB + 9] = np.eye(3).ravel()
         P[forces.HSCALE] = 1e4
+        # the environment refresh: configuration, empty caches (filled on first demand)
+        P[forces.ALT_MODE] = 0.0 if env.altitude == "geodetic" else 1.0
+        P[forces.ECLIPSE] = _ECLIPSE_MODELS[env.eclipse]
+        P[forces.POLE_ECI] = 1.0 if env.pole_frame == "eci" else 0.0
+        P[forces.FIDELITY] = 0.0 if self.fidelity == "6dof" else 1.0
+        P[forces.T_US] = 0.0
+        P[forces.TICK_US] = self.tick_us
+        P[forces.SUBSTEPS] = self.substeps
+        P[forces.TAI1] = self.epoch.jd1_tai
+        P[forces.TAI2] = self.epoch.jd2_tai
+        P[forces.DAY_T0_US] = P[forces.DAY_T1_US] = 0.0
+        if env.frames_cadence_s <= 0.0:
+            raise ValueError("environment.frames_cadence_s must be positive")
+        P[forces.FRAMES_CADENCE] = env.frames_cadence_s
+        P[forces.NODE] = math.nan
+        P[forces.NEXT_DENSITY_US] = 0.0
+        P[forces.NEXT_FIELD_US] = 0.0
+        P[forces.FIELD_CADENCE_US] = int(env.field_cadence_s * 1e6)
+        P[forces.YEAR_J0] = math.inf
+        P[forces.WMM_EPOCH] = self._mag.epoch_year
+        P[forces.WMM_RREF] = self._mag.r_ref_m
+        P[forces.WMM_FROM] = self._mag.valid_from_year
+        P[forces.WMM_TO] = self._mag.valid_to_year
+        if self.pointing_error_q is not None:
+            P[forces.PERR:forces.PERR + 9] = quat_to_matrix(self.pointing_error_q).ravel()
+            P[forces.PERR_ON] = 1.0
+        P[forces.WHEEL_GAIN] = _WHEEL_SPEED_GAIN_NMS
         for k, w in enumerate(self.spec.wheels):
             P[forces.WHEEL_FRICTION + 2 * k] = w.coulomb_friction_Nm
             P[forces.WHEEL_FRICTION + 2 * k + 1] = w.viscous_friction_Nmps
+            P[forces.WHEEL_TMAX + k] = w.max_torque_Nm
+            P[forces.WHEEL_RES + k] = w.torque_resolution_Nm
+            P[forces.WHEEL_WMAX + k] = w.max_speed_radps
+        if self.spec.magnetorquers is not None:
+            P[forces.DIPOLE_MAX:forces.DIPOLE_MAX + 3] = self.spec.magnetorquers.max_dipole_Am2
         pl = self.plates
         for k in range(len(pl)):
             o = forces.PARAM_HEADER + forces.PLATE_STRIDE * k
@@ -247,97 +306,192 @@ class Plant:
         P[forces.MASS] = m
         P[forces.COM:forces.COM + 3] = com
         P[forces.INERTIA:forces.INERTIA + 9] = inertia.ravel()
+        n = len(self.plates)
+        tab = P[forces.PARAM_HEADER:forces.PARAM_HEADER + forces.PLATE_STRIDE * n].reshape(n, forces.PLATE_STRIDE)
+        tab[:, 14:17] = tab[:, 4:7] - com       # centres of pressure from the CoM
 
     # ---- state access ---------------------------------------------------------------
+
+    @property
+    def t_us(self) -> int:
+        """Sim time since the scenario epoch (integer microseconds)."""
+        return int(self.P[forces.T_US])
+
+    @property
+    def tick(self) -> int:
+        return int(self.P[forces.T_US]) // self.tick_us
+
+    @property
+    def wheel_torque(self) -> np.ndarray:
+        """Motor torque each wheel delivers over the current tick (N m)."""
+        return self.P[forces.WHEEL_TORQUE:forces.WHEEL_TORQUE + self.n_wheels]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Orbit fidelity: the CoM state [r, v] (GCRF), a view into the block."""
+        return self.P[forces.X_ORBIT:forces.X_ORBIT + 6]
+
+    @property
+    def R_ib(self) -> np.ndarray:
+        """Orbit fidelity: the attitude (body -> GCRF) held over the last tick."""
+        return self.P[forces.R_IB:forces.R_IB + 9].reshape(3, 3).copy()
+
+    @property
+    def r_origin(self) -> np.ndarray:
+        return self.P[forces.R_ORIGIN:forces.R_ORIGIN + 3].copy()
+
+    @property
+    def v_origin(self) -> np.ndarray:
+        return self.P[forces.V_ORIGIN:forces.V_ORIGIN + 3].copy()
+
+    @property
+    def jd_utc(self) -> float:
+        return float(self.P[forces.JD_UTC])
+
+    @property
+    def R_itrf_gcrf(self) -> np.ndarray:
+        return self.P[forces.R_FI:forces.R_FI + 9].reshape(3, 3).copy()
+
+    @property
+    def Rdot_itrf_gcrf(self) -> np.ndarray:
+        return self.P[forces.RDOT_FI:forces.RDOT_FI + 9].reshape(3, 3).copy()
+
+    @property
+    def r_ecef(self) -> np.ndarray:
+        return self.P[forces.R_ECEF:forces.R_ECEF + 3].copy()
+
+    @property
+    def v_ecef(self) -> np.ndarray:
+        return self.P[forces.V_ECEF:forces.V_ECEF + 3].copy()
+
+    @property
+    def llh(self) -> np.ndarray:
+        """WGS-84 latitude, longitude (rad) and height (m) now."""
+        return self.P[forces.LLH:forces.LLH + 3].copy()
+
+    @property
+    def altitude_m(self) -> float:
+        return float(self.P[forces.ALT])
+
+    @property
+    def sun_eci_unit(self) -> np.ndarray:
+        return self.P[forces.SUN:forces.SUN + 3].copy()
+
+    @property
+    def solar_flux(self) -> float:
+        return float(self.P[forces.FLUX])
+
+    @property
+    def sun_fraction(self) -> float:
+        return float(self.P[forces.SUN_FRAC])
+
+    @property
+    def b_eci_nT(self) -> np.ndarray:
+        """Truth geomagnetic field at its last refresh (GCRF, nT)."""
+        return self.P[forces.B_ECI_NT:forces.B_ECI_NT + 3].copy()
 
     def attitude_matrix(self) -> np.ndarray:
         """Body -> GCRF rotation now."""
         if self.fidelity == "6dof":
-            return quat_to_matrix(self.data.qpos[3:7])
+            return quat_to_matrix(self._qpos[3:7])
         return self.R_ib
 
     def com_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(r_eci_m, v_eci_mps) of the centre of mass."""
         if self.fidelity == "orbit":
             return self.x[0:3].copy(), self.x[3:6].copy()
-        R = self.attitude_matrix()
-        com = self.P[forces.COM:forces.COM + 3]
-        w = self.data.qvel[3:6]
-        return (self.r_origin + (self.data.qpos[0:3] + R @ com),
-                self.v_origin + (self.data.qvel[0:3] + R @ np.cross(w, com)))
+        r = np.empty(3)
+        v = np.empty(3)
+        forces.com_state_6dof(self.P, self._qpos, self._qvel, r, v)
+        return r, v
 
     def body_rate(self) -> np.ndarray:
-        return self.data.qvel[3:6].copy() if self.fidelity == "6dof" else np.zeros(3)
+        return self._qvel[3:6].copy() if self.fidelity == "6dof" else np.zeros(3)
 
     def wheel_speeds(self) -> np.ndarray:
-        return self.data.qvel[6:6 + self.n_wheels].copy() if self.fidelity == "6dof" else np.zeros(self.n_wheels)
+        return self._qvel[6:6 + self.n_wheels].copy() if self.fidelity == "6dof" else np.zeros(self.n_wheels)
 
     # ---- environment ----------------------------------------------------------------
 
     def _update_environment(self) -> None:
         """Refresh the tick-held environment values in the parameter block."""
+        self._serve(forces.env_update(self.P, self._wmm, self._qpos, self._qvel, self.P[forces.T_US]),
+                    self.P[forces.T_US])
+
+    def _serve(self, flags: int, t_end_us: float) -> None:
+        """Refresh what env_update asked for (slow, rare: Python), then finish the tick."""
+        while flags & (forces.NEED_DAY | forces.NEED_NODE | forces.NEED_YEAR):
+            if flags & forces.NEED_DAY:
+                self._refresh_day()
+            if flags & forces.NEED_NODE:
+                self._refresh_node()
+            if flags & forces.NEED_YEAR:
+                self._refresh_year()
+            flags = forces.env_update(self.P, self._wmm, self._qpos, self._qvel, t_end_us)
+        if flags & forces.NEED_DENSITY:
+            self._refresh_density()
+
+    def _refresh_day(self) -> None:
+        """TAI - UTC for the UTC day of now, with the day's start and length in sim time."""
+        P = self.P
+        u1, u2 = self.epoch.jd_utc_parts(self.t_us)
+        day = split_jd_parts(u1, u2)[0]
+        tai_a = erfa.utctai(day, 0.0)
+        tai_b = erfa.utctai(day + 1.0, 0.0)
+        us_per_day = SECONDS_PER_DAY * 1e6
+        P[forces.DAY_T0_US] = ((tai_a[0] - P[forces.TAI1]) + (tai_a[1] - P[forces.TAI2])) * us_per_day
+        P[forces.DAY_T1_US] = ((tai_b[0] - P[forces.TAI1]) + (tai_b[1] - P[forces.TAI2])) * us_per_day
+        P[forces.DAY_JD1] = day
+        P[forces.DAY_LEN_S] = (P[forces.DAY_T1_US] - P[forces.DAY_T0_US]) * 1e-6
+        # rounded to the whole second of a leap (UTC days since 1972 are 86400 or 86401 s)
+        P[forces.DAY_LEN_S] = float(round(P[forces.DAY_LEN_S]))
+        tt1, tt2 = erfa.taitt(*tai_a)
+        P[forces.TT_UTC_D] = float((tt1 - day) + tt2)   # as GcrfItrfCache: TT - UTC at the day's start
+
+    def _c_at_node(self, k: float) -> np.ndarray:
+        return np.ascontiguousarray(erfa.c2i06a(JD_J2000, k * self.env.frames_cadence_s / SECONDS_PER_DAY))
+
+    def _refresh_node(self) -> None:
+        P = self.P
+        k = P[forces.NODE_WANT]
+        if P[forces.NODE] == k - 1:
+            P[forces.C_LO:forces.C_LO + 9] = P[forces.C_HI:forces.C_HI + 9]
+        else:
+            P[forces.C_LO:forces.C_LO + 9] = self._c_at_node(k).ravel()
+        P[forces.C_HI:forces.C_HI + 9] = self._c_at_node(k + 1).ravel()
+        P[forces.NODE] = k
+
+    def _refresh_year(self) -> None:
+        P = self.P
+        jd = float(P[forces.JD_UTC])
+        geomagnetic._check_time(self._mag, np.asarray(decimal_year(jd)))   # raises past the model's validity
+        jd1, jd2 = split_jd(jd)
+        year = int(erfa.jd2cal(jd1, jd2)[0])
+        j0a, j0b = erfa.cal2jd(year, 1, 1)
+        j1a, j1b = erfa.cal2jd(year + 1, 1, 1)
+        P[forces.YEAR] = year
+        P[forces.YEAR_J0] = j0a + j0b
+        P[forces.YEAR_DAYS] = (j1a + j1b) - (j0a + j0b)
+
+    def _refresh_density(self) -> None:
+        """Density and its local scale height at the tick's position (cadence)."""
         P, env = self.P, self.env
-        jd1, jd2 = self.epoch.jd_utc_parts(self.t_us)
-        self.jd_utc = jd1 + jd2
-        R_fi, Rdot_fi = self._frames.gcrf_to_itrf(jd1, jd2)
-        self.R_itrf_gcrf, self.Rdot_itrf_gcrf = R_fi, Rdot_fi
-        era = frames.earth_rotation_angle(jd1, jd2)
-        c, s = math.cos(era), math.sin(era)
-        # C = R3(-ERA) @ R: the celestial-to-intermediate matrix, whose third row is the pole
-        c2i = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_fi
-        if env.pole_frame == "eci":
-            P[forces.NPB:forces.NPB + 9] = np.eye(3).ravel()
-            era_eff = math.atan2(R_fi[0, 1], R_fi[0, 0])
-        else:
-            P[forces.NPB:forces.NPB + 9] = c2i.ravel()
-            era_eff = era
-        P[forces.ERA0] = era_eff
-        P[forces.T0] = self.t_us * 1e-6
-        r, v = self.com_state()
-        r_ecef = R_fi @ r
-        self.r_ecef = r_ecef
-        self.v_ecef = R_fi @ v + Rdot_fi @ r
-        llh = frames.ecef_to_geodetic(r_ecef)
-        self.llh = llh
-        h_geod = float(llh[2])
-        rn = float(np.linalg.norm(r))
-        alt = h_geod if env.altitude == "geodetic" else rn - R_EQ_WGS84_M
-        self.altitude_m = alt
-        # density and its local scale height, on a cadence
-        if self._atm is not None and self.t_us >= self._next_density_us:
-            lat, lon = math.degrees(llh[0]), math.degrees(llh[1])
-            a = atmosphere.evaluate(self._atm, np.array([alt, alt + 1000.0]), lat, lon, self.jd_utc)
-            rho0, rho1 = float(a.rho_kgpm3[0]), float(a.rho_kgpm3[1])
-            P[forces.RHO0] = rho0
-            P[forces.H0] = alt
-            P[forces.HSCALE] = 1000.0 / math.log(rho0 / rho1) if 0 < rho1 < rho0 else 1e4
-            # Sentman needs T and the mean molecular mass; 1-D models without them use
-            # 1000 K and 16 amu (atomic oxygen dominated, ~200-500 km)
-            temp = float(a.temp_K[0])
-            mmass = float(a.mean_mass_kg[0])
-            P[forces.T_ATM] = temp if np.isfinite(temp) else 1000.0
-            P[forces.M_MEAN] = mmass if np.isfinite(mmass) else 16.0 * 1.66053906660e-27
-            P[forces.R_ALT] = rn - alt
-            self._next_density_us = self.t_us + int(env.density_cadence_s * 1e6)
-        # Sun, flux, shadow
-        r_sun = sun.sun_position_almanac_gcrf(self.jd_utc)
-        d_sun = r_sun - r
-        self.sun_eci_unit = d_sun / np.linalg.norm(d_sun)
-        self.solar_flux = sun.solar_flux(r, r_sun)
-        if env.eclipse == "none":
-            self.sun_fraction = 1.0
-        else:
-            self.sun_fraction = float(sun.shadow_fraction(r, r_sun, model=env.eclipse))
-        P[forces.SUN:forces.SUN + 3] = self.sun_eci_unit
-        P[forces.FLUX] = self.solar_flux
-        P[forces.SUN_FRAC] = self.sun_fraction
-        # geomagnetic field (truth), GCRF, tesla in the block
-        if self.t_us >= self._next_field_us:
-            year = decimal_year(self.jd_utc)
-            b_ecef = geomagnetic.field_ecef_nT(self._mag, r_ecef, year)
-            self._b_eci_nT = R_fi.T @ b_ecef
-            self._next_field_us = self.t_us + int(env.field_cadence_s * 1e6)
-        P[forces.B_ECI:forces.B_ECI + 3] = self._b_eci_nT * 1e-9
+        alt = float(P[forces.ALT])
+        lat, lon = math.degrees(P[forces.LLH]), math.degrees(P[forces.LLH + 1])
+        a = atmosphere.evaluate(self._atm, np.array([alt, alt + 1000.0]), lat, lon, float(P[forces.JD_UTC]))
+        rho0, rho1 = float(a.rho_kgpm3[0]), float(a.rho_kgpm3[1])
+        P[forces.RHO0] = rho0
+        P[forces.H0] = alt
+        P[forces.HSCALE] = 1000.0 / math.log(rho0 / rho1) if 0 < rho1 < rho0 else 1e4
+        # Sentman needs T and the mean molecular mass; 1-D models without them use
+        # 1000 K and 16 amu (atomic oxygen dominated, ~200-500 km)
+        temp = float(a.temp_K[0])
+        mmass = float(a.mean_mass_kg[0])
+        P[forces.T_ATM] = temp if np.isfinite(temp) else 1000.0
+        P[forces.M_MEAN] = mmass if np.isfinite(mmass) else 16.0 * 1.66053906660e-27
+        rn = float(np.linalg.norm(P[forces.R_ECI:forces.R_ECI + 3]))
+        P[forces.R_ALT] = rn - alt
+        P[forces.NEXT_DENSITY_US] = self.t_us + int(env.density_cadence_s * 1e6)
 
     # ---- actuators ------------------------------------------------------------------
 
@@ -348,63 +502,76 @@ class Plant:
     def command_thruster(self, index: int, on: bool, thrust_N: float) -> None:
         self.thrusters.on[index] = bool(on)
         self.thrusters.command_N[index] = float(thrust_N)
+        self._thrust_active = True
 
     def command_dipole(self, dipole_Am2) -> None:
         self.dipole_cmd[:] = dipole_Am2
+
+    def _thrust_tick(self) -> None:
+        """Thrusters over the coming tick (Python: each draws from its own stream).
+
+        Skipped while every thruster is off and idle: then the step is exactly a no-op
+        (zero thrust, no propellant, no random draw)."""
+        st, P = self.thrusters, self.P
+        thrust = actuators.thrust_step(self.spec, st, self.dt_s)
+        F_thr, T_thr = actuators.thrust_wrench_body(self.spec, thrust, P[forces.COM:forces.COM + 3].copy())
+        P[forces.F_THR:forces.F_THR + 3] = F_thr
+        P[forces.TAU_THR:forces.TAU_THR + 3] = T_thr
+        self._thrust_active = bool(st.on.any() or thrust.any())
 
     # ---- stepping -------------------------------------------------------------------
 
     def step(self) -> None:
         """Advance one tick with the commands now held."""
         P = self.P
-        thrust = actuators.thrust_step(self.spec, self.thrusters, self.dt_s)
-        com = P[forces.COM:forces.COM + 3].copy()
-        F_thr, T_thr = actuators.thrust_wrench_body(self.spec, thrust, com)
-        P[forces.F_THR:forces.F_THR + 3] = F_thr
-        P[forces.TAU_THR:forces.TAU_THR + 3] = T_thr
-        P[forces.DIPOLE:forces.DIPOLE + 3] = actuators.dipole_clamp(self.spec, self.dipole_cmd)
-        t0 = self.t_us * 1e-6
+        thrusting = self._thrust_active
+        if thrusting:
+            self._thrust_tick()
         if self.fidelity == "6dof":
-            self.wheel_torque = actuators.wheel_torque(self.spec, self.wheel_cmd, self.wheel_speeds())
-            d = self.data
-            d.ctrl[:] = self.wheel_torque
-            d.time = t0
-            self._anchor_floating_origin(t0)
+            qpos, qvel = self._qpos, self._qvel
+            self.data.time = forces.pre_6dof(P, qpos, qvel, self._ctrl, self.wheel_cmd.mode,
+                                             self.wheel_cmd.value, self.dipole_cmd)
             for _ in range(self.substeps):
-                mujoco.mj_step(self.model, d)
-            tau = self.dt_s
-            a = P[forces.REF_A:forces.REF_A + 3]
-            self.r_origin = (self.r_origin + tau * (self.v_origin + 0.5 * tau * a)) + d.qpos[0:3]
-            self.v_origin = (self.v_origin + tau * a) + d.qvel[0:3]
-            d.qpos[0:3] = 0.0
-            d.qvel[0:3] = 0.0
+                mujoco.mj_step(self.model, self.data)
+            if thrusting:
+                forces.post_6dof(P, qpos, qvel)
+                self._update_mass_properties()
+                flags = forces.env_update(P, self._wmm, qpos, qvel, P[forces.T_US])
+            else:
+                flags = forces.post_6dof_env(P, self._wmm, qpos, qvel)
         else:
-            R = self.commanded_attitude()
-            self.R_ib = R
-            h = self.dt_s / self.substeps
-            for k in range(self.substeps):
-                forces.orbit_rk4_step(P, t0 + k * h, h, self.x, R)
-        self.tick += 1
-        self.t_us += self.tick_us
-        self._update_mass_properties()
-        self._update_environment()
+            _, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, 1,
+                                        P[forces.T_US] + self.tick_us)
+            if thrusting:
+                self._update_mass_properties()
+        if flags:
+            self._serve(flags, P[forces.T_US])
 
-    def _anchor_floating_origin(self, t0_s: float) -> None:
-        """Re-anchor MuJoCo's floating origin at the spacecraft for the coming tick."""
+    def step_many(self, n: int) -> None:
+        """Advance n ticks with the commands held (the same result as n `step()` calls).
+
+        In the `orbit` fidelity with the thrusters idle the ticks run in one compiled
+        loop (`forces.orbit_run`), leaving it only for the rare cache refreshes; values
+        only the truth needs (geodetic position, the field) are evaluated at the last
+        tick. Otherwise this is a loop over `step()`.
+        """
+        if self.fidelity != "orbit" or self._thrust_active:
+            for _ in range(n):
+                self.step()
+            return
         P = self.P
-        r, _ = self.com_state()
-        g = np.empty(3)
-        forces.gravity_eci(P, t0_s, r, g)
-        P[forces.REF_R:forces.REF_R + 3] = self.r_origin
-        P[forces.REF_V:forces.REF_V + 3] = self.v_origin
-        P[forces.REF_A:forces.REF_A + 3] = g
-        P[forces.T0] = t0_s
+        t_end = P[forces.T_US] + n * self.tick_us
+        left = n
+        while left > 0:
+            done, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, left, t_end)
+            left -= done
+            if flags:
+                self._serve(flags, t_end)
 
     def commanded_attitude(self) -> np.ndarray:
         """Attitude in the `orbit` fidelity: velocity-aligned, times the pointing error."""
-        R = velocity_pointing_matrix(self.x[0:3], self.x[3:6])
-        if self.pointing_error_q is not None:
-            R = R @ quat_to_matrix(self.pointing_error_q)
+        R = np.empty((3, 3))
+        forces.velocity_pointing(self.P, R)
         return R
 
     # ---- truth ----------------------------------------------------------------------
@@ -416,19 +583,41 @@ class Plant:
         forces.wrench_com(self.P, self.t_us * 1e-6, r, v, self.attitude_matrix(), self.body_rate(), F, T, fng)
         return fng
 
-    def truth(self) -> TruthSample:
+    def applied_wrench(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F_eci_N, tau_body_Nm, f_ng_body_mps2) of the force model at the state now:
+        total force incl. gravity (GCRF) and torque about the CoM (body)."""
         r, v = self.com_state()
-        R = self.attitude_matrix()
-        q = quat_from_matrix(R) if self.fidelity == "orbit" else np.array(self.data.qpos[3:7])
-        return TruthSample(
-            tick=self.tick, t_us=self.t_us, jd_utc=self.jd_utc,
-            r_eci_m=r, v_eci_mps=v, r_ecef_m=self.r_ecef, v_ecef_mps=self.v_ecef,
-            q_ib=q, w_body_radps=self.body_rate(),
-            b_body_nT=R.T @ self._b_eci_nT,
-            sun_body_unit=R.T @ self.sun_eci_unit, sun_fraction=self.sun_fraction,
-            solar_flux_Wpm2=self.solar_flux,
-            f_ng_body_mps2=self.specific_force_body(),
-            wheel_speed_radps=self.wheel_speeds(), wheel_torque_Nm=self.wheel_torque.copy(),
-            thrust_N=self.thrusters.thrust_N.copy(), mass_kg=float(self.P[forces.MASS]),
-            altitude_m=self.altitude_m,
+        F = np.empty(3); T = np.empty(3); fng = np.empty(3)
+        forces.wrench_com(self.P, self.t_us * 1e-6, r, v, self.attitude_matrix(), self.body_rate(), F, T, fng)
+        return F, T, fng
+
+    def evaluate_states(self, r_eci_m, v_eci_mps, q_ib):
+        """Environment and wrench at n states (n, 3)/(n, 4) at the current instant.
+
+        Returns (F_eci_N, tau_body_Nm, b_body_nT), each (n, 3); see forces.evaluate_states.
+        """
+        r = np.ascontiguousarray(np.atleast_2d(r_eci_m), dtype=float)
+        v = np.ascontiguousarray(np.atleast_2d(v_eci_mps), dtype=float)
+        q = np.ascontiguousarray(np.atleast_2d(q_ib), dtype=float)
+        F = np.empty_like(r); T = np.empty_like(r); B = np.empty_like(r)
+        if not np.any(self._wmm[4]):
+            self._wmm[4], self._wmm[5] = geomagnetic.coefficients_at(self._mag, decimal_year(self.jd_utc))
+        forces.evaluate_states(self.P, self._wmm, r, v, q, F, T, B)
+        return F, T, B
+
+    def truth(self) -> TruthSample:
+        P, nw = self.P, self.n_wheels
+        b = np.empty(self._truth_len)
+        forces.truth_fill(P, self._qpos, self._qvel, b)
+        o = 22 + 2 * nw
+        t_us = int(P[forces.T_US])
+        return _truth_sample(
+            tick=t_us // self.tick_us, t_us=t_us, jd_utc=float(P[forces.JD_UTC]),
+            r_eci_m=b[0:3], v_eci_mps=b[3:6], r_ecef_m=b[o:o + 3], v_ecef_mps=b[o + 3:o + 6],
+            q_ib=b[6:10], w_body_radps=b[10:13], b_body_nT=b[13:16],
+            sun_body_unit=b[16:19], sun_fraction=float(P[forces.SUN_FRAC]),
+            solar_flux_Wpm2=float(P[forces.FLUX]), f_ng_body_mps2=b[19:22],
+            wheel_speed_radps=b[22:22 + nw], wheel_torque_Nm=b[22 + nw:22 + 2 * nw],
+            thrust_N=self.thrusters.thrust_N.copy(), mass_kg=float(P[forces.MASS]),
+            altitude_m=float(P[forces.ALT]),
         )

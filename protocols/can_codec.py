@@ -299,7 +299,7 @@ class GroupAssembler:
 
     spec: GroupSpec
     stats: Counter = field(default_factory=Counter)
-    _open: dict | None = None
+    _open: dict | None = field(default=None, init=False, repr=False)
 
     def push(self, frame: DecodedFrame) -> GroupSample | None:
         spec = self.spec

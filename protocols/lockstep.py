@@ -38,6 +38,22 @@ def command_key(frame: DecodedFrame):
     return frame.name
 
 
+class _ConfigSchedule:
+    """BENCH_CONFIG + BENCH_EPOCH raw values, due at t = 0 and every 10 s of sim time."""
+
+    def __init__(self, tick_us, epoch_mjd_day, epoch_tod_us, run_id):
+        self.frames = (("BENCH_CONFIG", {"tick_us": int(tick_us), "epoch_mjd_day": int(epoch_mjd_day)}),
+                       ("BENCH_EPOCH", {"epoch_tod_us": int(epoch_tod_us), "run_id": int(run_id)}))
+        self._last_period: int | None = None
+
+    def due(self, t_us: int):
+        period = t_us // CONFIG_PERIOD_US
+        if period == self._last_period:
+            return ()
+        self._last_period = period
+        return self.frames
+
+
 @dataclass(frozen=True, slots=True)
 class TickResult:
     """What the plant got for one tick."""
@@ -62,21 +78,19 @@ class LockstepServer:
 
     def __init__(self, pipe: FramePipe, codec: CanCodec, *, tick_us: int,
                  epoch_mjd_day: int = 0, epoch_tod_us: int = 0, run_id: int = 0,
-                 timeout_s: float = 0.05, max_retries: int = 5,
+                 timeout_s: float = 0.1, max_retries: int = 5,
                  realtime_factor: float | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep):
         self.pipe, self.codec = pipe, codec
         self.tick_us = int(tick_us)
-        self._config_raw = ({"tick_us": self.tick_us, "epoch_mjd_day": int(epoch_mjd_day)},
-                            {"epoch_tod_us": int(epoch_tod_us), "run_id": int(run_id)})
+        self._config = _ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
         self.timeout_s = timeout_s
         self.max_retries = max_retries
         self.realtime_factor = realtime_factor
         self._clock, self._sleep = clock, sleep
         self._t0: float | None = None
         self._k0 = 0
-        self._last_config_period: int | None = None
         self._commands: dict = {}
         self.stats = Counter()
 
@@ -98,12 +112,7 @@ class LockstepServer:
             elif now >= deadline:
                 st["overruns"] += 1  # the plant itself is a whole tick late
         sync = codec.encode("SYNC", {"t_us": t_us, "tick_mod": tick % 65536})
-        burst = []
-        period = t_us // CONFIG_PERIOD_US
-        if period != self._last_config_period:
-            self._last_config_period = period
-            burst.append(codec.encode("BENCH_CONFIG", self._config_raw[0]))
-            burst.append(codec.encode("BENCH_EPOCH", self._config_raw[1]))
+        burst = [codec.encode(n, raw) for n, raw in self._config.due(t_us)]
         burst.extend(sample_frames)
         end = codec.encode("TICK_END", {"tick_mod": tick % 65536, "n_frames": min(len(burst), 255),
                                         "t_lo_us": t_us % (1 << 32)})
@@ -205,6 +214,7 @@ class LockstepClient:
         self._open: DecodedFrame | None = None        # SYNC of the tick being received
         self._frames: list[DecodedFrame] = []
         self._answered_t_us: int | None = None
+        self._answered_tick_mod: int | None = None
         self._answer: list[can.Message] = []
         self.stats = Counter()
 
@@ -234,11 +244,13 @@ class LockstepClient:
                 self.pipe.send(self._answer)
                 st["answers_resent"] += 1
                 return 0
-            if self._open is not None:
-                if self._open.signals["t_us"] == t_us:
-                    st["duplicate_syncs_open"] += 1
-                    return 0
-                st["missed_ticks"] += 1   # the plant gave up on the open tick
+            if self._open is not None and self._open.signals["t_us"] == t_us:
+                st["duplicate_syncs_open"] += 1
+                return 0
+            # Ticks the plant gave up on (SYNC, TICK_END or our ACK lost for good)
+            # show as a gap in tick_mod since the last tick answered.
+            if self._answered_tick_mod is not None:
+                st["missed_ticks"] += (d.signals["tick_mod"] - self._answered_tick_mod - 1) % 65536
             self._open = d
             return 0
         if d.name == "TICK_END":
@@ -248,8 +260,10 @@ class LockstepClient:
                 st["orphan_tick_ends"] += 1  # its SYNC was lost or already answered
                 return 0
             frames, self._frames, self._open = tuple(self._frames), [], None
-            if len(frames) != d.signals["n_frames"]:
-                st["sample_frames_lost"] += abs(d.signals["n_frames"] - len(frames))
+            if len(frames) < d.signals["n_frames"]:
+                st["sample_frames_lost"] += d.signals["n_frames"] - len(frames)
+            elif len(frames) > d.signals["n_frames"]:
+                st["frames_carried_over"] += len(frames) - d.signals["n_frames"]  # from a missed tick
             cmds = list(self.on_tick(TickInput(sync.signals["tick_mod"], sync.signals["t_us"],
                                                sync, frames, d.signals["n_frames"])))
             mode, degraded = self.status()
@@ -257,6 +271,7 @@ class LockstepClient:
                                                  "degraded": degraded, "n_cmds": len(cmds)})
             self._answer = cmds + [ack]
             self._answered_t_us = sync.signals["t_us"]
+            self._answered_tick_mod = sync.signals["tick_mod"]
             self.pipe.send(self._answer)
             st["ticks"] += 1
             st["commands_sent"] += len(cmds)
@@ -265,6 +280,53 @@ class LockstepClient:
         self._frames.append(d)
         st["frames"] += 1
         return 0
+
+
+class DirectLink:
+    """The ``direct`` run mode: the same tick, without a bus.
+
+    ``step(tick, t_us, samples)`` takes the tick's samples as (message name,
+    raw signals) pairs, builds exactly the ``TickInput`` the wire path would
+    deliver (same frames, same order, same raw integers, BENCH_CONFIG /
+    BENCH_EPOCH on the same schedule; receive timestamps 0.0), calls the flight
+    software's ``on_tick`` and returns a ``TickResult`` from the command frames
+    it returns, so a plant loop runs unchanged on either link.
+    """
+
+    def __init__(self, codec: CanCodec, on_tick: OnTick, *, tick_us: int,
+                 epoch_mjd_day: int = 0, epoch_tod_us: int = 0, run_id: int = 0,
+                 status: Callable[[], tuple[int, int]] = lambda: (0, 0)):
+        self.codec, self.on_tick, self.status = codec, on_tick, status
+        self.tick_us = int(tick_us)
+        self._config = _ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
+        self._commands: dict = {}
+        self.stats = Counter()
+
+    def _frame(self, name: str, raw: Mapping[str, int]) -> DecodedFrame:
+        if set(raw) != set(self.codec.signal_names(name)):
+            raise ValueError(f"{name}: signals must be exactly {self.codec.signal_names(name)}")
+        return DecodedFrame(name, MappingProxyType({k: int(v) for k, v in raw.items()}),
+                            self.codec.ids[name], 0.0)
+
+    def step(self, tick: int, t_us: int, samples: Sequence[tuple[str, Mapping[str, int]]] = ()) -> TickResult:
+        sync = self._frame("SYNC", {"t_us": t_us, "tick_mod": tick % 65536})
+        burst = [self._frame(n, raw) for n, raw in (*self._config.due(t_us), *samples)]
+        cmds = list(self.on_tick(TickInput(tick % 65536, t_us, sync, tuple(burst), len(burst))))
+        fresh = {}
+        for f in cmds:
+            d = self.codec.decode(f)
+            if d is None or d.name not in COMMAND_MESSAGES or d.signals["tick_mod"] != tick % 256:
+                self.stats["late_frames"] += 1
+                continue
+            fresh[command_key(d)] = d
+        self._commands.update(fresh)
+        mode, degraded = self.status()
+        ack = self._frame("TICK_ACK", {"t_us": t_us, "fsw_mode": mode, "degraded": degraded,
+                                       "n_cmds": len(cmds)})
+        self.stats["ticks"] += 1
+        self.stats["acked"] += 1
+        return TickResult(tick, t_us, True, 1, MappingProxyType(fresh),
+                          MappingProxyType(dict(self._commands)), ack)
 
 
 class LossyBus(can.BusABC):

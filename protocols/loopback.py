@@ -104,11 +104,14 @@ def run_fsw(spec: str, n_ticks: int, seed: int = 1, loss: float = 0.0, fd_pack: 
     bus = _bus(spec, "TICK_ACK", loss, r_loss, codec)
     pipe = _RecordingPipe(bus, codec.ids_sent_by("FSW"), fd_pack=fd_pack)
     ticks = []
+    # A pool of pre-drawn command values keeps the cycle cost out of the link figures.
+    names = [n for n in due_at(0, "FSW", codec) if "tick_mod" in codec.signal_names(n)]
+    pool = [[(n, random_raw(codec, n, r_cmd)) for n in names] for _ in range(64)]
 
     def on_tick(ti):
         ticks.append(ti.tick_mod)
-        return [codec.encode(n, {**random_raw(codec, n, r_cmd), "tick_mod": ti.tick_mod % 256})
-                for n in due_at(ti.tick_mod, "FSW", codec) if "tick_mod" in codec.signal_names(n)]
+        return [codec.encode(n, {**raw, "tick_mod": ti.tick_mod % 256})
+                for n, raw in pool[ti.tick_mod % 64]]
 
     client = LockstepClient(pipe, codec, on_tick)
     if ready_file:
@@ -169,13 +172,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--fd-pack", action="store_true")
+    ap.add_argument("--timeout-s", type=float, default=0.2, help="plant: wait for each TICK_ACK")
     ap.add_argument("--ready-file")
     ap.add_argument("--out")
     a = ap.parse_args(argv)
     if a.role in ("tx", "rx"):
         res = run_blast(a.spec, a.role, a.ticks, ready_file=a.ready_file)
     elif a.role == "plant":
-        res = run_plant(a.spec, a.ticks, a.seed, a.loss, a.fd_pack)
+        res = run_plant(a.spec, a.ticks, a.seed, a.loss, a.fd_pack, timeout_s=a.timeout_s)
     else:
         res = run_fsw(a.spec, a.ticks, a.seed + 1, a.loss, a.fd_pack, ready_file=a.ready_file)
     text = json.dumps(res)

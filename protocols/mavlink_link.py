@@ -53,8 +53,9 @@ def key_from_passphrase(passphrase: str) -> bytes:
 
 def open_mavlink(url: str = DEFAULT_URL, *, system_id: int = 1, component_id: int = 1):
     """A pymavlink connection on ``url`` speaking the project dialect (MAVLink 2)."""
-    conn = mavutil.mavlink_connection(url, source_system=system_id,
-                                      source_component=component_id, dialect="common")
+    # No dialect= here: mavutil.set_dialect changes process-wide state; the
+    # connection's parser is replaced by the project dialect instead.
+    conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=component_id)
     conn.mav = mavlink.MAVLink(conn, srcSystem=system_id, srcComponent=component_id)
     conn.mav.robust_parsing = True
     conn.WIRE_PROTOCOL_VERSION = "2.0"
@@ -156,7 +157,8 @@ class MavlinkEndpoint:
                  secret_key: bytes | None = None, params: ParamTable | None = None,
                  tlog: TlogWriter | None = None, heartbeat_period_s: float = 1.0,
                  param_set_requires_signing: bool = False, sign_outgoing: bool = False,
-                 clock: Callable[[], float] = time.monotonic, link_id: int = 0):
+                 clock: Callable[[], float] = time.monotonic, link_id: int = 0,
+                 params_per_poll: int = 10):
         self.conn = open_mavlink(url, system_id=system_id, component_id=component_id)
         self.mav = self.conn.mav
         self.system_id, self.component_id = system_id, component_id
@@ -180,6 +182,7 @@ class MavlinkEndpoint:
         self._commands: dict[int, _Command] = {}
         self._streams: dict[tuple[int, int, int], int] = {}
         self._param_queue: list[str] = []
+        self.params_per_poll = params_per_poll
         self.custom_mode = 0
         self.system_status = mavlink.MAV_STATE_ACTIVE
         self.stats = Counter()
@@ -227,7 +230,7 @@ class MavlinkEndpoint:
     # ------------------------------------------------------------ receiving
     def poll(self, max_messages: int = 50) -> int:
         """Non-blocking: handle at most ``max_messages`` received messages,
-        stream one queued PARAM_VALUE, send HEARTBEAT when due.  Returns the
+        stream up to ``params_per_poll`` queued PARAM_VALUEs, send HEARTBEAT when due.  Returns the
         number of messages handled."""
         now = self._clock()
         if self.heartbeat_period_s and now >= self._next_heartbeat:
@@ -243,7 +246,7 @@ class MavlinkEndpoint:
                 break
             n += 1
             self._handle(msg)
-        if self._param_queue:
+        for _ in range(min(self.params_per_poll, len(self._param_queue))):
             self._send_param(self._param_queue.pop(0))
         return n
 

@@ -8,7 +8,8 @@ choice of the best transport on this machine; and ``FramePipe``, the one way
 the lockstep ends send and receive frames: batched writes where the bus allows
 it, optional CAN FD packing, and dropping of the node's own echoed frames.
 
-Measured python-can-remote behaviour (see tests/integration/test_bus_remote.py):
+Measured python-can-remote behaviour (tests/integration/test_bus_remote.py; the
+same holds for ``protocols.can_hub``, the faster relay speaking its protocol):
 frames arrive in send order and none are lost over loopback; a client does not
 receive its own frames (the server gives each client its own ``virtual`` bus
 with ``receive_own_messages=False``).  Echo filtering in ``FramePipe`` is kept
@@ -237,16 +238,23 @@ def vcan_available(name: str = "vcan0") -> bool:
         s.close()
 
 
+def _no_socketcan_reason(vcan: str) -> str:
+    af_can = getattr(socket, "AF_CAN", None)
+    if af_can is None:
+        return "This Python has no socket.AF_CAN (not Linux, or built without SocketCAN)"
+    try:
+        socket.socket(af_can, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except OSError as exc:
+        return f"This kernel has no SocketCAN support (opening an AF_CAN socket fails: {exc.strerror})"
+    return f"SocketCAN works but {vcan} does not exist (create it with `make vcan`)"
+
+
 def best_transport(vcan: str = "vcan0") -> tuple[str, str]:
     """(spec, reason): socketcan on ``vcan`` when present, else python-can-remote."""
     if vcan_available(vcan):
         return f"socketcan:{vcan}", f"SocketCAN interface {vcan} is up, so frames go through the kernel CAN stack."
-    if getattr(socket, "AF_CAN", None) is None:
-        why = "this Python/kernel has no SocketCAN (socket.AF_CAN is missing)"
-    else:
-        why = f"SocketCAN exists but {vcan} is absent (create it with `make vcan`)"
     return (f"remote:{DEFAULT_REMOTE_HOST}:{DEFAULT_REMOTE_PORT}",
-            f"{why.capitalize()}, so the bench serves a virtual bus to both processes "
+            f"{_no_socketcan_reason(vcan)}, so the bench serves a virtual bus to both processes "
             f"with python-can-remote on {DEFAULT_REMOTE_HOST} (loopback TCP, ordered and lossless).")
 
 
@@ -259,20 +267,26 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
 class RemoteServer:
     """python-can-remote server subprocess on 127.0.0.1 serving a virtual bus.
 
-    Use as a context manager; ``spec`` is the transport spec clients open.
+    ``impl="can_remote"`` runs python-can-remote's own server; ``impl="hub"``
+    runs ``protocols.can_hub`` (same protocol and clients, single-threaded
+    relay, several times less CPU per frame).  Use as a context manager;
+    ``spec`` is the transport spec clients open.
     Start waits until the port accepts connections; exit always stops the
     process (terminate, then kill after ``stop_timeout_s``).
     """
 
     def __init__(self, port: int | None = None, channel: str = DEFAULT_VIRTUAL_CHANNEL,
                  start_timeout_s: float = 10.0, stop_timeout_s: float = 3.0,
-                 fd: bool = False):
+                 fd: bool = False, impl: str = "can_remote"):
         self.host = "127.0.0.1"
         self.port = port
         self.channel = channel
         self.start_timeout_s = start_timeout_s
         self.stop_timeout_s = stop_timeout_s
         self.fd = fd
+        if impl not in ("can_remote", "hub"):
+            raise ValueError("impl is 'can_remote' (python -m can_remote) or 'hub' (protocols.can_hub)")
+        self.impl = impl
         self.proc: subprocess.Popen | None = None
 
     @property
@@ -282,10 +296,13 @@ class RemoteServer:
     def start(self) -> "RemoteServer":
         if self.port is None:
             self.port = free_tcp_port(self.host)
-        cmd = [sys.executable, "-m", "can_remote", "-i", "virtual", "-c", self.channel,
-               "-H", self.host, "-p", str(self.port), "-v"]
-        if self.fd:
-            cmd.append("--fd")
+        if self.impl == "hub":
+            cmd = [sys.executable, "-m", "protocols.can_hub", "--host", self.host, "--port", str(self.port)]
+        else:
+            cmd = [sys.executable, "-m", "can_remote", "-i", "virtual", "-c", self.channel,
+                   "-H", self.host, "-p", str(self.port)]
+            if self.fd:
+                cmd.append("--fd")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + self.start_timeout_s

@@ -13,11 +13,12 @@ from .magnetometer import Magnetometer
 from .params import DEFAULT_SETS, PARAMETER_SETS, resolve_params
 from .suite import SENSOR_CLASSES, SensorSuite, build_sensor, default_suite, default_suite_config
 from .sun import CoarseSunSensors, FineSunSensor
+from .synthetic import synthetic_truth
 from .tachometer import Tachometers
 
 __all__ = [
     "FAULT_KINDS", "Availability", "Frame", "Sensor", "SensorTiming", "sensor_rng", "stable_hash",
     "GpsReceiver", "Imu", "Magnetometer", "CoarseSunSensors", "FineSunSensor", "Tachometers",
     "DEFAULT_SETS", "PARAMETER_SETS", "resolve_params",
-    "SENSOR_CLASSES", "SensorSuite", "build_sensor", "default_suite", "default_suite_config",
+    "SENSOR_CLASSES", "SensorSuite", "build_sensor", "default_suite", "default_suite_config", "synthetic_truth",
 ]

@@ -190,6 +190,8 @@ class Sensor:
                 update_block(err)
 
     def clear_fault(self) -> None:
+        """Remove any injected fault. The device goes on with its own random stream,
+        exactly as if the fault had never happened (faults consume no draws)."""
         st = self.state
         st.fault_kind = None
         st.fault_reported = False

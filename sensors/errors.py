@@ -116,7 +116,8 @@ class ChannelErrorState:
     row: int                     # next unused row of the block
 
 
-def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator, init_rng: np.random.Generator) -> ChannelErrorState:
+def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator,
+                     init_rng: np.random.Generator) -> ChannelErrorState:
     """Fresh state: turn-on bias and the initial drift drawn from ``init_rng`` (the drift
     starts in its stationary distribution, so statistics need no warm-up)."""
     n = spec.n
@@ -158,18 +159,9 @@ def update_block(st: ChannelErrorState) -> None:
     st.block_total = st.block_drift + st.fault_bias + st.noise_scale * st.block_noise
 
 
-def next_errors(spec: ChannelErrorSpec, st: ChannelErrorState) -> np.ndarray:
-    """Additive error (n,) of the next sample: drift + faults + scaled white noise."""
-    if st.row >= st.block_total.shape[0]:
-        _refill(spec, st)
-    k = st.row
-    st.row = k + 1
-    return st.block_total[k]
-
-
 def draw_errors(spec: ChannelErrorSpec, st: ChannelErrorState, n_samples: int) -> np.ndarray:
-    """Additive errors (n_samples, n) of the next n_samples samples, as `next_errors`
-    would return them one by one (for offline characterisation, e.g. Allan deviation)."""
+    """Additive errors (n_samples, n) of the next n_samples samples, exactly those
+    `measure` would add one by one (for offline characterisation, e.g. Allan deviation)."""
     out = np.empty((n_samples, spec.n))
     done = 0
     while done < n_samples:

@@ -43,7 +43,8 @@ _PARAMS = (*_GYRO_KEYS.values(), *_ACCEL_KEYS.values(), "gyro_misalignment_rad",
            "accel_misalignment_rad", "accel_misalignment_matrix", "q_sensor_body")
 
 
-def _triad_errors(params: dict, keys: MappingProxyType, prefix: str, r_sensor_body: np.ndarray, dt_s: float) -> ChannelErrorSpec:
+def _triad_errors(params: dict, keys: MappingProxyType, prefix: str, r_sensor_body: np.ndarray,
+                  dt_s: float) -> ChannelErrorSpec:
     b = np.asarray(params.get(keys["bias_instability"], 0.0), dtype=float)
     return make_error_spec(
         3, dt_s,

@@ -44,10 +44,12 @@ FSS_INTENSITY_FIELD = CountField(lsb=1.0, bits=8, signed=False)           # FSS 
 CSS_DEFAULT_NORMALS_BODY = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0),
                             (0.0, 0.0, -1.0))
 
-_CSS_PARAMS = ("normals_body", "q_sensor_body", "full_scale_counts", "fov_half_angle_rad", "noise_counts", "bias_counts",
-               "turn_on_bias_sigma_counts", "gm_sigma_counts", "gm_tau_s", "scale", "albedo", "eclipse_fraction", "flux_ref_Wpm2")
-_FSS_PARAMS = ("q_sensor_body", "misalignment_rad", "misalignment_matrix", "fov_half_angle_rad", "noise_rad", "bias_rad",
-               "turn_on_bias_sigma_rad", "gm_sigma_rad", "gm_tau_s", "scale", "eclipse_fraction", "flux_ref_Wpm2")
+_CSS_PARAMS = ("normals_body", "q_sensor_body", "full_scale_counts", "fov_half_angle_rad", "noise_counts",
+               "bias_counts", "turn_on_bias_sigma_counts", "gm_sigma_counts", "gm_tau_s", "scale", "albedo",
+               "eclipse_fraction", "flux_ref_Wpm2")
+_FSS_PARAMS = ("q_sensor_body", "misalignment_rad", "misalignment_matrix", "fov_half_angle_rad", "noise_rad",
+               "bias_rad", "turn_on_bias_sigma_rad", "gm_sigma_rad", "gm_tau_s", "scale", "eclipse_fraction",
+               "flux_ref_Wpm2")
 
 
 def _inertial_to_body(q_ib: np.ndarray, v_i: np.ndarray) -> np.ndarray:

@@ -3,8 +3,8 @@ wheels with slew-rate and torque limits, magnetorquer momentum dumping and
 B-dot detumbling.
 
 Owns every actuator command of the attitude loop.  The wheel law is the
-quaternion feedback of Wie, Weiss & Arapostathis 1989 (J. Guid. 12(3), eq. 17)
-with the eigen-axis slew-rate limit of Wie & Lu 1995 (J. Guid. 18(6), eq. 12):
+quaternion feedback of Wie, Weiss & Arapostathis 1989 (J. Guid. Control Dyn. 12(3))
+with the eigen-axis slew-rate limit of Wie & Lu 1995 (J. Guid. Control Dyn. 18(6)):
     u = −k_d (ω − ω_r − ω_c) + ω × (J ω + h_w),   ω_c = −sat_{ω_max}((k_p/k_d) q_e,1:3)
 where q_e = q_t* ⊗ q is the body-frame error quaternion (scalar part kept ≥ 0),
 ω_r the target rate in body axes and the gyroscopic term cancels ω × (Jω + h_w)
@@ -24,9 +24,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from firmware_sim.attitude.triad import triad
-from firmware_sim.mathutil import (ntw_to_eci, quat_conj, quat_from_rotvec, quat_mul,
-                                   quat_to_dcm, unit)
+from firmware_sim.attitude.triad import triad, triad_kernel
+from firmware_sim.mathutil import (lvlh_dcm_kernel, ntw_dcm_kernel, quat_conj,
+                                   quat_from_rotvec, quat_mul, quat_to_dcm, unit)
 
 
 @dataclass(frozen=True)
@@ -109,15 +109,27 @@ def wheel_control(spec: AttitudeControlSpec, q_ib, w_body_radps, h_wheels_Nms,
 
 # ----------------------------------------------------------------- targets
 
-def _orbit_rate_eci(r_eci_m, v_eci_mps):
+@njit(cache=True)
+def _orbit_rate_eci(r, v):
     """Inertial rate of the orbital frames, (r × v)/r² (exact for LVLH)."""
-    r = np.asarray(r_eci_m, float)
-    return np.cross(r, np.asarray(v_eci_mps, float)) / (r @ r)
+    return np.cross(r, v) / (r @ r)
+
+
+@njit(cache=True)
+def _velocity_target_kernel(r, v, thrust_axis, sign, secondary_axis):
+    C = ntw_dcm_kernel(r, v)
+    q, ok = triad_kernel(thrust_axis, sign * np.ascontiguousarray(C[:, 1]), secondary_axis,
+                         np.ascontiguousarray(C[:, 0]))
+    return q, ok, _orbit_rate_eci(r, v)
+
+
+def _f(x):
+    return np.asarray(x, dtype=float)
 
 
 def target_inertial(q_ib) -> Target:
     """Hold a fixed inertial attitude."""
-    return Target(np.asarray(q_ib, float), np.zeros(3))
+    return Target(_f(q_ib), np.zeros(3))
 
 
 def target_velocity(r_eci_m, v_eci_mps, thrust_axis_body, sign=+1.0,
@@ -125,18 +137,20 @@ def target_velocity(r_eci_m, v_eci_mps, thrust_axis_body, sign=+1.0,
     """NTW pointing for thrusting: the body axis along which the thruster pushes
     (``thrust_axis_body``) goes to sign·T̂ (+1 prograde, −1 retrograde), and
     ``secondary_axis_body`` to N̂ (roll fixed)."""
-    C = _ntw(r_eci_m, v_eci_mps)
-    q = triad(thrust_axis_body, sign * C[:, 1], secondary_axis_body, C[:, 0])
-    return Target(q, _orbit_rate_eci(r_eci_m, v_eci_mps))
+    q, ok, w = _velocity_target_kernel(_f(r_eci_m), _f(v_eci_mps), _f(thrust_axis_body),
+                                       float(sign), _f(secondary_axis_body))
+    if not ok:
+        raise ValueError("thrust and secondary axes must not be parallel")
+    return Target(q, w)
 
 
 def target_nadir(r_eci_m, v_eci_mps, nadir_axis_body=(0.0, 0.0, 1.0),
                  along_axis_body=(1.0, 0.0, 0.0)) -> Target:
     """LVLH pointing: ``nadir_axis_body`` to −r̂, ``along_axis_body`` to θ̂."""
-    r = unit(r_eci_m)
-    h = unit(np.cross(r_eci_m, v_eci_mps))
-    q = triad(nadir_axis_body, -r, along_axis_body, np.cross(h, r))
-    return Target(q, _orbit_rate_eci(r_eci_m, v_eci_mps))
+    r, v = _f(r_eci_m), _f(v_eci_mps)
+    C = lvlh_dcm_kernel(r, v)
+    return Target(triad(nadir_axis_body, -C[:, 0], along_axis_body, C[:, 1]),
+                  _orbit_rate_eci(r, v))
 
 
 def target_sun(s_eci, sun_axis_body, q_current_ib=None, secondary_axis_body=None,
@@ -147,7 +161,7 @@ def target_sun(s_eci, sun_axis_body, q_current_ib=None, secondary_axis_body=None
     s = unit(s_eci)
     if secondary_axis_body is not None:
         return Target(triad(sun_axis_body, s, secondary_axis_body, secondary_eci), np.zeros(3))
-    q = np.asarray(q_current_ib, float)
+    q = _f(q_current_ib)
     a = quat_to_dcm(q) @ unit(sun_axis_body)
     axis = np.cross(a, s)
     sn, c = np.linalg.norm(axis), float(a @ s)
@@ -162,10 +176,6 @@ def target_sun(s_eci, sun_axis_body, q_current_ib=None, secondary_axis_body=None
     return Target(quat_mul(rot, q), np.zeros(3))
 
 
-def _ntw(r_eci_m, v_eci_mps):
-    return ntw_to_eci(np.asarray(r_eci_m, float), np.asarray(v_eci_mps, float))
-
-
 # ------------------------------------------------------------ magnetorquers
 
 def _saturate(m, m_max):
@@ -177,7 +187,7 @@ def _saturate(m, m_max):
 def momentum_dump_dipole(b_body_T, h_wheels_body_Nms, k_dump_per_s, m_max_Am2,
                          h_target_body_Nms=(0.0, 0.0, 0.0)):
     """Magnetorquer dipole [A m²] that unloads the wheels, m = k (Δh × B)/|B|²
-    (Δh = h − h_target; the cross-product law of Markley & Crassidis 2014 §7.7,
+    (Δh = h − h_target; the classical cross-product law,
     written with the order that makes k > 0 unload), whose torque on the body is
     m × B = −k Δh_⊥B.  While the wheel loop holds the attitude it absorbs that
     torque, ḣ_w = m × B, so the excess decays at the rate k (except along B)."""

@@ -1,17 +1,17 @@
 """Multiplicative EKF for attitude and gyro bias (Lefferts, Markley & Shuster
-1982; Markley & Crassidis 2014, §6.2 "MEKF").
+1982; Markley & Crassidis 2014, ch. 6).
 
 Owns the filtered attitude of the flight code.  The estimate is a global
 quaternion ``q_ib`` (body → ECI, Hamilton scalar first) and a gyro bias
 ``bias_radps``; the 6 error states are the body-frame attitude error δθ
 (q_true = q̂ ⊗ δq(δθ)) and the bias error δβ, covariance ``P`` (6×6, rad², rad²/s²).
 The gyro model is ω_meas = ω + β + η_v, β̇ = η_u (angle random walk σ_v
-[rad/√s], rate random walk σ_u [rad/s^1.5]; M&C eq. 4.31).  Propagation uses the
-exact quaternion exponential and the discrete Φ, Q_d of M&C eqs. 6.83–6.93
-(first order in |ω|Δt for Φ); vector measurements b = C_ibᵀ r + v, v ⊥ b with
-σ² per axis (QUEST measurement model, Shuster & Oh 1981) are processed one at a
-time (Murrell's sequential form), a QUEST attitude can be used instead as a
-direct measurement of δθ with its covariance.  After each update the error
+[rad/√s], rate random walk σ_u [rad/s^1.5]; Farrenkopf 1978).  Propagation uses
+the exact quaternion exponential, Φ = exp(F Δt) to second order and Farrenkopf's
+discrete Q_d (Markley & Crassidis 2014, ch. 6).  Vector measurements
+b = C_ibᵀ r + v, v ⊥ b with σ² per axis (the QUEST measurement model, Shuster &
+Oh 1981), are processed one at a time (Murrell's sequential form); a QUEST
+attitude can be used instead as a direct measurement of δθ with its covariance.  After each update the error
 state is folded into the global estimate and reset to zero (the
 "multiplicative reset").  In eclipse the caller simply omits the sun update and
 the filter propagates on the gyro.  Names follow the textbook: F, Φ, Q, H, R,
@@ -76,7 +76,7 @@ def _propagate_kernel(q, b, P, w_meas, dt, sv, su):
         dq[0] = np.cos(0.5 * th)
         dq[1:4] = s * w
     qn = quat_normalize(quat_mul(q, dq))
-    # Φ for F = [[−[ω×], −I], [0, 0]] (M&C eq. 6.83 to first order)
+    # Φ for F = [[−[ω×], −I], [0, 0]] (exp(F Δt) to second order)
     W = skew(w)
     Phi = np.eye(6)
     Phi[0:3, 0:3] -= W * dt
@@ -84,7 +84,7 @@ def _propagate_kernel(q, b, P, w_meas, dt, sv, su):
     for i in range(3):
         Phi[i, 3 + i] = -dt
     Phi[0:3, 3:6] += 0.5 * W * dt * dt
-    # Q_d (M&C eq. 6.93)
+    # Q_d of the gyro noise model (Farrenkopf 1978)
     Qd = np.zeros((6, 6))
     for i in range(3):
         Qd[i, i] = sv * sv * dt + su * su * dt ** 3 / 3.0
@@ -97,7 +97,7 @@ def _propagate_kernel(q, b, P, w_meas, dt, sv, su):
 
 @njit(cache=True)
 def _reset(q, b, dx):
-    """Multiplicative reset: q ← q ⊗ δq(δθ), β ← β + δβ (M&C eq. 6.27)."""
+    """Multiplicative reset: q ← q ⊗ δq(δθ), β ← β + δβ (Markley & Crassidis 2014, ch. 6)."""
     dq = np.array((1.0, 0.5 * dx[0], 0.5 * dx[1], 0.5 * dx[2]))
     return quat_normalize(quat_mul(q, dq)), b + dx[3:6]
 

@@ -22,11 +22,11 @@ from firmware_sim.mathutil import quat_mul
 
 # Newton–Raphson on ψ(λ) converges quadratically from λ0 = Σa_i; five steps
 # already reach machine precision for any physical noise level (Shuster & Oh
-# 1981, §"Computation of λ_max").  The bound keeps the work per call fixed.
+# 1981).  The bound keeps the work per call fixed.
 _NEWTON_MAX_ITER = 20
 # If the scalar part of the solution falls below this, the Gibbs vector is
-# ill-conditioned and the reference frame is rotated by 180° (sequential
-# rotations, Shuster & Oh 1981, §"The method of sequential rotations").
+# ill-conditioned and the reference frame is rotated by 180° (the method of
+# sequential rotations, Shuster & Oh 1981).
 _SEQ_ROT_THRESHOLD = 0.3
 
 
@@ -44,7 +44,7 @@ class QuestResult(NamedTuple):
 @njit(cache=True)
 def _quest_in_frame(b, r, a):
     """QUEST quaternion (Shuster scalar-last [q1:3, q4], A r = b) for one
-    reference frame, and λ_max.  Shuster & Oh 1981, eqs. 38–44 (QUEST form)."""
+    reference frame, and λ_max (Shuster & Oh 1981; seed thesis 001 Eqs. 4.14–4.25)."""
     B = np.zeros((3, 3))
     z = np.zeros(3)
     lam0 = 0.0
@@ -54,7 +54,7 @@ def _quest_in_frame(b, r, a):
         lam0 += a[i]
     S = B + B.T
     sigma = np.trace(B)
-    # adj S and the invariants of the characteristic equation (Shuster & Oh eq. 64)
+    # adj S and the invariants of the characteristic equation (seed thesis 001 Eq. 4.25)
     adjS = np.empty((3, 3))
     adjS[0, 0] = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
     adjS[0, 1] = S[0, 2] * S[2, 1] - S[0, 1] * S[2, 2]
@@ -72,7 +72,7 @@ def _quest_in_frame(b, r, a):
     b_c = sigma * sigma + z @ z
     c_c = delta + z @ Sz
     d_c = z @ (S @ Sz)
-    # ψ(λ) = (λ² − a)(λ² − b) − c(λ − σ) − d  (Shuster & Oh 1981, eq. 70)
+    # ψ(λ) = (λ² − a)(λ² − b) − c(λ − σ) − d  (seed thesis 001 Eq. 4.25)
     lam = lam0
     for _ in range(_NEWTON_MAX_ITER):
         l2 = lam * lam
@@ -82,7 +82,7 @@ def _quest_in_frame(b, r, a):
         lam -= step
         if abs(step) <= 1e-15 * lam0:
             break
-    # q = α [adj(ρI − S) z ; det(ρI − S)], ρ = λ + σ (Markley & Crassidis 2014, eq. 5.59)
+    # q = α [adj(ρI − S) z ; det(ρI − S)], ρ = λ + σ (seed thesis 001 Eqs. 4.14–4.25)
     rho = lam + sigma
     M = rho * np.eye(3) - S
     adjM = np.empty((3, 3))
@@ -146,7 +146,7 @@ def _quest_kernel(b, r, a):
 @njit(cache=True)
 def _quest_cov(b, a):
     """QUEST covariance P_θθ = (Σ a_i (I − b_i b_iᵀ))⁻¹ in the body frame
-    (Shuster & Oh 1981, eq. 104 with a_i = 1/σ_i²)."""
+    (Shuster & Oh 1981, the QUEST covariance, with a_i = 1/σ_i²)."""
     F = np.zeros((3, 3))
     for i in range(b.shape[0]):
         F += a[i] * (np.eye(3) - np.outer(b[i], b[i]))
@@ -164,6 +164,8 @@ def quest(b_body, r_ref, weights) -> QuestResult:
     b = np.ascontiguousarray(b_body, dtype=float).reshape(-1, 3)
     r = np.ascontiguousarray(r_ref, dtype=float).reshape(-1, 3)
     a = np.ascontiguousarray(weights, dtype=float).reshape(-1)
+    if b.shape[0] < 2 or r.shape != b.shape or a.shape[0] != b.shape[0]:
+        raise ValueError("QUEST needs n >= 2 matching (b_body, r_ref, weight) triples")
     q, lam, lam0 = _quest_kernel(b, r, a)
     return QuestResult(q, float(lam0 - lam), _quest_cov(b, a), float(lam))
 

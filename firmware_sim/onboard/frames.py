@@ -1,19 +1,20 @@
 """Approximate ECI (GCRF) ↔ ECEF (ITRF) rotation for the flight code.
 
 Owns the onboard Earth orientation: r_GCRF = Pᵀ Nᵀ R₃(−GAST) r_ITRF with IAU 1976
-precession (Lieske 1977; Vallado 4th ed., eq. 3-88), the four largest nutation
-terms (Meeus 1998, ch. 22: 0.5″ in Δψ, 0.1″ in Δε), GMST of IAU 1982 (Vallado
-4th ed., eq. 3-47) plus the equation of the equinoxes.  Polar motion (≲ 0.3″)
-and the frame bias (23 mas) are ignored.  Against IAU 2006/2000A (SOFA c2t06a)
-the rotation agrees within about 1″ (≈ 30 m at orbit radius) when the same
-UT1 is used; UT1 − UTC (``dut1_s``, |dut1| < 0.9 s) must be supplied by the
-ground, since 1 s of it is 480 m along track at orbit radius.  Velocities use
-v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
+precession (Lieske et al. 1977), the four largest nutation terms (Meeus 1998,
+ch. 22: 0.5″ in Δψ, 0.1″ in Δε), GMST of IAU 1982 (Aoki et al. 1982) plus the
+equation of the equinoxes.  Against IAU 2006/2000A (SOFA c2t06a, same UT1, no
+polar motion) the rotation agrees within 0.1″ over 2015–2035 (≈ 3 m at orbit
+radius; the unit test bounds it by 0.5″).  Not modelled: polar motion (≲ 0.5″,
+≈ 15 m) and the frame bias (23 mas).  UT1 − UTC (``dut1_s``, |dut1| < 0.9 s)
+must be supplied by the ground, since 1 s of it is 480 m along track at orbit
+radius.  Velocities use v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from firmware_sim.onboard.time import jd_tt_from_gps, jd_utc_from_gps
 from firmware_sim.orbit.models import OMEGA_EARTH_RADPS
 
 _AS2R = np.pi / (180.0 * 3600.0)
@@ -35,7 +36,7 @@ def _r3(a):
 
 
 def precession_matrix(jd_tt: float) -> np.ndarray:
-    """P: mean J2000 (≈ GCRF) → mean of date, IAU 1976 (Vallado eq. 3-88)."""
+    """P: mean J2000 (≈ GCRF) → mean of date, IAU 1976 (Lieske et al. 1977)."""
     t = (jd_tt - 2451545.0) / 36525.0
     zeta = (2306.2181 * t + 0.30188 * t * t + 0.017998 * t ** 3) * _AS2R
     theta = (2004.3109 * t - 0.42665 * t * t - 0.041833 * t ** 3) * _AS2R
@@ -44,7 +45,7 @@ def precession_matrix(jd_tt: float) -> np.ndarray:
 
 
 def _nutation(jd_tt):
-    """Δψ, Δε, mean obliquity ε̄ [rad] (Meeus 1998, eqs. 22.2 and low-accuracy terms)."""
+    """Δψ, Δε, mean obliquity ε̄ [rad] (Meeus 1998, ch. 22, low-accuracy terms)."""
     t = (jd_tt - 2451545.0) / 36525.0
     om = np.radians(125.04452 - 1934.136261 * t)
     ls = np.radians(280.4665 + 36000.7698 * t)
@@ -87,3 +88,10 @@ def eci_to_ecef(r_eci_m, v_eci_mps, M):
     r = M.T @ np.asarray(r_eci_m, float)
     w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
     return r, M.T @ np.asarray(v_eci_mps, float) - np.cross(w, r)
+
+
+def gps_fix_to_eci(gps_s: float, r_ecef_m, v_ecef_mps, dut1_s: float = 0.0):
+    """A GPS fix (ECEF r, v at GPS time ``gps_s``) as an ECI state for the orbit
+    EKF, with the onboard time scales and rotation."""
+    M = ecef_to_eci_matrix(jd_utc_from_gps(gps_s), jd_tt_from_gps(gps_s), dut1_s)
+    return ecef_to_eci(r_ecef_m, v_ecef_mps, M)

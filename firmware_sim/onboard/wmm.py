@@ -8,7 +8,7 @@ spherical coordinates directly from the ECEF position — which is exact for the
 field model (no geodetic approximation is needed for an ECEF output; the
 geodetic conversion of the WMM report only matters for NED components on the
 ellipsoid) — with Schmidt semi-normalised associated Legendre functions by the
-standard recursions (Chulliat et al. 2025, WMM technical report, eqs. 4–10):
+standard recursions (WMM technical report; seed thesis 001 App. A, extract-001 §2.7):
   B = −∇V,  V = a Σ_n (a/r)^{n+1} Σ_m (g_n^m cos mλ + h_n^m sin mλ) P̌_n^m(cos θ).
 The evaluator is a numba kernel with fixed work (13×13 terms).
 """
@@ -104,7 +104,7 @@ def _field_kernel(r_ecef, g, h, n_max, a_ref):
 
 def field_ecef_nT(model: WmmModel, r_ecef_m, year: float) -> np.ndarray:
     """Main field B [nT] in ECEF at ``r_ecef_m`` and decimal ``year``
-    (secular variation linear from the model epoch, WMM report eq. 9)."""
+    (secular variation linear from the model epoch, seed thesis 001 App. A step 2)."""
     dt = year - model.epoch_yr
     return _field_kernel(np.asarray(r_ecef_m, float), model.g + dt * model.g_dot,
                          model.h + dt * model.h_dot, N_MAX, WMM_REFERENCE_RADIUS_M)
@@ -119,3 +119,11 @@ def ecef_to_ned_matrix(r_ecef_m) -> np.ndarray:
     return np.array(((-sphi * cl, -sphi * sl, cphi),
                      (-sl, cl, 0.0),
                      (-cphi * cl, -cphi * sl, -sphi)))
+
+
+def field_eci_nT(model: WmmModel, r_eci_m, ecef_to_eci: np.ndarray, year: float) -> np.ndarray:
+    """Main field B [nT] in ECI at an ECI position, with the ECEF → ECI matrix of
+    ``firmware_sim.onboard.frames.ecef_to_eci_matrix`` (the magnetometer
+    reference vector for QUEST and the MEKF)."""
+    M = np.asarray(ecef_to_eci, float)
+    return M @ field_ecef_nT(model, M.T @ np.asarray(r_eci_m, float), year)

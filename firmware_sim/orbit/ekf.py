@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from firmware_sim.orbit.models import ForceModelSpec, gravity_gradient, rk4_step
+from firmware_sim.orbit.models import P_CDA_M, ForceModelSpec, gravity_gradient, rk4_step
 
 # Seed thesis 000 B5.4: SGR-05U RMS magnitudes e_r = 12.35 m, e_v = 0.154 m/s.
 GPS_RMS_POS_M = 12.35
@@ -120,10 +120,17 @@ def predict(spec: OrbitEkfSpec, state: OrbitEkfState, dt_s: float,
             thrust_t_N: float = 0.0, mass_kg: float | None = None) -> None:
     """Propagate ``state`` in place by ``dt_s`` with the commanded thrust
     ``thrust_t_N`` along T̂ (negative = retrograde) held constant (zero-order
-    hold, seed 000 §3.1).  ``mass_kg`` defaults to the force model's mass."""
-    m = spec.force.mass_kg if mass_kg is None else mass_kg
-    state.x, state.P = _predict_kernel(state.x, state.P, spec.force.packed,
-                                       thrust_t_N / m, dt_s, spec.q_sqrt_m_s1p5)
+    hold, seed 000 §3.1).  ``mass_kg`` (current wet mass) sets both the thrust
+    acceleration and the drag's C_d S/m; it defaults to the force model's mass."""
+    p = spec.force.packed
+    m = spec.force.mass_kg
+    if mass_kg is not None and mass_kg != m:
+        # the ballistic coefficient follows the propellant mass (seed 000 §2.3)
+        m = mass_kg
+        p = p.copy()
+        p[P_CDA_M] = spec.force.cd_area_m2 / m
+    state.x, state.P = _predict_kernel(state.x, state.P, p, thrust_t_N / m, dt_s,
+                                       spec.q_sqrt_m_s1p5)
     state.t_s += dt_s
 
 

@@ -5,7 +5,7 @@ from firmware_sim.thrust.estimate import ThrustEstimate
 from firmware_sim.thrust.gve import raan_thrust, raan_thrust_coast_referenced, along_track_thrust
 from firmware_sim.thrust.spinup import spinup_thrust
 from firmware_sim.thrust.accel import accel_thrust
-from firmware_sim.thrust.planner import BurnPlan, next_burn_start, burn_active
+from firmware_sim.thrust.planner import BurnPlan, next_burn_start, burn_active, burn_direction_eci
 
 __all__ = ["ThrustEstimate", "raan_thrust", "raan_thrust_coast_referenced", "along_track_thrust", "spinup_thrust",
-           "accel_thrust", "BurnPlan", "next_burn_start", "burn_active"]
+           "accel_thrust", "BurnPlan", "next_burn_start", "burn_active", "burn_direction_eci"]

@@ -7,7 +7,7 @@ Owns the two orbit-change estimators of the thrust-characterisation manoeuvres:
   (Eq. 2.20) removed analytically, evaluated with the current osculating r, h, i
   (the choice that reproduces the thesis' electric-mode peak, extract-001 §9);
 * along-track burn, from the change of specific mechanical energy: Gauss's
-  da/dt = 2a² v f_T/μ (Vallado 4th ed., eq. 9-24 in NTW) is dE/dt = v f_T for
+  da/dt = 2a² v f_T/μ (the NTW form of the variational equation for a) is dE/dt = v f_T for
   E = −μ/2a; with the zonal potential of seed thesis 000 Eq. 4 the energy is an
   exact integral of the gravity field, so E_f − E_i = (F/m)∫|v|dt + W_drag/m and
   F = m (ΔE − W_drag/m)/∫|v|dt holds without the osculating-a oscillation of J2.

@@ -36,3 +36,16 @@ def next_burn_start(plan: BurnPlan, t_now_s: float, r_eci_m, v_eci_mps) -> float
 def burn_active(plan: BurnPlan, t_s: float, t_start_s: float) -> bool:
     """True while the burn started at ``t_start_s`` is on."""
     return t_start_s <= t_s < t_start_s + plan.duration_s
+
+
+def burn_direction_eci(plan: BurnPlan, r_eci_m, v_eci_mps) -> np.ndarray:
+    """Unit thrust direction in ECI for the plan's frame axis: ±ĥ (orbit normal,
+    LVLH, seed 001 Eq. 2.8) or ±T̂ (NTW along-track, seed 000 §2.1)."""
+    r = np.asarray(r_eci_m, float)
+    v = np.asarray(v_eci_mps, float)
+    axes = {"h": np.cross(r, v), "T": v}
+    sign = {"+": 1.0, "-": -1.0}
+    if len(plan.direction) != 2 or plan.direction[0] not in sign or plan.direction[1] not in axes:
+        raise ValueError(f"unknown burn direction {plan.direction!r}")
+    u = axes[plan.direction[1]]
+    return sign[plan.direction[0]] * u / np.linalg.norm(u)

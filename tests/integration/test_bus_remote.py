@@ -1,5 +1,8 @@
 """Two and three processes on one CAN bus: python-can-remote here, SocketCAN vcan0 where present.
 
+Every remote test runs twice: on python-can-remote's own server and on
+protocols.can_hub (same protocol, faster relay).
+
 References: the lockstep rule and default traffic of docs/interface.md; the
 python-can-remote server (can_remote/server.py) gives each client its own
 ``virtual`` bus on one channel, so frames of one client reach every other
@@ -19,19 +22,19 @@ import pytest
 
 from protocols.can_codec import DBC_PATH, CanCodec
 from protocols.traffic import due_at
-from protocols.transport import RemoteServer, open_bus, vcan_available
+from protocols.transport import RemoteServer, best_transport, open_bus, vcan_available
 
 pytestmark = pytest.mark.bus
 ROOT = Path(__file__).resolve().parents[2]
 CODEC = CanCodec()
 N_TICKS = 200
-VCAN_REASON = ("SocketCAN vcan0 is not available on this machine (no AF_CAN / no vcan module): "
-               "the same tests run over python-can-remote instead")
+VCAN_REASON = "vcan0 is not available here. " + best_transport()[1]
 
 
-@pytest.fixture
-def remote_server():
-    srv = RemoteServer(start_timeout_s=15)
+@pytest.fixture(params=["can_remote", "hub"])
+def remote_server(request):
+    """python-can-remote's own server, and protocols.can_hub speaking the same protocol."""
+    srv = RemoteServer(start_timeout_s=15, impl=request.param)
     try:
         srv.start()
         yield srv
@@ -120,7 +123,8 @@ def _exchange(spec, tmp_path, n_ticks=N_TICKS, fd_pack=False, loss=0.0, listener
         procs.append(fsw)
         _wait_file(ready, fsw)
         plant = _popen(["-m", "protocols.loopback", "plant", "--spec", spec, "--ticks", str(n_ticks),
-                        "--loss", str(loss), "--out", str(tmp_path / "plant.json"), *extra])
+                        "--loss", str(loss), "--timeout-s", "0.05" if loss else "0.5",
+                        "--out", str(tmp_path / "plant.json"), *extra])
         procs.append(plant)
         out_p = _end(plant, 60)
         out_f = _end(fsw, 30)
@@ -165,14 +169,9 @@ def test_remote_two_processes_full_traffic_and_dbc_only_listener(remote_server, 
     assert listener["names"] == expected_names(N_TICKS)
 
 
-def test_remote_two_processes_fd_packed(tmp_path):
+def test_remote_two_processes_fd_packed(remote_server, tmp_path):
     """Same exchange with CAN FD packing on: the unpacked frames are identical."""
-    srv = RemoteServer(start_timeout_s=15, fd=True)
-    try:
-        srv.start()
-        plant, fsw = _exchange(srv.spec, tmp_path, fd_pack=True)
-    finally:
-        srv.stop()
+    plant, fsw = _exchange(remote_server.spec, tmp_path, fd_pack=True)
     _check_lossless(plant, fsw)
     # 6 classic frames per FD frame: far fewer bus writes than frames
     assert plant["pipe"]["bus_writes"] < plant["pipe"]["sent"] / 2
@@ -192,9 +191,19 @@ def test_remote_lockstep_survives_5pct_sync_and_ack_loss(remote_server, tmp_path
 
 
 def test_remote_client_does_not_receive_its_own_frames(remote_server):
-    """Measured python-can-remote behaviour: a sender gets no echo; a peer gets 500 of 500 in order."""
-    a, b = open_bus(remote_server.spec), open_bus(remote_server.spec)
+    """Measured python-can-remote behaviour: a sender gets no echo; a peer gets 500 of 500
+    in order; an unmodified can_remote.RemoteBus client (interface='remote') interoperates."""
+    import can
+    plain = can.Bus(interface="remote", channel=f"ws://127.0.0.1:{remote_server.port}/")
     try:
+        a, b = open_bus(remote_server.spec), open_bus(remote_server.spec)
+    except Exception:
+        plain.shutdown()
+        raise
+    try:
+        plain.send(CODEC.encode("SYNC", {"t_us": 77, "tick_mod": 77}))
+        assert CODEC.decode(a.recv(5.0)).signals["t_us"] == 77
+        assert CODEC.decode(b.recv(5.0)).signals["t_us"] == 77
         frames = [CODEC.encode("SYNC", {"t_us": i, "tick_mod": i}) for i in range(500)]
         a.send_batch(frames[:250])
         for f in frames[250:]:
@@ -204,8 +213,11 @@ def test_remote_client_does_not_receive_its_own_frames(remote_server):
             got.append(CODEC.decode(m).signals["t_us"])
         assert got == list(range(500))
         assert a.recv(0.3) is None
+        plain_got = [plain.recv(5.0) for _ in range(500)]
+        assert [CODEC.decode(m).signals["t_us"] for m in plain_got] == list(range(500))
+        assert plain.recv(0.2) is None   # nothing from its own frame either
     finally:
-        a.shutdown(); b.shutdown()
+        a.shutdown(); b.shutdown(); plain.shutdown()
 
 
 @pytest.mark.skipif(not vcan_available("vcan0"), reason=VCAN_REASON)

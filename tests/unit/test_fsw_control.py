@@ -1,14 +1,14 @@
 """Attitude control laws in closed loop with a rigid body carrying wheels.
 
 The plant here is the test's own: Euler's equations with wheel momentum,
-J ω̇ = −ω × (Jω + h) − ḣ + τ_ext, ḣ = τ_wheel, q̇ = ½ q ⊗ [0, ω] (Markley &
-Crassidis 2014 eqs. 3.147 and 3.81), integrated by RK4 at 0.1 s (0.2 s for the
+J ω̇ = −ω × (Jω + h) − ḣ + τ_ext, ḣ = τ_wheel, q̇ = ½ q ⊗ [0, ω] (seed thesis
+001 Eqs. 5.5–5.6 and 2.14), integrated by RK4 at 0.1 s (0.2 s for the
 detumble) with the controller at 10 Hz (zero-order hold).  Spacecraft: a 4 kg 3U (uniform box,
 J = diag(0.0333, 0.0333, 0.00667) kg m²), three orthogonal wheels of 1 mN·m
 and 1.5 mN·m·s.  Criteria are analytic: the steady PD offset under a constant
 torque τ is 2τ/k_p rad (closed loop J ω̇ = −k_p q_v − k_d ω, q_v ≈ θ/2); the
 dump torque must equal −k Δh_⊥B; the B-dot law must remove the tumble
-(Stickler & Alfriend 1976) in a centred-dipole field (Wertz 1978, eq. H-18).
+(Stickler & Alfriend 1976) in a centred-dipole field (Wertz 1978, App. H).
 """
 import numpy as np
 import pytest
@@ -175,3 +175,38 @@ def test_bdot_detumbles_from_10_deg_per_s():
             t_done = t
             break
     assert t_done is not None and t_done < 6000.0
+
+
+def test_momentum_dump_closed_loop_unloads_wheels():
+    """Inertial hold with 1 mN·m·s stored in the wheels and the dump law at 1 Hz
+    in the centred-dipole field of a 400 km, 51.6° orbit: the wheel momentum
+    falls below 0.2 mN·m·s within one orbit (5560 s) while the attitude error
+    stays below the PD offset of the largest dump torque, 2 k|h₀|/k_p (the
+    dump torque is a disturbance to the wheel loop)."""
+    r = 6778e3
+    n = np.sqrt(MU / r ** 3)
+    inc = np.radians(51.6)
+    m_earth = 7.94e22 * 1e-7
+    mhat = np.array([0.0, 0.0, -1.0])
+
+    def b_eci(t):
+        u = n * t
+        rh = np.array([np.cos(u), np.sin(u) * np.cos(inc), np.sin(u) * np.sin(inc)])
+        return m_earth / r ** 3 * (3 * (mhat @ rh) * rh - mhat)
+
+    q = quat_normalize(np.array([0.8, 0.2, -0.4, 0.4]))
+    tgt = target_inertial(q)
+    w = np.zeros(3)
+    h = np.array([0.6e-3, -0.5e-3, 0.6e-3])
+    dt = 0.5
+    m = np.zeros(3)
+    errs = []
+    for k in range(int(5560 / dt)):
+        B = quat_to_dcm(q).T @ b_eci(k * dt)
+        if k % 2 == 0:
+            m = momentum_dump_dipole(B, h, k_dump_per_s=2e-3, m_max_Am2=0.2)
+        cmd = wheel_control(SPEC, q, w, h, tgt)
+        q, w, h = _rk4(q, w, h, cmd.wheel_torque_Nm, np.cross(m, B), dt)
+        errs.append(np.degrees(np.linalg.norm(quat_error_body_rad(tgt.q_ib, q))))
+    assert np.linalg.norm(h) < 0.2e-3
+    assert max(errs) < np.degrees(2 * 2e-3 * np.linalg.norm([0.6e-3, -0.5e-3, 0.6e-3]) / SPEC.kp_Nm)

@@ -1,7 +1,7 @@
 """Multiplicative EKF for attitude and gyro bias.
 
-References: Markley & Crassidis 2014 §6.2 (MEKF, gyro model eq. 4.31, Q_d
-eq. 6.93): the truth is simulated here with that exact gyro model (angle random
+References: Markley & Crassidis 2014 ch. 6 (MEKF; Farrenkopf's gyro model):
+the truth is simulated here with that exact gyro model (angle random
 walk σ_v, bias random walk σ_u) and the QUEST measurement model (Shuster & Oh
 1981); consistency is judged by χ² bounds on the NEES averaged over a Monte
 Carlo (6 dof per run) and the time-averaged NIS (3 dof per update).  Sensor
@@ -44,7 +44,7 @@ def _run(rng, q0_err_rad, bias0_err, t_end, sun_until=None, use_quest=False):
     nees, nis = [], []
     steps = int(round(t_end / DT))
     for k in range(1, steps + 1):
-        # gyro sample over the step (M&C eq. 4.31, discrete form)
+        # gyro sample over the step (Farrenkopf model, discrete form)
         beta_next = beta + SPEC.sigma_u_rad_s1p5 * np.sqrt(DT) * rng.normal(size=3)
         w_meas = (w_true + 0.5 * (beta + beta_next)
                   + np.sqrt(SPEC.sigma_v_rad_sqrts ** 2 / DT

@@ -179,3 +179,42 @@ def test_energy_controller_eq10_by_hand():
     absf = EnergyControllerSpec(target_energy_m2ps2=e_t, gain=4.6e-6, gain_form="absolute")
     v20 = V0 * (1 - 20.0 / v ** 2)       # ΔE ≈ 20 m²/s² → 9.2e-5 N
     assert energy_thrust(absf, R0, v20).thrust_t_N == pytest.approx(4.6e-6 * 20.0, rel=1e-4)
+
+
+def test_energy_hold_closed_loop_reproduces_seed000_phase2_statistics():
+    """Closed loop over 6 orbits (truth: onboard model by RK4 at 0.1 s with the
+    ±0.2 % thrust error; EKF on 1 Hz GPS; Eq. 10 at 10 Hz with C_eff = 8·10⁵,
+    q = 2.5e−7 km s⁻¹·⁵, P₀ = 0, the +20 m / +25 cm/s start of seed 000 §5.2.2).
+    After the first orbit the actual energy error E_a − E_t has mean and RMS
+    within ±25 % of the thesis' −19.86 / 25.98 m²/s² (seed 000 §5.3; extract-000
+    §9 reproduction: −17.3 / 22.1); the mean thrust is within 5 % of the
+    0.0925 mN implied by the propellant budget (extract-000 §6.2), the thrust
+    touches both clamps, and it leaves T_min after the EKF transient
+    (extract-000 §9: 863 s; the thesis' "first 45 minutes" is a looser target)."""
+    from firmware_sim.orbit.models import rk4_step
+    force = ForceModelSpec()
+    spec = OrbitEkfSpec(force=force)
+    e_t = target_energy(R0, V0, force)
+    ctrl = EnergyControllerSpec(target_energy_m2ps2=e_t, gain=8.0e5)
+    xa = np.concatenate([R0, V0])
+    st = OrbitEkfState.initial(0.0, R0 + 11.547, V0 + 0.14434)
+    rng = np.random.default_rng(5)
+    n = int(6 * 5340 / 0.1)
+    e_err, thrust = np.empty(n), np.empty(n)
+    for k in range(n):
+        cmd = energy_thrust(ctrl, st.x[:3], st.x[3:])
+        t_actual = cmd.thrust_t_N * (1.0 + 0.002 * rng.uniform(-1, 1))     # seed 000 Eq. 33
+        xa = rk4_step(xa, force.packed, t_actual / MASS, 0.1)
+        predict(spec, st, 0.1, cmd.thrust_t_N, MASS)
+        if k % 10 == 9:
+            y = xa + np.concatenate([rng.normal(0, spec.sigma_r_m, 3),
+                                     rng.normal(0, spec.sigma_v_mps, 3)])
+            update_gps(spec, st, y[:3], y[3:])
+        e_err[k] = specific_energy(xa[:3], xa[3:], force) - e_t
+        thrust[k] = cmd.thrust_t_N
+    w = slice(int(5340 / 0.1), None)
+    assert e_err[w].mean() == pytest.approx(-19.86, rel=0.25)
+    assert np.sqrt(np.mean(e_err[w] ** 2)) == pytest.approx(25.98, rel=0.25)
+    assert thrust.mean() == pytest.approx(0.0925e-3, rel=0.05)
+    assert thrust.min() == 0.060e-3 and thrust.max() == 0.175e-3
+    assert 600.0 < 0.1 * np.argmax(thrust > 0.060e-3) < 2700.0

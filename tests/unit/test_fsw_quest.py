@@ -1,7 +1,7 @@
 """QUEST and TRIAD against the Davenport q-method and the QUEST covariance.
 
 References: Davenport's q-method (the eigenvector of K for its largest
-eigenvalue, Markley & Crassidis 2014 eqs. 5.11–5.17, here solved independently
+eigenvalue, seed thesis 001 Eqs. 4.2–4.13, here solved independently
 by numpy.linalg.eigh); Shuster & Oh 1981 for the covariance P_θθ, checked by the
 normalised estimation error squared (NEES) over a Monte Carlo, whose mean must
 lie in the two-sided 95 % χ² bounds for 3·N degrees of freedom.  Noise levels
@@ -69,7 +69,7 @@ def test_quest_near_180_deg_each_axis(axis, angle):
 
 
 def test_quest_loss_matches_wahba_definition_with_noise():
-    """loss = ½ Σ a_i |b_i − A r_i|² at the optimum (Wahba 1965; Shuster & Oh eq. 9)."""
+    """loss = ½ Σ a_i |b_i − A r_i|² at the optimum (Wahba 1965; seed thesis 001 Eq. 4.1)."""
     rng = np.random.default_rng(3)
     q_true = random_quat(rng)
     r = unit(rng.normal(size=(3, 3)))
@@ -112,7 +112,7 @@ def test_quest_covariance_nees_monte_carlo():
 
 def test_triad_exact_first_vector():
     """TRIAD maps b1 exactly onto r1 and recovers a noise-free attitude
-    (Markley & Crassidis 2014, eq. 5.26)."""
+    (Black 1964)."""
     rng = np.random.default_rng(5)
     q_true = random_quat(rng)
     r = unit(rng.normal(size=(2, 3)))

@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from firmware_sim.orbit.elements import elements_to_rv, rv_to_elements
 from firmware_sim.orbit.models import ForceModelSpec, gravity_accel
 from firmware_sim.thrust import (BurnPlan, accel_thrust, along_track_thrust, burn_active,
-                                 next_burn_start, raan_thrust, raan_thrust_coast_referenced,
+                                 burn_direction_eci, next_burn_start, raan_thrust, raan_thrust_coast_referenced,
                                  spinup_thrust)
 
 MU, RE, J2 = 398600e9, 6378.14e3, 0.00108263
@@ -160,3 +160,26 @@ def test_burn_planner_centres_burn_on_theta_c():
     theta_mid = np.radians(10.0) + n * (t0 + 750.0)
     assert np.degrees(theta_mid) == pytest.approx(90.0, abs=0.01)
     assert burn_active(plan, t0 + 1.0, t0) and not burn_active(plan, t0 + 1500.0, t0)
+    h = np.cross(r0, v0)
+    assert np.allclose(burn_direction_eci(plan, r0, v0), h / np.linalg.norm(h))
+    retro = BurnPlan(0.175e-3, 60.0, 0.0, "-T")
+    assert np.allclose(burn_direction_eci(retro, r0, v0), -v0 / np.linalg.norm(v0))
+
+
+def test_along_track_energy_form_equals_semimajor_axis_form():
+    """Two-body truth (zonal degree 1), 0.25 mN along T̂ for 1000 s: the energy
+    estimator equals Gauss's da/dt = 2a²v f_T/μ integrated, i.e.
+    F = m μ (1/a_i − 1/a_f) / (2∫|v|dt) (Vallado 4th ed. eq. 9-24 in NTW form),
+    to 1e-9 relative, and recovers the thrust within 1e-5 relative."""
+    force = ForceModelSpec(zonal_degree=1, drag=False)
+    x0 = np.concatenate(elements_to_rv(6787.072e3, 0.005, np.radians(45), np.radians(45),
+                                       np.radians(90), 0.3))
+    t, xs = _propagate(x0, 0.25e-3, 1000.0, direction="T", force=force)
+    est = along_track_thrust(t, xs[:, :3], xs[:, 3:], MASS, force=force, truth_N=0.25e-3)
+    mu = force.mu_m3ps2
+    a_i = rv_to_elements(xs[0, :3], xs[0, 3:], mu).a_m
+    a_f = rv_to_elements(xs[-1, :3], xs[-1, 3:], mu).a_m
+    s_int = np.trapezoid(np.linalg.norm(xs[:, 3:], axis=1), t)
+    f_sma = MASS * mu * (1 / a_i - 1 / a_f) / (2 * s_int)
+    assert est.thrust_N == pytest.approx(f_sma, rel=1e-9)
+    assert abs(est.error_pct) < 1e-3

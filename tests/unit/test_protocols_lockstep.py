@@ -200,3 +200,76 @@ def test_lossy_bus_drop_fraction_is_seeded():
     b, nb = drops(3)
     assert a == b and na == nb
     assert na == pytest.approx(400, abs=4 * (2000 * 0.2 * 0.8) ** 0.5)
+
+
+def test_direct_link_gives_the_same_tick_inputs_as_the_wire():
+    """Run mode 'direct' must feed the flight software bit-identical inputs (DESIGN.md:
+    same scenario and seed give the same outputs in all run modes): the raw integers,
+    names and order of every TickInput equal those delivered over the virtual bus,
+    and the plant gets the same commands back."""
+    from protocols.lockstep import DirectLink
+
+    def make_fsw(seed):
+        rng = np.random.default_rng(seed)
+        seen = []
+
+        def on_tick(ti):
+            seen.append((ti.tick_mod, ti.t_us, [(f.name, dict(f.signals)) for f in ti.frames]))
+            return command_frames(CODEC, ti, rng)
+        return on_tick, seen
+
+    samples_rng = np.random.default_rng(11)
+    plan = [[(n, random_raw(CODEC, n, samples_rng)) for n in due_at(k, "PLANT", CODEC)] for k in range(120)]
+
+    wire_cb, wire_seen = make_fsw(5)
+    bus_p, bus_f = open_bus("virtual:direct-vs-wire"), open_bus("virtual:direct-vs-wire")
+    client = LockstepClient(FramePipe(bus_f, CODEC.ids_sent_by("FSW")), CODEC, wire_cb)
+    server = LockstepServer(FramePipe(bus_p, CODEC.ids_sent_by("PLANT")), CODEC, tick_us=TICK_US,
+                            epoch_mjd_day=60676, run_id=3, timeout_s=1.0)
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [client.poll(0.01) for _ in iter(stop.is_set, True)], daemon=True)
+    th.start()
+    try:
+        wire_cmds = [dict((k, dict(v.signals)) for k, v in
+                          server.step(k, k * TICK_US, [CODEC.encode(n, r) for n, r in plan[k]]).fresh.items())
+                     for k in range(120)]
+    finally:
+        stop.set(); th.join(5); bus_p.shutdown(); bus_f.shutdown()
+
+    direct_cb, direct_seen = make_fsw(5)
+    link = DirectLink(CODEC, direct_cb, tick_us=TICK_US, epoch_mjd_day=60676, run_id=3)
+    direct_cmds = [dict((k, dict(v.signals)) for k, v in link.step(k, k * TICK_US, plan[k]).fresh.items())
+                   for k in range(120)]
+    assert direct_seen == wire_seen
+    assert direct_cmds == wire_cmds
+    # BENCH_CONFIG / BENCH_EPOCH open the burst at t = 0 s and t = 10 s (tick 100) only
+    assert [k for k, s in enumerate(direct_seen) if s[2] and s[2][0][0] == "BENCH_CONFIG"] == [0, 100]
+    assert dict(direct_seen[100][2][0][1]) == {"tick_us": TICK_US, "epoch_mjd_day": 60676}
+
+
+def test_client_counts_missed_ticks_and_carries_their_frames():
+    """Tick 1's SYNC never arrives: the fsw counts one missed tick (tick_mod gap) and
+    hands tick 1's sample frame to the cycle of tick 2."""
+    bus_p, bus_f = open_bus("virtual:ls-missed"), open_bus("virtual:ls-missed")
+    try:
+        got = []
+        client = LockstepClient(FramePipe(bus_f, CODEC.ids_sent_by("FSW")), CODEC,
+                                lambda ti: got.append((ti.tick_mod, [f.name for f in ti.frames])) or [])
+        mag = CODEC.encode("MAG", {"bx": 1, "by": 2, "bz": 3, "epoch_mod": 1, "seq": 1, "valid": 1,
+                                   "saturated": 0, "fault": 0})
+        def tick(k, with_sync, frames):
+            out = [CODEC.encode("SYNC", {"t_us": k * TICK_US, "tick_mod": k})] if with_sync else []
+            out += frames + [CODEC.encode("TICK_END", {"tick_mod": k, "n_frames": len(frames),
+                                                       "t_lo_us": k * TICK_US})]
+            for f in out:
+                bus_p.send(f)
+        tick(0, True, [])
+        tick(1, False, [mag])
+        tick(2, True, [])
+        while client.poll(0.05):
+            pass
+        assert got == [(0, []), (2, ["MAG"])]
+        assert client.stats["missed_ticks"] == 1
+        assert client.stats["frames_carried_over"] == 1 and client.stats["orphan_tick_ends"] == 1
+    finally:
+        bus_p.shutdown(); bus_f.shutdown()

@@ -48,9 +48,15 @@ def test_vcan_and_best_transport_agree_with_the_kernel():
         assert spec == "socketcan:vcan0"
     else:
         assert spec == "remote:127.0.0.1:54701"
-        assert "python-can-remote" in reason
+        assert "python-can-remote" in reason and reason[0].isupper()
         if getattr(socket, "AF_CAN", None) is None:
             assert "AF_CAN" in reason
+        else:
+            try:
+                socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+                assert "vcan0 does not exist" in reason
+            except OSError:
+                assert "kernel has no SocketCAN support" in reason
     assert vcan_available("no_such_if0") is False
 
 

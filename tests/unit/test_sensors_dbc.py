@@ -65,7 +65,8 @@ def emitted():
         extra = {}
         if k % 4 == 1:
             extra = dict(b_body_nT=np.array([2e5, -2e5, 0.0]), w_body_radps=np.array([0.5, -0.5, 0.0]),
-                         f_ng_body_mps2=np.array([0.1, -0.1, 0.0]), wheel_speed_radps=np.array([2e3, -2e3, 0, 0, 0, 0.0]))
+                         f_ng_body_mps2=np.array([0.1, -0.1, 0.0]),
+                         wheel_speed_radps=np.array([2e3, -2e3, 0.0, 0.0, 0.0, 0.0]))
         elif k % 4 == 2:
             extra = dict(sun_fraction=0.0)
         elif k % 4 == 3:

@@ -9,6 +9,8 @@ field and the Sun, to keep the test fast.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,6 +20,7 @@ from plant.spacecraft import load_spacecraft
 from sensors import SensorSuite
 
 TICK_US = 100_000
+SPACECRAFT_TOML = Path(__file__).resolve().parents[2] / "spacecraft" / "3u.toml"
 R0 = np.array([5356.261e3, 1948.983e3, 3310.326e3])
 V0 = np.array([-4.476052e3, 4.317133e3, 4.680555e3])
 ENV = EnvironmentConfig(gravity="pointmass", atmosphere="none", srp=False, eclipse="conical",
@@ -33,7 +36,7 @@ IDEAL = [
 
 @pytest.fixture(scope="module")
 def run():
-    plant = Plant(load_spacecraft("spacecraft/3u.toml"), ENV, Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
+    plant = Plant(load_spacecraft(SPACECRAFT_TOML), ENV, Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
                   q_ib=[0.9, 0.1, -0.3, 0.2], w_body_radps=[0.01, -0.02, 0.005], tick_us=TICK_US)
     suite = SensorSuite(IDEAL, 5, TICK_US)
     truths, frames = [], []
@@ -50,6 +53,7 @@ def test_noise_off_sensors_reproduce_plant_truth(run):
     ticks of latency: tick k − 2) to 0.5e-5 rad/s, wheel rates to 0.025 rad/s, CSS pair
     differences to the truth Sun direction within asin(0.5·√3/3500) when sunlit."""
     truths, frames = run
+    assert all(t.sun_fraction == 1.0 for t in truths)  # this start is sunlit: the CSS check runs
     for k, (truth, f) in enumerate(zip(truths, frames)):
         r = np.array([f["GPS_POS_XY"]["x"], f["GPS_POS_XY"]["y"], f["GPS_POS_Z_VX"]["z"]]) * 0.01
         v = np.array([f["GPS_POS_Z_VX"]["vx"], f["GPS_VEL_YZ"]["vy"], f["GPS_VEL_YZ"]["vz"]]) * 0.001

@@ -1,0 +1,175 @@
+"""From a validated scenario to the objects of a run: plant, sensor suite, flight-software config.
+
+The bench is the only place that sees both sides: it builds the truth plant and the
+sensor emulators from the scenario and the spacecraft file, and writes the flight
+software's own configuration table (`FswConfig`), the way a flight team would fill
+it from the vehicle's data sheets. The flight software gets nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from bench.scenario import Scenario
+from firmware_sim.config import BurnConfig, FswConfig
+from plant.constants import GM_EARTH_M3PS2
+from plant.environment.time import Epoch
+from plant.plant import EnvironmentConfig, Plant, quat_from_matrix, velocity_pointing_matrix
+from plant.spacecraft import SpacecraftSpec, load_spacecraft
+from sensors.params import resolve_params
+from sensors.suite import SensorSuite
+
+SENSOR_TYPES = ("gps", "mag", "css", "fss", "imu", "tach")
+
+
+def elements_to_rv(a_m, e, i, raan, argp, nu, mu=GM_EARTH_M3PS2):
+    """Keplerian elements (rad) to a GCRF state (Vallado 4th ed., Algorithm 10)."""
+    p = a_m * (1.0 - e * e)
+    r_pqw = p / (1.0 + e * math.cos(nu)) * np.array([math.cos(nu), math.sin(nu), 0.0])
+    v_pqw = math.sqrt(mu / p) * np.array([-math.sin(nu), e + math.cos(nu), 0.0])
+    cO, sO, ci, si, cw, sw = (math.cos(raan), math.sin(raan), math.cos(i), math.sin(i),
+                              math.cos(argp), math.sin(argp))
+    Q = np.array([[cO * cw - sO * sw * ci, -cO * sw - sO * cw * ci, sO * si],
+                  [sO * cw + cO * sw * ci, -sO * sw + cO * cw * ci, -cO * si],
+                  [sw * si, cw * si, ci]])
+    return Q @ r_pqw, Q @ v_pqw
+
+
+def initial_state(scn: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    o = scn.orbit
+    if o.is_cartesian:
+        return np.asarray(o.r_eci_m, float), np.asarray(o.v_eci_mps, float)
+    el = o.elements()
+    return elements_to_rv(el.a_m, el.e, el.i_rad, el.raan_rad, el.argp_rad, el.nu_rad)
+
+
+def spacecraft_of(scn: Scenario) -> SpacecraftSpec:
+    spec = load_spacecraft(scn.spacecraft.file, scn.spacecraft.overrides or None)
+    th = scn.actuators.thruster
+    if spec.thrusters and (th.thrust_noise_frac is not None or th.misalignment_deg is not None):
+        data = spec.model_dump()
+        for t in data["thrusters"]:
+            if th.thrust_noise_frac is not None:
+                t["noise_frac"] = th.thrust_noise_frac
+            if th.misalignment_deg is not None:
+                t["misalignment_deg"] = th.misalignment_deg
+        spec = type(spec).model_validate(data)
+    return spec
+
+
+def environment_of(scn: Scenario) -> EnvironmentConfig:
+    e = scn.environment
+    return EnvironmentConfig(gravity=e.gravity, zonal_degree=e.zonal_degree, sh_degree=e.sh_degree,
+                             atmosphere=e.atmosphere, atmosphere_table=e.atmosphere_table,
+                             f107_sfu=e.f107_sfu, f107a_sfu=e.f107a_sfu, ap=e.ap,
+                             magnetic_model=e.magnetic_model, srp=e.srp, eclipse=e.eclipse, lift=e.lift)
+
+
+def tick_us_of(scn: Scenario) -> int:
+    return int(round(1e6 / scn.run.tick_hz))
+
+
+def build_plant(scn: Scenario, spec: SpacecraftSpec | None = None) -> Plant:
+    spec = spec or spacecraft_of(scn)
+    r0, v0 = initial_state(scn)
+    att = scn.attitude
+    q0 = att.q_ib_unit
+    if q0 is None:  # aligned start: velocity (default), nadir, sun handled by the flight software
+        q0 = quat_from_matrix(velocity_pointing_matrix(r0, v0))
+    return Plant(spec, environment_of(scn), Epoch.from_iso(scn.epoch.utc), r0, v0, q_ib=q0,
+                 w_body_radps=np.radians(att.w_body_degps), tick_us=tick_us_of(scn),
+                 fidelity=scn.run.fidelity, seed=scn.run.seed)
+
+
+def sensor_config(scn: Scenario, spec: SpacecraftSpec) -> list[dict]:
+    """The sensor suite's configuration: one entry per fitted device."""
+    entries = []
+    for name, dev in scn.sensors.devices().items():
+        if not dev.enabled:
+            continue
+        entry = {"type": name, "name": name}
+        if dev.params is not None:
+            entry["params"] = dev.params
+        overrides = dict(dev.overrides)
+        if name == "tach":
+            overrides.setdefault("n_wheels", len(spec.wheels))
+        if overrides:
+            entry["overrides"] = overrides
+        for key in ("rate_hz", "latency_ticks", "dropout_frac"):
+            value = getattr(dev, key)
+            if value is not None:
+                entry[key] = value
+        entries.append(entry)
+    return entries
+
+
+def build_sensors(scn: Scenario, spec: SpacecraftSpec) -> SensorSuite:
+    return SensorSuite(sensor_config(scn, spec), scn.run.seed, tick_us_of(scn))
+
+
+def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:
+    """The flight software's configuration table, as a flight team would write it."""
+    m, _, inertia = spec.mass_properties()
+    g = scn.fsw.gains
+    att_g, energy_g, ekf_g = g.get("attitude", {}), g.get("energy", {}), g.get("ekf", {})
+    th = spec.thrusters[0] if spec.thrusters else None
+    cfg = FswConfig(
+        mass_kg=m,
+        inertia_kgm2=tuple(map(tuple, inertia.tolist())),
+        wheel_axes_body=tuple(tuple(w.axis) for w in spec.wheels),
+        wheel_rotor_inertia_kgm2=spec.wheels[0].rotor_inertia_kgm2 if spec.wheels else 1e-5,
+        wheel_max_torque_Nm=min((w.max_torque_Nm for w in spec.wheels), default=1e-3),
+        wheel_max_speed_radps=min((w.max_speed_radps for w in spec.wheels), default=600.0),
+        mtq_max_dipole_Am2=min(spec.magnetorquers.max_dipole_Am2) if spec.magnetorquers else 0.0,
+        thruster_axis_body=tuple(th.direction) if th else (0.0, 0.0, 1.0),
+        thrust_min_N=th.thrust_min_N if th else 0.0,
+        thrust_max_N=th.thrust_max_N if th else 0.0,
+        mode_sequence=tuple(scn.fsw.mode_sequence),
+        burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
+    )
+    # data-sheet noise of the fitted parts (what the flight team would enter)
+    updates: dict = {}
+    mag = _params(scn, "mag")
+    if mag is not None:
+        updates["mag_sigma_nT"] = max(float(mag.get("noise_nT", 150.0)), 50.0)
+    css = _params(scn, "css")
+    if css is not None and "full_scale_counts" in css:
+        updates["css_full_scale_counts"] = float(css["full_scale_counts"])
+    if css is not None and "noise_counts" in css:
+        updates["css_sigma_rad"] = max(float(css["noise_counts"]) / float(css.get("full_scale_counts", 3500.0)),
+                                       0.01)
+    fss = _params(scn, "fss")
+    if fss is not None and "noise_rad" in fss:
+        updates["fss_sigma_rad"] = max(float(fss["noise_rad"]), 1e-4)
+    gps = _params(scn, "gps")
+    if gps is not None:
+        updates["gps_sigma_r_m"] = max(float(gps.get("pos_noise_m", 7.13)), 0.5)
+        updates["gps_sigma_v_mps"] = max(float(gps.get("vel_noise_mps", 0.089)), 0.005)
+    imu = _params(scn, "imu")
+    if imu is not None:
+        updates["gyro_arw_rad_sqrts"] = max(float(imu.get("gyro_arw_rad_per_sqrt_s", 5e-5)), 1e-6)
+    for key, value in {"kp_Nm": att_g.get("kp"), "kd_Nms": att_g.get("kd"),
+                       "energy_gain": energy_g.get("c"), "ekf_q_sqrt_m_s1p5": ekf_g.get("q_sqrt")}.items():
+        if value is not None:
+            updates[key] = float(value)
+    if scn.fsw.target is not None:
+        t = scn.fsw.target
+        r_t, v_t = elements_to_rv(t.a_m, 0.0, math.radians(scn.orbit.inclination_deg or 0.0), 0.0, 0.0, 0.0)
+        updates["target_r_eci_m"], updates["target_v_eci_mps"] = tuple(r_t), tuple(v_t)
+    else:
+        r0, v0 = initial_state(scn)
+        updates["target_r_eci_m"], updates["target_v_eci_mps"] = tuple(r0), tuple(v0)
+    return replace(cfg, **updates)
+
+
+def _params(scn: Scenario, device: str) -> dict | None:
+    dev = scn.sensors.devices()[device]
+    if not dev.enabled:
+        return None
+    try:
+        return resolve_params(device, dev.params, dev.overrides or None)
+    except (KeyError, ValueError):
+        return None

@@ -1,0 +1,108 @@
+"""The flight software's configuration: what the flight code knows about its vehicle.
+
+Real flight software carries a configuration table written by the team that built
+the spacecraft: the inertia it believes in, the wheel axes, where the sensors are
+mounted and how noisy the data sheets say they are, the thruster's axis and range,
+the gains, the mode sequence, the target orbit. `FswConfig` is that table. It is
+plain data (JSON in, JSON out), so the bench can write it from a scenario and a
+foreign flight software could read the same file; the flight software never looks
+at the plant's objects.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+MODES = ("safe", "detumble", "sun_point", "nominal", "manoeuvre")
+MODE_ID = {name: i for i, name in enumerate(MODES)}
+
+
+@dataclass(frozen=True)
+class BurnConfig:
+    """One planned burn (seed 001's manoeuvres; along-track burns for a = f(t))."""
+
+    duration_s: float
+    thrust_N: float
+    start_s: float | None = None            # sim time of the start, or
+    true_latitude_deg: float | None = None  # centre of the burn at this argument of latitude
+    not_before_s: float = 0.0
+    direction: str = "along"                # along | anti | normal | antinormal
+    kind: str = "along_track"               # raan | along_track | spinup
+
+
+@dataclass(frozen=True)
+class FswConfig:
+    # vehicle, as the flight team believes it
+    mass_kg: float = 4.0
+    inertia_kgm2: tuple = ((0.042, 0.0, 0.0), (0.0, 0.043, 0.0), (0.0, 0.0, 0.0066))
+    drag_area_m2: float = 0.01
+    drag_cd: float = 2.2
+    wheel_axes_body: tuple = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    wheel_rotor_inertia_kgm2: float = 1.9e-5
+    wheel_max_torque_Nm: float = 1.0e-3
+    wheel_max_speed_radps: float = 650.0
+    mtq_max_dipole_Am2: float = 0.2
+    thruster_axis_body: tuple = (0.0, 0.0, 1.0)  # direction of the force on the spacecraft
+    thruster_id: int = 0
+    thrust_min_N: float = 6.0e-5
+    thrust_max_N: float = 1.75e-4
+    sun_axis_body: tuple = (0.0, 1.0, 0.0)       # solar-panel normal, for sun pointing
+    # sensors (mounting and data-sheet noise)
+    mag_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
+    mag_sigma_nT: float = 150.0
+    gyro_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
+    gyro_arw_rad_sqrts: float = 5.0e-5
+    gyro_rrw_rad_s1p5: float = 1.0e-7
+    css_normals_body: tuple = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
+    css_full_scale_counts: float = 3500.0        # counts at normal incidence, 1 au, full Sun
+    css_sigma_rad: float = 0.035
+    fss_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
+    fss_sigma_rad: float = 0.0035
+    gps_sigma_r_m: float = 12.35 / 3 ** 0.5
+    gps_sigma_v_mps: float = 0.154 / 3 ** 0.5
+    # estimation and control
+    ekf_q_sqrt_m_s1p5: float = 2.5e-4
+    kp_Nm: float = 2.0e-4
+    kd_Nms: float = 4.0e-3
+    slew_rate_max_radps: float = 0.02
+    bdot_gain_Am2s_per_T: float = 3.0e5
+    dump_gain_per_s: float = 2.0e-3
+    energy_gain: float = 8.0e5
+    energy_gain_form: str = "normalised"
+    # modes
+    mode_sequence: tuple = ("detumble", "sun_point", "nominal")
+    detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
+    hold_s: float = 60.0                        # a condition must hold this long to switch
+    pointing_ok_rad: float = 0.1745             # 10 deg: thrust allowed within it
+    sensor_timeout_s: float = 5.0
+    # target orbit (a state on it, ECI; None: hold the energy of the first estimate)
+    target_r_eci_m: tuple | None = None
+    target_v_eci_mps: tuple | None = None
+    burns: tuple = ()
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=1)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "FswConfig":
+        unknown = set(data) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"flight-software config: unknown keys {sorted(unknown)}")
+        data = dict(data)
+        if "burns" in data:
+            data["burns"] = tuple(b if isinstance(b, BurnConfig) else BurnConfig(**b) for b in data["burns"])
+        for k, v in list(data.items()):
+            if isinstance(v, list):
+                data[k] = _tuplify(v)
+        return cls(**data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "FswConfig":
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+def _tuplify(v):
+    return tuple(_tuplify(x) for x in v) if isinstance(v, list) else v
+

@@ -1,0 +1,86 @@
+"""A crash-safe table log: rows appended to an Arrow IPC stream, finished as Parquet.
+
+Flight software and the bench both log time series as they run. Parquet's footer is
+written only at close, so a killed process would leave an unreadable file; an Arrow
+IPC stream is readable up to its last complete batch. Rows are buffered and written
+in batches to `<name>.arrows`; `close()` (or `finish_stream()` on a leftover stream
+after a crash) converts it to `<name>.parquet`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+
+class RowLog:
+    def __init__(self, path_parquet: str | Path, batch_rows: int = 256):
+        self.path = Path(path_parquet)
+        self.stream_path = self.path.with_suffix(".arrows")
+        self.batch_rows = batch_rows
+        self._rows: list[dict] = []
+        self._writer = None
+        self._schema = None
+        self._sink = None
+        self.rows_written = 0
+
+    def append(self, row: dict) -> None:
+        self._rows.append(row)
+        if len(self._rows) >= self.batch_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._rows:
+            return
+        if self._schema is None:
+            cols = list(self._rows[0])
+            self._schema = pa.Table.from_pylist(self._rows[:1]).select(cols).schema
+            self._sink = pa.OSFile(str(self.stream_path), "wb")
+            self._writer = pa.ipc.new_stream(self._sink, self._schema)
+        names = self._schema.names
+        table = pa.Table.from_pylist([{k: r.get(k, _missing(self._schema.field(k).type)) for k in names}
+                                      for r in self._rows], schema=self._schema)
+        self._writer.write_table(table)
+        self._sink.flush()
+        self.rows_written += len(self._rows)
+        self._rows = []
+
+    def close(self) -> Path | None:
+        self.flush()
+        if self._writer is None:
+            return None
+        self._writer.close()
+        self._sink.close()
+        self._writer = None
+        return finish_stream(self.stream_path, self.path)
+
+
+def _missing(t):
+    return math.nan if pa.types.is_floating(t) else None
+
+
+def finish_stream(stream_path: str | Path, parquet_path: str | Path) -> Path | None:
+    """Convert an Arrow IPC stream (complete or cut short) into Parquet; remove the stream."""
+    stream_path, parquet_path = Path(stream_path), Path(parquet_path)
+    if not stream_path.exists():
+        return None
+    batches = []
+    try:
+        with pa.OSFile(str(stream_path), "rb") as src:
+            reader = pa.ipc.open_stream(src)
+            schema = reader.schema
+            while True:
+                try:
+                    batches.append(reader.read_next_batch())
+                except StopIteration:
+                    break
+                except (pa.ArrowInvalid, OSError):
+                    break  # a batch cut short by a crash: keep what is complete
+    except (pa.ArrowInvalid, OSError):
+        return None
+    pq.write_table(pa.Table.from_batches(batches, schema=schema), str(parquet_path))
+    stream_path.unlink()
+    return parquet_path
