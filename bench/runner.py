@@ -43,8 +43,8 @@ from firmware_sim.log import RowLog, finish_stream
 from firmware_sim.process import FswRunner, warm_up
 from plant import forces as plant_forces
 from plant.environment.gravity import specific_energy_zonal
-from protocols.can_codec import DBC_PATH, CanCodec, DecodedFrame
-from protocols.lockstep import CONFIG_PERIOD_US, LockstepClient, LockstepServer
+from protocols.can_codec import DBC_PATH, CanCodec
+from protocols.lockstep import DirectLink, LockstepClient, LockstepServer
 from protocols.transport import FramePipe, RemoteServer, best_transport, open_bus
 
 BITRATE = 1_000_000
@@ -114,33 +114,60 @@ def epoch_config(plant) -> tuple[int, int]:
     return int(day), int(round((mjd - day) * 86400e6))
 
 
-class DirectLink:
-    """The flight-software core called with decoded samples (no encoding)."""
+class DirectPlantLink:
+    """`direct` mode: the flight-software core on decoded samples, no encoding
+    (protocols.lockstep.DirectLink builds exactly the input the wire would)."""
 
-    def __init__(self, fsw: FlightSoftware, runner: FswRunner, codec: CanCodec, plant, can_log: CanLog):
-        self.fsw, self.runner, self.codec, self.can_log = fsw, runner, codec, can_log
-        self.tick_us = plant.tick_us
+    def __init__(self, runner: FswRunner, codec: CanCodec, plant, can_log: CanLog):
+        self.runner, self.codec, self.can_log = runner, codec, can_log
         day, tod = epoch_config(plant)
-        self._config = (("BENCH_CONFIG", {"tick_us": self.tick_us, "epoch_mjd_day": day}),
-                        ("BENCH_EPOCH", {"epoch_tod_us": tod, "run_id": 0}))
-        self._period = None
-        self._ids = {name: codec.messages[name].frame_id for name in codec.messages}
-        self.stats = {"ticks": 0, "acked": 0}
+        self.link = DirectLink(codec, self._on_tick, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
+                               status=runner.status)
+
+    def _on_tick(self, tick_input) -> list:
+        cmds = self.runner.fsw.cycle(tick_input.t_us, tick_input.tick_mod, tick_input.frames)
+        self.runner.after_cycle(tick_input.t_us)
+        self._last = tick_input, cmds
+        return cmds
 
     def exchange(self, tick: int, t_us: int, samples: list) -> list:
-        period = t_us // CONFIG_PERIOD_US
-        frames = list(self._config) + samples if period != self._period else samples
-        self._period = period
-        decoded = [DecodedFrame(name, raw, self._ids[name], 0.0) for name, raw in frames]
-        if self.can_log.f is not None:
-            t_s = t_us * 1e-6
-            for name, raw in frames:
-                self.can_log.write(t_s, self.codec.encode(name, raw))
-        cmds = self.fsw.cycle(t_us, tick % 65536, decoded)
-        self.runner.after_cycle(t_us)
-        self.stats["ticks"] += 1
-        self.stats["acked"] += 1
-        return cmds
+        res = self.link.step(tick, t_us, samples)
+        if self.can_log.f is not None:  # the frames a bus would have carried, in wire order
+            tick_input, cmds = self._last
+            enc, t_s = self.codec.encode, t_us * 1e-6
+            wire = [enc("SYNC", dict(tick_input.sync.signals))]
+            wire += [enc(f.name, f.signals) for f in tick_input.frames]
+            wire.append(enc("TICK_END", {"tick_mod": tick % 65536, "n_frames": min(len(tick_input.frames), 255),
+                                         "t_lo_us": t_us % (1 << 32)}))
+            wire += [enc(name, raw) for name, raw in cmds]
+            wire.append(enc("TICK_ACK", dict(res.ack.signals)))
+            for m in wire:
+                self.can_log.write(t_s, m)
+        return [(d.name, d.signals) for d in res.commands.values()]
+
+    @property
+    def stats(self) -> dict:
+        return dict(self.link.stats)
+
+
+class LoggingPipe:
+    """A FramePipe that writes every frame it sends and receives to the candump log."""
+
+    def __init__(self, pipe: FramePipe, can_log: CanLog):
+        self.pipe, self.can_log = pipe, can_log
+        self.bus = pipe.bus
+        self.t_s = 0.0
+
+    def send(self, frames) -> None:
+        self.pipe.send(frames)
+        for m in frames:
+            self.can_log.write(self.t_s, m)
+
+    def recv(self, timeout=0.0):
+        msg = self.pipe.recv(timeout)
+        if msg is not None:
+            self.can_log.write(self.t_s, msg)
+        return msg
 
 
 class BusLink:
@@ -150,19 +177,15 @@ class BusLink:
                  timeout_s: float = 0.5, fd: bool = False):
         self.codec, self.can_log = codec, can_log
         day, tod = epoch_config(plant)
-        self.pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("PLANT"), fd_pack=fd)
+        self.pipe = LoggingPipe(FramePipe(bus, ignore_ids=codec.ids_sent_by("PLANT"), fd_pack=fd), can_log)
         self.server = LockstepServer(self.pipe, codec, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
                                      timeout_s=timeout_s, max_retries=3, realtime_factor=realtime)
         self.unacked_since: float | None = None
 
     def exchange(self, tick: int, t_us: int, samples: list) -> list:
         frames = [self.codec.encode(name, raw) for name, raw in samples]
+        self.pipe.t_s = t_us * 1e-6
         res = self.server.step(tick, t_us, frames)
-        t_s = t_us * 1e-6
-        for m in frames:
-            self.can_log.write(t_s, m)
-        for d in res.fresh.values():
-            self.can_log.write(t_s, self.codec.encode(d.name, d.signals))
         if res.acked:
             self.unacked_since = None
         elif self.unacked_since is None:
@@ -294,7 +317,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             fsw = FlightSoftware(cfg, codec)
             fsw_log = RowLog(out / "fsw.parquet")
             in_fsw = FswRunner(fsw, fsw_log, fsw_every)
-            link = DirectLink(fsw, in_fsw, codec, plant, can_log)
+            link = DirectPlantLink(in_fsw, codec, plant, can_log)
             summary["transport"] = "none (direct)"
         else:
             tspec, why = _resolve_transport(scn, opts, mode)

@@ -38,7 +38,7 @@ def command_key(frame: DecodedFrame):
     return frame.name
 
 
-class _ConfigSchedule:
+class ConfigSchedule:
     """BENCH_CONFIG + BENCH_EPOCH raw values, due at t = 0 and every 10 s of sim time."""
 
     def __init__(self, tick_us, epoch_mjd_day, epoch_tod_us, run_id):
@@ -84,7 +84,7 @@ class LockstepServer:
                  sleep: Callable[[float], None] = time.sleep):
         self.pipe, self.codec = pipe, codec
         self.tick_us = int(tick_us)
-        self._config = _ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
+        self._config = ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
         self.timeout_s = timeout_s
         self.max_retries = max_retries
         self.realtime_factor = realtime_factor
@@ -286,7 +286,8 @@ class DirectLink:
     """The ``direct`` run mode: the same tick, without a bus.
 
     ``step(tick, t_us, samples)`` takes the tick's samples as (message name,
-    raw signals) pairs, builds exactly the ``TickInput`` the wire path would
+    raw signals) pairs (``burst(t_us, samples)`` gives the same list with the
+    BENCH_CONFIG / BENCH_EPOCH frames the schedule adds), builds exactly the ``TickInput`` the wire path would
     deliver (same frames, same order, same raw integers, BENCH_CONFIG /
     BENCH_EPOCH on the same schedule; receive timestamps 0.0), calls the flight
     software's ``on_tick`` and returns a ``TickResult`` from the command frames
@@ -298,7 +299,7 @@ class DirectLink:
                  status: Callable[[], tuple[int, int]] = lambda: (0, 0)):
         self.codec, self.on_tick, self.status = codec, on_tick, status
         self.tick_us = int(tick_us)
-        self._config = _ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
+        self._config = ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
         self._commands: dict = {}
         self.stats = Counter()
 
@@ -314,7 +315,8 @@ class DirectLink:
         cmds = list(self.on_tick(TickInput(tick % 65536, t_us, sync, tuple(burst), len(burst))))
         fresh = {}
         for f in cmds:
-            d = self.codec.decode(f)
+            # the flight software may answer with frames, or with (name, raw) pairs (no encoding)
+            d = self._frame(*f) if isinstance(f, tuple) else self.codec.decode(f)
             if d is None or d.name not in COMMAND_MESSAGES or d.signals["tick_mod"] != tick % 256:
                 self.stats["late_frames"] += 1
                 continue
