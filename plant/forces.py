@@ -127,8 +127,8 @@ DAY_LEN_S = 237       # its length in SI seconds (86401 on a leap-second day)
 NODE_WANT = 238       # grid node env_update asked for (with NEED_NODE)
 WMM_FROM = 239        # validity of the field model, decimal years [from, to)
 WMM_TO = 240
-SCRATCH = 256         # 256..383 work space of the kernels (no heap allocation per stage)
-PARAM_HEADER = 384
+SCRATCH = 256         # 256..415 work space of the kernels (no heap allocation per stage)
+PARAM_HEADER = 416
 PLATE_STRIDE = 17    # area, n(3), cp(3) from the body origin, two_sided, accommodation, Tw,
                      # absorbed, specular, diffuse, specular_aero, cp(3) from the CoM
 
@@ -138,7 +138,9 @@ _S_AF = SCRATCH + 3        # zonal / SH acceleration (3)
 _S_FK = SCRATCH + 6        # one plate's force (3)
 _S_STAGE = SCRATCH + 16    # wrench_6dof_stage: R(9) rc(3) vc(3) F(3) T(3) fng(3)
 _S_ORBIT = SCRATCH + 48    # orbit_rk4_step: k(24) xs(6) F(3) T(3) fng(3) w0(3)
-_S_ENV = SCRATCH + 96      # env_update / truth: g(3) sun(3) b_ecef(3) R(9) f(3) t(3) fng(3) w(3)
+_S_ENV = SCRATCH + 96      # env_update / truth: g(3) sun(3) b_ecef(3) R(9) r(3) v(3) F(3) T(3) fng(3) w(3) (to +36)
+
+assert _S_ENV + 36 <= PARAM_HEADER, "scratch region overlaps the plate table"
 
 # flags returned by env_update: what the plant must refresh in Python before going on
 NEED_DAY = 1          # a new UTC day (TAI - UTC, or a leap-second day: slow path)

@@ -150,6 +150,7 @@ class Plant:
         sh_deg = env.sh_degree if env.gravity == "sh" else 0
         n_user = forces.block_size(len(self.plates), sh_deg)
         self._atm = _atmosphere_spec(env)
+        self._msis_args = None
         self._mag = geomagnetic.load_model(env.magnetic_model)
         nm = self._mag.n_max + 1
         # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh
@@ -478,7 +479,7 @@ class Plant:
         P, env = self.P, self.env
         alt = float(P[forces.ALT])
         lat, lon = math.degrees(P[forces.LLH]), math.degrees(P[forces.LLH + 1])
-        a = atmosphere.evaluate(self._atm, np.array([alt, alt + 1000.0]), lat, lon, float(P[forces.JD_UTC]))
+        a = self._atmosphere_at(alt, lat, lon, float(P[forces.JD_UTC]))
         rho0, rho1 = float(a.rho_kgpm3[0]), float(a.rho_kgpm3[1])
         P[forces.RHO0] = rho0
         P[forces.H0] = alt
@@ -492,6 +493,26 @@ class Plant:
         rn = float(np.linalg.norm(P[forces.R_ECI:forces.R_ECI + 3]))
         P[forces.R_ALT] = rn - alt
         P[forces.NEXT_DENSITY_US] = self.t_us + int(env.density_cadence_s * 1e6)
+
+    def _atmosphere_at(self, alt: float, lat: float, lon: float, jd_utc: float) -> atmosphere.AtmosphereSample:
+        """The atmosphere at alt and alt + 1 km (same values as atmosphere.evaluate).
+
+        NRLMSIS is called through pymsis directly with the two points already laid
+        out: atmosphere.evaluate's broadcasting costs twice the model itself here."""
+        spec = self._atm
+        if not isinstance(spec, atmosphere.MsisAtmosphere):
+            return atmosphere.evaluate(spec, np.array([alt, alt + 1000.0]), lat, lon, jd_utc)
+        import pymsis
+        if self._msis_args is None:
+            kwargs = {} if spec.options is None else {"options": list(spec.options)}
+            self._msis_args = (np.full(2, spec.f107_sfu), np.full(2, spec.f107a_sfu),
+                               np.full((2, 7), spec.ap), kwargs)
+        f107, f107a, ap, kwargs = self._msis_args
+        raw = pymsis.calculate(atmosphere.datetime64_from_jd_utc(np.array([jd_utc, jd_utc])),
+                               np.array([lon, lon]), np.array([lat, lat]),
+                               np.array([alt, alt + 1000.0]) / 1e3, f107, f107a, ap,
+                               version=spec.version, **kwargs)
+        return atmosphere._sample_from_msis(raw)
 
     # ---- actuators ------------------------------------------------------------------
 
