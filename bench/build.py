@@ -15,6 +15,7 @@ import numpy as np
 
 from bench.scenario import Scenario
 from firmware_sim.config import BurnConfig, FswConfig
+from plant import forces as plant_forces
 from plant.constants import GM_EARTH_M3PS2
 from plant.environment.time import Epoch
 from plant.plant import EnvironmentConfig, Plant, quat_from_matrix, velocity_pointing_matrix
@@ -63,9 +64,45 @@ def spacecraft_of(scn: Scenario) -> SpacecraftSpec:
 def environment_of(scn: Scenario) -> EnvironmentConfig:
     e = scn.environment
     return EnvironmentConfig(gravity=e.gravity, zonal_degree=e.zonal_degree, sh_degree=e.sh_degree,
-                             atmosphere=e.atmosphere, atmosphere_table=e.atmosphere_table,
+                             pole_frame=e.pole_frame, atmosphere=e.atmosphere,
+                             atmosphere_table=e.atmosphere_table, altitude=e.altitude,
                              f107_sfu=e.f107_sfu, f107a_sfu=e.f107a_sfu, ap=e.ap,
                              magnetic_model=e.magnetic_model, srp=e.srp, eclipse=e.eclipse, lift=e.lift)
+
+
+def pointing_error_quat(rsw_deg) -> np.ndarray | None:
+    """The orbit fidelity's pointing error (flown body -> commanded body) from the
+    scenario's rotation vector [R, S, W] (deg).
+
+    The commanded (velocity-aligned) body axes are x = W (orbit normal), y = T x W
+    (radial R for a circular orbit), z = T (along-track S), so the vector's body
+    components are (W, R, S). A rotation of -alpha about W pitches the nose up by
+    alpha: a wing lying in the flow at zero error then meets it at angle of attack
+    alpha (seed thesis 002); alpha about R is seed thesis 001's yaw error."""
+    phi_r, phi_s, phi_w = (math.radians(float(c)) for c in rsw_deg)
+    axis_body = np.array([phi_w, phi_r, phi_s])
+    angle = float(np.linalg.norm(axis_body))
+    if angle == 0.0:
+        return None
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis_body / angle])
+
+
+def _apply_model_options(plant: Plant, scn: Scenario) -> None:
+    """Environment options of the scenario that EnvironmentConfig does not carry yet,
+    set in the plant's parameter block right after it is built.
+
+    - corotating_atmosphere = false: the wind is the inertial velocity (the Earth rate
+      in the block feeds only the relative wind when gravity is not "sh"; the schema
+      refuses the combination);
+    - hyperthermal = true: the 1-D atmosphere reports a gas temperature of 0 K, which
+      the plate kernel takes as the limit s -> inf (plant.environment.plates._speed_ratio).
+    """
+    e = scn.environment
+    if not e.corotating_atmosphere:
+        plant.P[plant_forces.OMEGA_E] = 0.0
+    if e.hyperthermal:
+        plant._atm = replace(plant._atm, temp_K=0.0)
+        plant.P[plant_forces.T_ATM] = 0.0
 
 
 def tick_us_of(scn: Scenario) -> int:
@@ -79,9 +116,12 @@ def build_plant(scn: Scenario, spec: SpacecraftSpec | None = None) -> Plant:
     q0 = att.q_ib_unit
     if q0 is None:  # aligned start: velocity (default), nadir, sun handled by the flight software
         q0 = quat_from_matrix(velocity_pointing_matrix(r0, v0))
-    return Plant(spec, environment_of(scn), Epoch.from_iso(scn.epoch.utc), r0, v0, q_ib=q0,
-                 w_body_radps=np.radians(att.w_body_degps), tick_us=tick_us_of(scn),
-                 fidelity=scn.run.fidelity, seed=scn.run.seed)
+    plant = Plant(spec, environment_of(scn), Epoch.from_iso(scn.epoch.utc), r0, v0, q_ib=q0,
+                  w_body_radps=np.radians(att.w_body_degps), tick_us=tick_us_of(scn),
+                  fidelity=scn.run.fidelity, seed=scn.run.seed,
+                  pointing_error_q=pointing_error_quat(att.pointing_error_rsw_deg))
+    _apply_model_options(plant, scn)
+    return plant
 
 
 def sensor_config(scn: Scenario, spec: SpacecraftSpec) -> list[dict]:
@@ -112,7 +152,7 @@ def build_sensors(scn: Scenario, spec: SpacecraftSpec) -> SensorSuite:
 
 def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:
     """The flight software's configuration table, as a flight team would write it."""
-    m, _, inertia = spec.mass_properties()
+    m, com, inertia = spec.mass_properties()
     g = scn.fsw.gains
     att_g, energy_g, ekf_g = g.get("attitude", {}), g.get("energy", {}), g.get("ekf", {})
     th = spec.thrusters[0] if spec.thrusters else None
@@ -127,6 +167,10 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         thruster_axis_body=tuple(th.direction) if th else (0.0, 0.0, 1.0),
         thrust_min_N=th.thrust_min_N if th else 0.0,
         thrust_max_N=th.thrust_max_N if th else 0.0,
+        isp_s=th.isp_s if th else 500.0,
+        thruster_position_body_m=tuple(th.position_m) if th else (0.0, 0.0, 0.0),
+        com_body_m=tuple(float(x) for x in com),
+        sensors_fitted=_sensors_fitted(scn),
         mode_sequence=tuple(scn.fsw.mode_sequence),
         burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
     )
@@ -151,6 +195,10 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
     imu = _params(scn, "imu")
     if imu is not None:
         updates["gyro_arw_rad_sqrts"] = max(float(imu.get("gyro_arw_rad_per_sqrt_s", 5e-5)), 1e-6)
+        # white noise per sample: velocity random walk times √(sample rate)
+        vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
+        updates["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
+        updates["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
     for key, value in {"kp_Nm": att_g.get("kp"), "kd_Nms": att_g.get("kd"),
                        "energy_gain": energy_g.get("c"), "ekf_q_sqrt_m_s1p5": ekf_g.get("q_sqrt")}.items():
         if value is not None:
@@ -163,6 +211,14 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         r0, v0 = initial_state(scn)
         updates["target_r_eci_m"], updates["target_v_eci_mps"] = tuple(r0), tuple(v0)
     return replace(cfg, **updates)
+
+
+def _sensors_fitted(scn: Scenario) -> tuple:
+    """The flight software's driver keys of the fitted sensors (the IMU is gyro + accel)."""
+    keys = {"gps": ("gps",), "mag": ("mag",), "css": ("css",), "fss": ("fss",), "imu": ("gyro", "accel"),
+            "tach": ("tach",)}
+    devices = scn.sensors.devices()
+    return tuple(k for name in SENSOR_TYPES if devices[name].enabled for k in keys[name])
 
 
 def _params(scn: Scenario, device: str) -> dict | None:

@@ -7,8 +7,13 @@ import sys
 from pathlib import Path
 
 
+def default_out_dir(scn) -> Path:
+    """--out, else the scenario's output.dir, else runs/<run.name> (docs/scenarios.md, [output])."""
+    return Path(scn.output.dir) if scn.output.dir else Path("runs") / scn.run.name
+
+
 def _run(args) -> int:
-    from bench.runner import RunOptions, run_scenario
+    from bench.runner import END_OK, RunOptions, RunOptionsError, run_scenario
     from bench.scenario import ScenarioError, load_scenario
     from plant.spacecraft import SpecError
     overrides = list(args.set or [])
@@ -16,44 +21,73 @@ def _run(args) -> int:
         overrides.append(f"run.seed={args.seed}")
     try:
         scn = load_scenario(args.scenario, overrides)
-    except ScenarioError as err:
+    except (ScenarioError, OSError) as err:
         print(err, file=sys.stderr)
         return 2
-    out = Path(args.out or scn.output.dir or Path("runs") / scn.run.name)
+    out = Path(args.out) if args.out else default_out_dir(scn)
     try:
         summary = run_scenario(scn, RunOptions(out_dir=out, mode=args.mode, transport=args.transport,
                                                realtime=args.realtime, duration_s=args.duration,
-                                               quiet=args.quiet, fsw_command=args.fsw))
-    except SpecError as err:
+                                               quiet=args.quiet, fsw_command=args.fsw,
+                                               server_impl=args.relay))
+    except (SpecError, RunOptionsError) as err:
         print(err, file=sys.stderr)
         return 2
-    print(f"{summary['scenario']}: {summary['end_reason']} after {summary['sim_time_s']:.1f} s sim "
-          f"in {summary['wall_time_s']:.1f} s wall ({summary['realtime_factor']:.0f}x real time), "
+    end = summary["end_reason"] + (f" ({summary['end_detail']})" if summary.get("end_detail") else "")
+    print(f"{summary['scenario']}: {end} after {summary['sim_time_s']:.1f} s sim "
+          f"in {summary['wall_time_s']:.1f} s wall ({summary['realtime_factor']:.0f}x real time in the tick loop), "
           f"{summary['ticks']} ticks, {summary['missed_ticks']} missed")
+    if "realtime" in summary:
+        rt = summary["realtime"]
+        print(f"real time: factor {rt['achieved_factor']:.3f} of {rt['requested_factor']:g} requested, "
+              f"tick jitter p99 {rt.get('tick_jitter_p99_ms', float('nan')):.2f} ms, {rt['overruns']} overruns")
     print(f"outputs in {out}/ (summary.json, truth.parquet, fsw.parquet, can.log, mavlink.tlog)")
     report = out / "report.html"
     if report.exists():
         print(f"report: {report.resolve()}")
-    return 0 if summary["end_reason"] in ("completed", "reentry", "propellant_exhausted") else 1
+    return 0 if summary["end_reason"] in END_OK else 1
 
 
 def _doctor(args) -> int:
+    """What transports exist on this machine and what `make run` uses (never fails)."""
     import importlib.metadata as md
     import socket
     from protocols.transport import RemoteServer, best_transport, vcan_available
     spec, why = best_transport()
-    info = {"af_can": getattr(socket, "AF_CAN", None) is not None, "vcan0": vcan_available("vcan0")}
-    try:
-        with RemoteServer() as srv:
-            info["remote_server"] = f"started on {srv.spec}"
-    except Exception as err:  # noqa: BLE001 - doctor reports, never fails
-        info["remote_server"] = f"could not start: {err}"
-    info["make_run_transport"] = spec
-    info["reason"] = why
-    info["versions"] = {p: md.version(p) for p in ("cubesat-bench", "mujoco", "python-can", "python-can-remote",
-                                                    "cantools", "pymavlink", "numpy", "numba")}
-    print(json.dumps(info, indent=2))
+    lines = ["transports:"]
+    af_can = getattr(socket, "AF_CAN", None) is not None
+    lines.append(f"  socketcan:vcan0   {'available' if vcan_available('vcan0') else 'not available'}"
+                 f" (socket.AF_CAN {'exists' if af_can else 'missing'}; `make vcan` creates vcan0 where the "
+                 f"kernel has the vcan module)")
+    for impl, name in (("hub", "protocols.can_hub"), ("can_remote", "python -m can_remote")):
+        try:
+            with RemoteServer(impl=impl) as srv:
+                state = f"works (test server started on {srv.spec} and stopped)"
+        except Exception as err:  # noqa: BLE001 - doctor reports, never fails
+            state = f"could not start: {err}"
+        lines.append(f"  remote ({name:20s}) {state}")
+    lines.append("  virtual           available (one process only: --mode inprocess)")
+    lines.append("")
+    if spec.startswith("remote"):
+        lines.append("`make run` (transport = \"auto\") uses: remote (python-can-remote protocol) on 127.0.0.1, "
+                     "a free port per run,")
+        lines.append("  served by the bench with protocols.can_hub (--relay can_remote: python-can-remote's own "
+                     "server); plant frames CAN FD packed for the bundled flight software")
+    else:
+        lines.append(f"`make run` (transport = \"auto\") uses: {spec}")
+    lines.append(f"  because: {why}")
+    lines.append("")
+    lines.append("versions: " + ", ".join(f"{p} {_version(md, p)}" for p in (
+        "cubesat-bench", "mujoco", "python-can", "python-can-remote", "cantools", "pymavlink", "numpy", "numba")))
+    print("\n".join(lines))
     return 0
+
+
+def _version(md, package: str) -> str:
+    try:
+        return md.version(package)
+    except md.PackageNotFoundError:
+        return "not installed"
 
 
 def _replay(args) -> int:
@@ -82,7 +116,10 @@ def add_parsers(sub) -> None:
     r.add_argument("--seed", type=int)
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key (repeatable)")
     r.add_argument("--fsw", metavar="COMMAND", help="foreign flight software to run instead of the bundled one "
-                   "({can}, {config}, {out} are replaced)")
+                   "({can}, {config}, {out} are replaced; also in CUBESAT_BENCH_CAN/CONFIG/OUT/DBC)")
+    r.add_argument("--relay", choices=["hub", "can_remote"], default="hub",
+                   help="python-can-remote relay the bench starts when it serves the bus: protocols.can_hub "
+                        "(default, faster) or python-can-remote's own server")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
     d = sub.add_parser("doctor", help="what transports exist here and what `make run` would use")

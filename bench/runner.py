@@ -15,29 +15,40 @@ three links, applies the commands that come back and steps the plant.
 All three give bit-identical flight-software outputs for the same scenario and seed
 (sensors emit integers, the wire carries them losslessly). Records are written as
 the run goes (crash-safe Arrow streams finished as Parquet, candump log), so an
-interrupted run still leaves readable files, and `summary.json` says how it ended.
+interrupted run still leaves readable files, and `summary.json` says how it ended
+(`end_reason`: completed, reentry, propellant_exhausted, interrupted, fsw_crashed,
+fsw_hung, plant_crashed, bus_failed, bench_crashed). Every process and server the
+run starts is stopped (terminate, then kill) however the run ends.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import gc
 import json
 import math
 import os
 import secrets
 import shlex
+import signal
 import subprocess
 import sys
 import threading
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
 import can
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from bench.build import build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
 from bench.progress import Progress
 from bench.scenario import Scenario
+from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
 from firmware_sim.process import FswRunner, warm_up
@@ -48,6 +59,7 @@ from protocols.lockstep import DirectLink, LockstepClient, LockstepServer
 from protocols.transport import FramePipe, RemoteServer, best_transport, open_bus
 
 BITRATE = 1_000_000
+END_OK = ("completed", "reentry", "propellant_exhausted")
 
 
 class RunAborted(Exception):
@@ -56,6 +68,10 @@ class RunAborted(Exception):
     def __init__(self, reason: str, detail: str = ""):
         super().__init__(f"{reason}: {detail}" if detail else reason)
         self.reason, self.detail = reason, detail
+
+
+class RunOptionsError(ValueError):
+    """Run options that cannot work together; raised before anything starts."""
 
 
 # ------------------------------------------------------------------------------ records
@@ -104,6 +120,28 @@ class CanLog:
             self.f = None
 
 
+class TickProfile:
+    """Wall time per phase of the tick loop, summed; `means_us()` per tick for the summary."""
+
+    PHASES = ("truth", "sensors", "link", "plant_step")  # link includes the truth log (written meanwhile)
+
+    def __init__(self):
+        self.total_s = dict.fromkeys(self.PHASES, 0.0)
+        self.ticks = 0
+
+    def means_us(self) -> dict:
+        n = max(self.ticks, 1)
+        return {f"{k}_us": v / n * 1e6 for k, v in self.total_s.items()}
+
+
+def _jitter_figures(late_s: list[float]) -> dict:
+    if not late_s:
+        return {}
+    ms = np.asarray(late_s) * 1e3
+    return {"tick_jitter_p50_ms": float(np.percentile(ms, 50)), "tick_jitter_p99_ms": float(np.percentile(ms, 99)),
+            "tick_jitter_max_ms": float(ms.max())}
+
+
 # ------------------------------------------------------------------------------ links
 
 def epoch_config(plant) -> tuple[int, int]:
@@ -123,15 +161,22 @@ class DirectPlantLink:
         day, tod = epoch_config(plant)
         self.link = DirectLink(codec, self._on_tick, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
                                status=runner.status)
+        self.fsw_mode = 0
 
     def _on_tick(self, tick_input) -> list:
-        cmds = self.runner.fsw.cycle(tick_input.t_us, tick_input.tick_mod, tick_input.frames)
-        self.runner.after_cycle(tick_input.t_us)
+        try:
+            cmds = self.runner.fsw.cycle(tick_input.t_us, tick_input.tick_mod, tick_input.frames)
+            self.runner.after_cycle(tick_input.t_us)
+        except Exception as err:  # noqa: BLE001 - the flight software's failure ends the run, named
+            raise RunAborted("fsw_crashed", f"flight software raised {err!r}") from err
         self._last = tick_input, cmds
         return cmds
 
-    def exchange(self, tick: int, t_us: int, samples: list) -> list:
+    def exchange(self, tick: int, t_us: int, samples: list, bookkeeping=None) -> list:
+        if bookkeeping is not None:
+            bookkeeping()
         res = self.link.step(tick, t_us, samples)
+        self.fsw_mode = res.ack.signals["fsw_mode"]
         if self.can_log.f is not None:  # the frames a bus would have carried, in wire order
             tick_input, cmds = self._last
             enc, t_s = self.codec.encode, t_us * 1e-6
@@ -145,23 +190,38 @@ class DirectPlantLink:
                 self.can_log.write(t_s, m)
         return [(d.name, d.signals) for d in res.commands.values()]
 
+    def check_peer(self) -> None:
+        """The flight software runs inside `exchange`; its failures are raised there."""
+
     @property
     def stats(self) -> dict:
         return dict(self.link.stats)
 
 
 class LoggingPipe:
-    """A FramePipe that writes every frame it sends and receives to the candump log."""
+    """A FramePipe that writes every frame it sends and receives to the candump log, and
+    notes the wall-clock instant each tick's first SYNC leaves (real-time jitter)."""
 
-    def __init__(self, pipe: FramePipe, can_log: CanLog):
+    def __init__(self, pipe: FramePipe, can_log: CanLog, sync_id: int):
         self.pipe, self.can_log = pipe, can_log
         self.bus = pipe.bus
+        self.sync_id = sync_id
         self.t_s = 0.0
+        self.sync_sent_at: float | None = None  # monotonic time of this tick's first SYNC
+        self.while_waiting = None                # callable run once this tick's burst is sent
 
     def send(self, frames) -> None:
+        first = self.sync_sent_at is None and frames and frames[0].arbitration_id == self.sync_id
+        if first:
+            self.sync_sent_at = time.monotonic()
         self.pipe.send(frames)
         for m in frames:
             self.can_log.write(self.t_s, m)
+        if first and self.while_waiting is not None:
+            # the flight software is computing its answer now: the plant's bookkeeping
+            # (truth log) runs in that time instead of before the SYNC
+            work, self.while_waiting = self.while_waiting, None
+            work()
 
     def recv(self, timeout=0.0):
         msg = self.pipe.recv(timeout)
@@ -170,34 +230,96 @@ class LoggingPipe:
         return msg
 
 
+def _sleep_precisely(wait_s: float, spin_s: float = 0.002) -> None:
+    """Sleep, then spin the last `spin_s`: a plain sleep on a busy machine wakes up to
+    several ms late, which would be the real-time jitter."""
+    end = time.monotonic() + wait_s
+    if wait_s > spin_s:
+        time.sleep(wait_s - spin_s)
+    while time.monotonic() < end:
+        pass
+
+
 class BusLink:
-    """The plant's end of the lockstep on a python-can bus (inprocess or hil)."""
+    """The plant's end of the lockstep on a python-can bus (inprocess or hil).
+
+    `alive()` says whether the flight software (process or thread) still runs; a tick
+    left unacknowledged makes `exchange` look at it at once, so a crash or a hang ends
+    the run within seconds instead of after every retry of every later tick.
+    """
 
     def __init__(self, bus: can.BusABC, codec: CanCodec, plant, can_log: CanLog, realtime: float | None,
-                 timeout_s: float = 0.5, fd: bool = False):
+                 timeout_s: float = 0.5, fd: bool = False, hang_s: float = 3.0):
         self.codec, self.can_log = codec, can_log
         day, tod = epoch_config(plant)
-        self.pipe = LoggingPipe(FramePipe(bus, ignore_ids=codec.ids_sent_by("PLANT"), fd_pack=fd), can_log)
+        self.pipe = LoggingPipe(FramePipe(bus, ignore_ids=codec.ids_sent_by("PLANT"), fd_pack=fd), can_log,
+                                codec.ids["SYNC"])
         self.server = LockstepServer(self.pipe, codec, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
-                                     timeout_s=timeout_s, max_retries=3, realtime_factor=realtime)
+                                     timeout_s=timeout_s, max_retries=3, realtime_factor=realtime,
+                                     sleep=self._pace)
+        self.realtime = realtime
+        self.hang_s = hang_s
+        self.alive = lambda: True
+        self.describe_death = lambda: "the flight software stopped"
         self.unacked_since: float | None = None
+        self.fsw_mode = 0
+        # real-time pacing: tick k is due at t0 + (k - k0) dt / f, t0 = first SYNC (seed of the schedule)
+        self._rt_t0: float | None = None
+        self._rt_k0 = 0
+        self.late_s: list[float] = []
 
-    def exchange(self, tick: int, t_us: int, samples: list) -> list:
+    def _pace(self, wait_s: float) -> None:
+        """Real-time pacing at the start of a tick only: the lockstep also waits out the
+        rest of a tick once answered, but then the plant's work for the next tick would
+        start at the deadline and make every SYNC late by it; waiting before the SYNC
+        (the schedule t0 + k dt/f is the same) lets that work use the slack instead."""
+        if self.pipe.sync_sent_at is None:
+            _sleep_precisely(wait_s)
+
+    def finish_pacing(self, n_ticks_run: int) -> None:
+        """A real-time run lasts its sim time / factor: wait out the last tick."""
+        if self.realtime and self._rt_t0 is not None:
+            end = self._rt_t0 + (n_ticks_run - self._rt_k0) * self.server.tick_us * 1e-6 / self.realtime
+            _sleep_precisely(end - time.monotonic())
+
+    def exchange(self, tick: int, t_us: int, samples: list, bookkeeping=None) -> list:
+        """One tick on the bus; `bookkeeping()` runs while the flight software computes."""
         frames = [self.codec.encode(name, raw) for name, raw in samples]
         self.pipe.t_s = t_us * 1e-6
+        self.pipe.sync_sent_at = None
+        self.pipe.while_waiting = bookkeeping
+        started = time.monotonic()
         res = self.server.step(tick, t_us, frames)
+        if self.realtime and self.pipe.sync_sent_at is not None:
+            if self._rt_t0 is None:
+                self._rt_t0, self._rt_k0 = self.pipe.sync_sent_at, tick
+            due = self._rt_t0 + (tick - self._rt_k0) * self.server.tick_us * 1e-6 / self.realtime
+            self.late_s.append(self.pipe.sync_sent_at - due)
+        if self.pipe.while_waiting is not None:  # never sent (cannot happen on a working bus)
+            self.pipe.while_waiting, work = None, self.pipe.while_waiting
+            work()
         if res.acked:
             self.unacked_since = None
-        elif self.unacked_since is None:
-            self.unacked_since = time.monotonic()
+            self.fsw_mode = res.ack.signals["fsw_mode"]
+        else:
+            if self.unacked_since is None:
+                self.unacked_since = started
+            self.check_peer()
         return [(d.name, dict(d.signals)) for d in res.commands.values()]
 
-    def wait_for_peer(self, alive, timeout_s: float = 120.0) -> None:
+    def check_peer(self) -> None:
+        """Raise RunAborted when the flight software died or stopped answering."""
+        if not self.alive():
+            raise RunAborted("fsw_crashed", self.describe_death())
+        if self.unacked_since is not None and time.monotonic() - self.unacked_since > self.hang_s:
+            raise RunAborted("fsw_hung", f"no tick acknowledged for {self.hang_s:.0f} s")
+
+    def wait_for_peer(self, timeout_s: float = 120.0) -> None:
         """Block until the flight software's first FSW_HEARTBEAT (it is ready for tick 0)."""
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout_s:
-            if not alive():
-                raise RunAborted("fsw_crashed", "the flight software exited during start-up")
+            if not self.alive():
+                raise RunAborted("fsw_crashed", f"during start-up: {self.describe_death()}")
             msg = self.pipe.recv(0.2)
             if msg is None:
                 continue
@@ -211,10 +333,20 @@ class BusLink:
         return dict(self.server.stats)
 
 
-# ------------------------------------------------------------------------------ the run
+# ------------------------------------------------------------------------------ options
 
 @dataclass
 class RunOptions:
+    """How to run a scenario; None keeps the scenario's value.
+
+    `server_impl`: the relay the bench starts when the transport is python-can-remote:
+    "hub" (protocols.can_hub, the default: same protocol and clients as python-can-remote's
+    server, a single-threaded relay measured 1.5-2x faster per tick, see docs/interface.md)
+    or "can_remote" (`python -m can_remote`). `fd_pack`: send each tick's plant frames
+    packed in CAN FD frames (docs/interface.md); None = on for the bundled flight software
+    on python-can-remote, off for foreign flight code (which need not unpack them).
+    """
+
     out_dir: Path
     mode: str | None = None
     transport: str | None = None
@@ -223,6 +355,28 @@ class RunOptions:
     quiet: bool = False
     fsw_command: str | None = None
     report: bool = True
+    server_impl: str = "hub"
+    fd_pack: bool | None = None
+    hang_s: float = 3.0
+    startup_timeout_s: float = 120.0
+
+
+def check_options(scn: Scenario, opts: RunOptions) -> None:
+    """Refuse option combinations that cannot work, before any process or file exists."""
+    mode = opts.mode or scn.run.mode
+    if mode not in ("hil", "inprocess", "direct"):
+        raise RunOptionsError(f"run.mode: {mode!r} is not one of hil, inprocess, direct")
+    realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
+    if realtime is not None and not realtime > 0:
+        raise RunOptionsError(f"--realtime: the factor must be > 0, got {realtime}")
+    if realtime is not None and mode == "direct":
+        raise RunOptionsError("--realtime: real-time pacing is the lockstep's on a bus; use --mode hil or inprocess")
+    if (opts.fsw_command or scn.fsw.command) and mode != "hil":
+        raise RunOptionsError("--fsw: foreign flight software runs as a separate process: use --mode hil")
+    if opts.duration_s is not None and not opts.duration_s > 0:
+        raise RunOptionsError(f"--duration: must be > 0 s, got {opts.duration_s}")
+    if opts.server_impl not in ("hub", "can_remote"):
+        raise RunOptionsError(f"server_impl: {opts.server_impl!r} is not 'hub' or 'can_remote'")
 
 
 def _apply_commands(plant, suite, codec: CanCodec, cmds: list) -> None:
@@ -260,7 +414,8 @@ def _apply_commands(plant, suite, codec: CanCodec, cmds: list) -> None:
 def _versions() -> dict:
     import importlib.metadata as md
     out = {"python": sys.version.split()[0]}
-    for pkg in ("cubesat-bench", "mujoco", "numpy", "python-can", "cantools", "pymavlink", "pymsis", "pyerfa"):
+    for pkg in ("cubesat-bench", "mujoco", "numpy", "python-can", "python-can-remote", "cantools", "pymavlink",
+                "pymsis", "pyerfa"):
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:
@@ -268,33 +423,153 @@ def _versions() -> dict:
     return out
 
 
-def _resolve_transport(scn: Scenario, opts: RunOptions, mode: str) -> tuple[str, str]:
+def _resolve_transport(scn: Scenario, opts: RunOptions, mode: str) -> tuple[str, str, bool]:
+    """(spec, why, the bench starts a python-can-remote relay for it)."""
     spec = opts.transport or scn.run.transport
     if mode == "inprocess":
-        return "virtual:cubesat-inprocess", "inprocess mode: python-can's virtual bus inside this process"
+        return "virtual:cubesat-inprocess", "inprocess mode: python-can's virtual bus inside this process", False
     if spec in ("auto", None):
-        return best_transport()
-    return spec, "chosen by the scenario or --transport"
+        spec, why = best_transport()
+        return spec, why, spec.startswith("remote")
+    # "remote" without an address: the bench serves it; "remote:HOST:PORT" is someone else's server
+    return spec, "chosen by the scenario or --transport", spec.strip() in ("remote", "remote:")
 
+
+# ------------------------------------------------------------------------------ process control
+
+def _die_with_parent() -> None:
+    """Child side of Popen: get SIGTERM if the bench dies, even by SIGKILL (Linux
+    prctl PR_SET_PDEATHSIG), so that no flight software outlives its plant."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
+def _stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
+    if p.poll() is not None:
+        return
+    p.terminate()
+    with contextlib.suppress(OSError):
+        p.send_signal(signal.SIGCONT)  # a stopped (hung) process acts on SIGTERM only once resumed
+    try:
+        p.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait(timeout_s)
+
+
+@contextlib.contextmanager
+def _signals_as_interrupt(received: list):
+    """SIGINT and SIGTERM raise KeyboardInterrupt while the run goes (so a terminated bench
+    still stops its processes and finishes its files), and are noted in `received`: a
+    Ctrl-C at a terminal also reaches the bus relay, whose end must not be taken for a
+    bus failure."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_signal(signum, frame):
+        received.append(signal.Signals(signum).name)
+        raise KeyboardInterrupt(received[-1])
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextlib.contextmanager
+def _shielded():
+    """No SIGINT / SIGTERM while the run cleans up: a second Ctrl-C must not leave a
+    server running or a Parquet file half written."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int) -> subprocess.Popen:
+    key = secrets.token_hex(32)
+    (out / "signing_key.hex").write_text(key + "\n")
+    url = scn.fsw.mavlink_url
+    if url.startswith("udp:"):
+        url = "udpout:" + url[4:]  # the flight software sends to the ground station's port
+    env = dict(os.environ, CUBESAT_BENCH_CAN=tspec, CUBESAT_BENCH_CONFIG=str(out / "fsw_config.json"),
+               CUBESAT_BENCH_OUT=str(out), CUBESAT_BENCH_DBC=str(DBC_PATH))
+    command = opts.fsw_command or scn.fsw.command
+    if command:
+        argv = shlex.split(command.format(can=tspec, config=out / "fsw_config.json", out=out))
+    else:
+        argv = [sys.executable, "-m", "firmware_sim", "--can", tspec, "--config", str(out / "fsw_config.json"),
+                "--out", str(out), "--log-every", str(fsw_every), "--mavlink", url, "--signing-key", key]
+    with (out / "fsw_stderr.log").open("w") as stderr:
+        # its own session: a Ctrl-C at the terminal reaches the bench only, which then
+        # stops the flight software in order (SIGTERM: it finishes its logs)
+        return subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr, stderr=subprocess.STDOUT,
+                                start_new_session=True, preexec_fn=_die_with_parent)
+
+
+def _bench_fsw_thread(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Event, failure: list):
+    """`inprocess`: the bundled flight software answering the lockstep in a thread."""
+    fbus = open_bus(tspec)
+    client = LockstepClient(FramePipe(fbus, ignore_ids=codec.ids_sent_by("FSW")), codec, runner.on_tick,
+                            runner.status)
+
+    def serve():
+        try:
+            warm_up(cfg, codec)
+            runner.heartbeat(client.pipe, 0.0, 0)
+            while not stop.is_set():
+                client.poll(timeout_s=0.05)
+        except Exception as err:  # noqa: BLE001 - reported as the run's end_reason
+            failure.append(f"flight software raised {err!r}")
+        finally:
+            fbus.shutdown()
+    return threading.Thread(target=serve, name="fsw", daemon=True)
+
+
+def _write_empty_table(path: Path) -> None:
+    """A readable, empty fsw.parquet when the flight software logged nothing (killed before
+    its first batch, or foreign code that keeps its own logs)."""
+    pq.write_table(pa.table({"tick": pa.array([], pa.int64()), "t_s": pa.array([], pa.float64())}), str(path))
+
+
+# ------------------------------------------------------------------------------ the run
 
 def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
-    """Run a scenario; returns the summary (also written to out_dir/summary.json)."""
-    out = Path(opts.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Run a scenario; returns the summary (also written to out_dir/summary.json).
+
+    Raises RunOptionsError (before creating anything) for options that cannot work
+    together; every other failure ends the run with a named end_reason and readable files.
+    """
+    check_options(scn, opts)
+    t_wall0 = time.perf_counter()
     mode = opts.mode or scn.run.mode
     duration = opts.duration_s if opts.duration_s is not None else scn.run.duration_s
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
-    spec = spacecraft_of(scn)
+    spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
     cfg = fsw_config(scn, spec, suite)
+    out = Path(opts.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "fsw_config.json").write_text(cfg.to_json())
     (out / "scenario.json").write_text(json.dumps(scn.to_dict(), indent=1, default=str))
+    for stale in ("summary.json", "fsw.parquet", "fsw.arrows", "bench_error.txt", "report_error.txt"):
+        (out / stale).unlink(missing_ok=True)  # a reused directory must not mix two runs
     codec = CanCodec()
     tick_us = tick_us_of(scn)
     n_ticks = int(round(duration * 1e6 / tick_us))
     truth_every = max(1, int(round(scn.run.tick_hz / scn.output.truth_rate_hz)))
     fsw_every = max(1, int(round(scn.run.tick_hz / scn.output.fsw_rate_hz)))
+    foreign = bool(opts.fsw_command or scn.fsw.command)
     truth_log = RowLog(out / "truth.parquet")
     can_log = CanLog(out / "can.log" if scn.output.can_log else None)
     summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
@@ -303,122 +578,122 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     server = None
     fsw_thread = None
     stop_thread = threading.Event()
+    thread_failure: list[str] = []
     in_fsw = None
     link = None
-    fsw_log = None
-    t_wall0 = time.perf_counter()
-    tick = 0
+    profile = TickProfile()
     delta_v = 0.0
     prop0 = plant.propellant_kg()
     end_reason, detail = "completed", ""
-    progress = Progress(duration, quiet=opts.quiet)
-    try:
-        if mode == "direct":
-            fsw = FlightSoftware(cfg, codec)
-            fsw_log = RowLog(out / "fsw.parquet")
-            in_fsw = FswRunner(fsw, fsw_log, fsw_every)
-            link = DirectPlantLink(in_fsw, codec, plant, can_log)
-            summary["transport"] = "none (direct)"
-        else:
-            tspec, why = _resolve_transport(scn, opts, mode)
-            if tspec.startswith("remote") and opts.transport in (None, "auto", "remote") \
-                    and scn.run.transport in ("auto", "remote"):
-                server = RemoteServer().start()
-                tspec = server.spec
-            summary["transport"], summary["transport_reason"] = tspec, why
-            bus = open_bus(tspec)
-            link = BusLink(bus, codec, plant, can_log, realtime,
-                           timeout_s=0.5 if mode == "hil" else 2.0)
-            if mode == "inprocess":
-                fsw = FlightSoftware(cfg, codec)
-                fsw_log = RowLog(out / "fsw.parquet")
-                in_fsw = FswRunner(fsw, fsw_log, fsw_every)
-                fbus = open_bus(tspec)
-                client = LockstepClient(FramePipe(fbus, ignore_ids=codec.ids_sent_by("FSW")), codec,
-                                        in_fsw.on_tick, in_fsw.status)
-
-                fpipe = client.pipe
-
-                def serve():
-                    warm_up(cfg, codec)
-                    in_fsw.heartbeat(fpipe, 0.0, 0)
-                    while not stop_thread.is_set():
-                        client.poll(timeout_s=0.05)
-                    fbus.shutdown()
-                fsw_thread = threading.Thread(target=serve, name="fsw", daemon=True)
-                fsw_thread.start()
-                link.wait_for_peer(fsw_thread.is_alive)
+    progress = None
+    t_loop0 = t_loop1 = None
+    perf = time.perf_counter
+    signals: list[str] = []
+    with _signals_as_interrupt(signals):
+        try:
+            if mode == "direct":
+                in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
+                link = DirectPlantLink(in_fsw, codec, plant, can_log)
+                summary["transport"] = "none (direct)"
+                warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
             else:
-                procs.append(_start_fsw(scn, opts, tspec, out, fsw_every))
-                link.wait_for_peer(lambda: procs[0].poll() is None)
-        progress.set_mode(mode)
-        stop_alt = scn.run.stop_on_reentry_altitude_km
-        for tick in range(n_ticks):
-            t_us = plant.t_us
-            truth = plant.truth()
-            if tick % truth_every == 0:
-                truth_log.append(truth_row(truth, plant))
-            samples = suite.step(truth)
-            try:
-                cmds = link.exchange(tick, t_us, samples)
-            except (can.CanError, OSError) as err:
-                raise RunAborted("bus_failed", str(err)) from err
-            _apply_commands(plant, suite, codec, cmds)
-            if procs and (tick % 50 == 0 or isinstance(link, BusLink) and link.unacked_since is not None):
-                _supervise(procs[0], link)
-            m_before = plant.P[plant_forces.MASS]
-            try:
-                plant.step()
+                tspec, why, serve = _resolve_transport(scn, opts, mode)
+                if serve:
+                    server = RemoteServer(impl=opts.server_impl).start()
+                    tspec = server.spec
+                    why += f" Relay: {'protocols.can_hub' if opts.server_impl == 'hub' else 'python -m can_remote'}."
+                summary["transport"], summary["transport_reason"] = tspec, why
+                fd = opts.fd_pack if opts.fd_pack is not None else (tspec.startswith("remote") and not foreign)
+                summary["fd_pack"] = bool(fd)
+                try:
+                    bus = open_bus(tspec)
+                except (can.CanError, OSError, ValueError) as err:
+                    raise RunAborted("bus_failed", f"cannot open {tspec}: {err}") from err
+                link = BusLink(bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
+                               fd=fd, hang_s=opts.hang_s)
+                if mode == "inprocess":
+                    in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
+                    fsw_thread = _bench_fsw_thread(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
+                    link.alive = fsw_thread.is_alive
+                    link.describe_death = lambda: thread_failure[0] if thread_failure else "the thread ended"
+                    fsw_thread.start()
+                else:
+                    proc = _start_fsw(scn, opts, tspec, out, fsw_every)
+                    procs.append(proc)
+                    summary["fsw_command"] = shlex.join(proc.args) if foreign else "python -m firmware_sim (bundled)"
+                    link.alive = lambda: proc.poll() is None
+                    link.describe_death = lambda: (f"flight-software process exited with code {proc.returncode} "
+                                                   f"(see fsw_stderr.log)")
+                link.wait_for_peer(opts.startup_timeout_s)
+            stop_alt = scn.run.stop_on_reentry_altitude_km
+            # everything built so far lives for the whole run: keep it out of the collector's
+            # scans, which otherwise walk the plant, the flight software and their imports
+            gc.collect()
+            gc.freeze()
+            progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
+            t_loop0 = perf()
+            for tick in range(n_ticks):
+                t0 = perf()
+                try:
+                    t_us = plant.t_us
+                    truth = plant.truth()
+                    t1 = perf()
+                    samples = suite.step(truth)
+                except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
+                    raise RunAborted("plant_crashed", f"truth or sensors at tick {tick}: {err!r}") from err
+                t2 = perf()
+                log_truth = (lambda: truth_log.append(truth_row(truth, plant))) if tick % truth_every == 0 else None
+                try:
+                    cmds = link.exchange(tick, t_us, samples, log_truth)
+                except (can.CanError, OSError) as err:
+                    raise RunAborted("bus_failed", f"at tick {tick}: {err!r}") from err
+                t3 = perf()
+                if tick % 50 == 0:
+                    link.check_peer()
+                m_before = plant.P[plant_forces.MASS]
+                try:
+                    _apply_commands(plant, suite, codec, cmds)
+                    plant.step()
+                except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
+                    raise RunAborted("plant_crashed", f"step at tick {tick}: {err!r}") from err
                 delta_v += float(plant.thrusters.thrust_N.sum()) / m_before * plant.dt_s
-            except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
-                raise RunAborted("plant_crashed", repr(err)) from err
-            if stop_alt is not None and plant.altitude_m < stop_alt * 1e3:
-                end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
-                tick += 1
-                break
-            if scn.run.stop_on_propellant_exhausted and spec.thrusters and plant.propellant_kg() <= 0.0:
-                end_reason = "propellant_exhausted"
-                tick += 1
-                break
-            progress.update(plant.t_us * 1e-6)
-        else:
-            tick = n_ticks
-    except KeyboardInterrupt:
-        end_reason, detail = "interrupted", "SIGINT"
-    except RunAborted as err:
-        end_reason, detail = err.reason, err.detail
-    finally:
-        progress.close(plant.t_us * 1e-6)
-        stop_thread.set()
-        if fsw_thread is not None:
-            fsw_thread.join(5.0)
-        for p in procs:
-            _stop_process(p)
-        if link is not None and isinstance(link, BusLink):
-            link.pipe.bus.shutdown()
-        if server is not None:
-            server.stop()
-        truth_log.close()
-        if fsw_log is not None and in_fsw is not None:
-            in_fsw.close()
-        finish_stream(out / "fsw.arrows", out / "fsw.parquet")  # a killed flight software's log
-        can_log.close()
-    wall = time.perf_counter() - t_wall0
-    sim = plant.t_us * 1e-6
-    stats = link.stats if link is not None else {}
-    summary.update({
-        "end_reason": end_reason, "end_detail": detail, "sim_time_s": sim, "wall_time_s": wall,
-        "realtime_factor": sim / wall if wall > 0 else math.inf, "ticks": int(plant.tick),
-        "missed_ticks": int(stats.get("ticks", 0) - stats.get("acked", 0)),
-        "lockstep": {k: int(v) for k, v in stats.items()},
-        "can_frames": can_log.frames,
-        "can_bus_load": can_log.bits / (sim * BITRATE) if sim > 0 else 0.0,
-        "mavlink_messages": _count_tlog(out / "mavlink.tlog"),
-    })
-    from bench.metrics import run_metrics
-    summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
-                                     propellant_used_kg=prop0 - plant.propellant_kg())
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+                t4 = perf()
+                tp = profile.total_s
+                tp["truth"] += t1 - t0
+                tp["sensors"] += t2 - t1
+                tp["link"] += t3 - t2
+                tp["plant_step"] += t4 - t3
+                profile.ticks += 1
+                if stop_alt is not None and plant.altitude_m < stop_alt * 1e3:
+                    end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
+                    break
+                if scn.run.stop_on_propellant_exhausted and spec.thrusters and plant.propellant_kg() <= 0.0:
+                    end_reason = "propellant_exhausted"
+                    break
+                if tick == n_ticks - 1 and isinstance(link, BusLink):
+                    link.finish_pacing(n_ticks)
+                progress.mode = MODES[link.fsw_mode] if 0 <= link.fsw_mode < len(MODES) else f"mode {link.fsw_mode}"
+                progress.update(plant.t_us * 1e-6)
+        except KeyboardInterrupt as err:
+            end_reason, detail = "interrupted", str(err) or "SIGINT"
+        except RunAborted as err:
+            end_reason, detail = ("interrupted", f"{signals[0]} ({err})") if signals else (err.reason, err.detail)
+        except Exception as err:  # noqa: BLE001 - a bench bug must still leave the run's files
+            end_reason, detail = "bench_crashed", repr(err)
+            (out / "bench_error.txt").write_text(traceback.format_exc())
+        finally:
+            with _shielded():
+                t_loop1 = perf()
+                gc.unfreeze()
+                _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw,
+                        can_log)
+    with _shielded():
+        summary.update(_figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1))
+        summary["end_reason"], summary["end_detail"] = end_reason, detail
+        from bench.metrics import run_metrics
+        summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
+                                         propellant_used_kg=prop0 - plant.propellant_kg())
+        (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
         try:
             from bench.report import build_report
@@ -426,6 +701,56 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         except Exception as err:  # noqa: BLE001 - a failed plot must not lose the run
             (out / "report_error.txt").write_text(repr(err))
     return summary
+
+
+def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw, can_log):
+    """Stop everything the run started and close every record; each step runs even when
+    an earlier one fails (the run is already ending)."""
+    steps = [lambda: progress is not None and progress.close(plant.t_us * 1e-6), stop_thread.set,
+             lambda: fsw_thread is not None and fsw_thread.join(5.0)]
+    steps += [lambda p=p: _stop_process(p) for p in procs]
+    steps += [lambda: isinstance(link, BusLink) and link.pipe.bus.shutdown(),
+              lambda: server is not None and server.stop(),
+              truth_log.close,
+              lambda: finish_stream(out / "truth.arrows", out / "truth.parquet"),
+              lambda: in_fsw is not None and in_fsw.close(),
+              lambda: finish_stream(out / "fsw.arrows", out / "fsw.parquet"),  # a killed flight software's log
+              lambda: (out / "fsw.parquet").exists() or _write_empty_table(out / "fsw.parquet"),
+              lambda: (out / "truth.parquet").exists() or _write_empty_table(out / "truth.parquet"),
+              can_log.close]
+    errors = []
+    for step in steps:
+        try:
+            step()
+        except Exception:  # noqa: BLE001 - keep closing the rest
+            errors.append(traceback.format_exc())
+    if errors:
+        (out / "cleanup_errors.txt").write_text("\n".join(errors))
+
+
+def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1) -> dict:
+    wall = time.perf_counter() - t_wall0
+    sim = plant.t_us * 1e-6
+    loop = (t_loop1 - t_loop0) if t_loop0 is not None else 0.0
+    stats = link.stats if link is not None else {}
+    fig = {
+        "sim_time_s": sim, "wall_time_s": wall,
+        "startup_wall_s": (t_loop0 - t_wall0) if t_loop0 is not None else wall, "loop_wall_s": loop,
+        # achieved real-time factor of the tick loop (start-up and the final report excluded)
+        "realtime_factor": sim / loop if loop > 0 else 0.0,
+        "ticks": int(plant.tick),
+        "missed_ticks": int(stats.get("ticks", 0) - stats.get("acked", 0)),
+        "lockstep": {k: int(v) for k, v in stats.items()},
+        "can_frames": can_log.frames,
+        "can_bus_load": can_log.bits / (sim * BITRATE) if sim > 0 else 0.0,
+        "mavlink_messages": _count_tlog(out / "mavlink.tlog"),
+        "tick_profile_us": profile.means_us(),
+    }
+    if realtime:
+        fig["realtime"] = {"requested_factor": realtime, "achieved_factor": fig["realtime_factor"],
+                           "overruns": int(stats.get("overruns", 0)),
+                           **_jitter_figures(link.late_s if isinstance(link, BusLink) else [])}
+    return fig
 
 
 def _json_default(o):
@@ -447,42 +772,3 @@ def _count_tlog(path: Path) -> int:
         return n
     except Exception:  # noqa: BLE001 - a count, not a requirement
         return 0
-
-
-def _start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int) -> subprocess.Popen:
-    key = secrets.token_hex(32)
-    (out / "signing_key.hex").write_text(key + "\n")
-    url = scn.fsw.mavlink_url
-    if url.startswith("udp:"):
-        url = "udpout:" + url[4:]  # the flight software sends to the ground station's port
-    env = dict(os.environ, CUBESAT_BENCH_CAN=tspec, CUBESAT_BENCH_CONFIG=str(out / "fsw_config.json"),
-               CUBESAT_BENCH_OUT=str(out), CUBESAT_BENCH_DBC=str(DBC_PATH))
-    command = opts.fsw_command or scn.fsw.command
-    if command:
-        argv = shlex.split(command.format(can=tspec, config=out / "fsw_config.json", out=out))
-    else:
-        argv = [sys.executable, "-m", "firmware_sim", "--can", tspec, "--config", str(out / "fsw_config.json"),
-                "--out", str(out), "--log-every", str(fsw_every), "--mavlink", url, "--signing-key", key]
-    stderr = (out / "fsw_stderr.log").open("w")
-    return subprocess.Popen(argv, env=env, stdout=stderr, stderr=subprocess.STDOUT,
-                            start_new_session=True)
-
-
-def _supervise(proc: subprocess.Popen, link: BusLink, hang_s: float = 3.0) -> None:
-    """End the run within seconds when the flight-software process dies or stops answering."""
-    if proc.poll() is not None:
-        raise RunAborted("fsw_crashed", f"flight-software process exited with code {proc.returncode}")
-    if link.unacked_since is not None and time.monotonic() - link.unacked_since > hang_s:
-        raise RunAborted("fsw_hung", f"no tick acknowledged for {hang_s:.0f} s")
-
-
-def _stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
-    if p.poll() is not None:
-        return
-    p.terminate()
-    try:
-        p.wait(timeout_s)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait(timeout_s)
-

@@ -374,6 +374,10 @@ class EnvironmentSection(_Spec):
     eclipse: Literal["conical", "cylindrical", "none"] = "conical"
     lift: bool = False
     third_body: bool = False
+    pole_frame: Literal["true", "eci"] = "true"
+    altitude: Literal["geodetic", "spherical"] = "geodetic"
+    corotating_atmosphere: bool = True
+    hyperthermal: bool = False
 
     @field_validator("atmosphere_table")
     @classmethod
@@ -395,6 +399,12 @@ class EnvironmentSection(_Spec):
         if self.atmosphere != "table" and self.atmosphere_table is not None:
             raise _rule(f"atmosphere_table is used only with atmosphere = \"table\" (atmosphere is "
                         f"{self.atmosphere!r})", "atmosphere_table")
+        if not self.corotating_atmosphere and self.gravity == "sh":
+            raise _rule("corotating_atmosphere = false is available with gravity = \"pointmass\" or "
+                        "\"zonal\" only (the Earth-fixed field must keep turning)", "corotating_atmosphere")
+        if self.hyperthermal and self.atmosphere in ("msis", "none"):
+            raise _rule(f"hyperthermal = true needs a 1-D atmosphere without its own gas temperature "
+                        f"(exponential, table or seed002; atmosphere is {self.atmosphere!r})", "hyperthermal")
         msis_keys = {"msis_version", "f107_sfu", "f107a_sfu", "ap"} & given
         if msis_keys and self.atmosphere != "msis":
             raise _rule(f"{', '.join(sorted(msis_keys))} apply to atmosphere = \"msis\" only "

@@ -11,8 +11,17 @@ fidelity through `Plant.step_many` (the compiled multi-tick loop), per tick, wit
 the same environment; ``plant_orbit_step_loop_us`` is one `step()` + `truth()` from
 Python. ``env_eval_us``: one full environment + plate-force evaluation of one state
 (`Plant.evaluate_states` with one state); ``env_batch_eval_us``: per state in a batch
-of 1000. ``basilisk_6dof_rtf`` and ``plant_6dof_vs_basilisk`` (> 1: this plant is
-faster) when the ``bsk`` package (the ``peers`` extra) imports; else a note says why.
+of 1000. ``plant_6dof_matched_*``: the 6dof plant with the Basilisk scenario's environment
+(J2, exponential atmosphere, gravity gradient; no SRP, shadow or magnetic torque; the
+field is still computed for the truth). ``basilisk_6dof_rtf``,
+``plant_6dof_vs_basilisk`` (full environment here, > 1: this plant is faster) and
+``plant_6dof_matched_vs_basilisk`` when the ``bsk`` package (the ``peers`` extra)
+imports; else ``basilisk_note`` says why. The ratios come from alternating 100 s
+stretches of Basilisk and of our plant (best of five each), so both see the same
+machine load. Basilisk's figure includes its in-process
+attitude loop at 10 Hz; ours has no flight loop in it (the flight software is a
+separate process in the bench), so the comparison slightly favours us by the cost
+of Basilisk's five small FSW modules.
 """
 
 from __future__ import annotations
@@ -28,12 +37,20 @@ V0 = np.array([-4.476052e3, 4.317133e3, 4.680555e3])
 TICK_S = 0.1
 
 
-def _plant(fidelity: str):
+def _matched_env():
+    """The environment of the Basilisk scenario: J2, exponential atmosphere, gravity
+    gradient; no SRP, shadow or magnetic torque."""
+    from plant.plant import EnvironmentConfig
+    return EnvironmentConfig(gravity="zonal", zonal_degree=2, atmosphere="exponential", srp=False,
+                             eclipse="none", magnetic_torque=False)
+
+
+def _plant(fidelity: str, env=None):
     from plant.environment.time import Epoch
     from plant.plant import EnvironmentConfig, Plant
     from plant.spacecraft import load_spacecraft
     spec = load_spacecraft(ROOT / "spacecraft" / "3u.toml")
-    p = Plant(spec, EnvironmentConfig(), Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
+    p = Plant(spec, env or EnvironmentConfig(), Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
               q_ib=[0.9, 0.1, -0.3, 0.2], w_body_radps=[0.001, -0.002, 0.0005], fidelity=fidelity)
     p.command_wheels(np.zeros(3, dtype=np.int8), np.array([1e-5, -2e-5, 5e-6]))
     p.command_dipole([0.05, -0.02, 0.01])
@@ -61,6 +78,16 @@ def _plant_figures() -> dict:
     us = _best_per_call_us(loop6, 2000)
     out["plant_6dof_step_us"] = us
     out["plant_6dof_rtf"] = TICK_S / (us * 1e-6)
+
+    pm = _plant("6dof", _matched_env())
+
+    def loopm(n):
+        for _ in range(n):
+            pm.step()
+            pm.truth()
+    loopm(200)
+    out["plant_6dof_matched_step_us"] = _best_per_call_us(loopm, 2000)
+    out["plant_6dof_matched_rtf"] = TICK_S / (out["plant_6dof_matched_step_us"] * 1e-6)
 
     po = _plant("orbit")
     po.step_many(200)
@@ -90,8 +117,10 @@ def _plant_figures() -> dict:
     return out
 
 
-def _basilisk_figures(sim_s: float = 200.0) -> dict:
-    """The comparable Basilisk scenario, timed: 3U rigid hub (our spec's mass and
+def _basilisk_setup():
+    """The comparable Basilisk scenario, built and warmed up; returns advance(sim_s) -> wall s.
+
+    The scenario: 3U rigid hub (our spec's mass and
     inertia), three balanced reaction wheels, point mass + J2 (a degree-2 field set in
     code: Basilisk's own coefficient files are not shipped in its wheel), Basilisk's
     exponential atmosphere with six-facet drag, gravity gradient, its RK4 at 0.1 s, and
@@ -208,28 +237,56 @@ def _basilisk_figures(sim_s: float = 200.0) -> dict:
     sim.AddModelToTask("fswTask", alloc)
 
     sim.InitializeSimulation()
-    sim.ConfigureStopTime(macros.sec2nano(10.0))
+    clock = {"t_s": 10.0}
+    sim.ConfigureStopTime(macros.sec2nano(clock["t_s"]))
     sim.ExecuteSimulation()                         # warm-up
-    t0 = time.perf_counter()
-    sim.ConfigureStopTime(macros.sec2nano(10.0 + sim_s))
-    sim.ExecuteSimulation()
-    wall = time.perf_counter() - t0
-    r_final = np.array(sc.scStateOutMsg.read().r_BN_N)
-    if not np.all(np.isfinite(r_final)):
-        raise RuntimeError("the Basilisk comparison run diverged")
-    return {"basilisk_6dof_rtf": sim_s / wall, "basilisk_6dof_step_us": wall / (sim_s / TICK_S) * 1e6}
+
+    def advance(sim_s: float) -> float:
+        clock["t_s"] += sim_s
+        t0 = time.perf_counter()
+        sim.ConfigureStopTime(macros.sec2nano(clock["t_s"]))
+        sim.ExecuteSimulation()
+        wall = time.perf_counter() - t0
+        if not np.all(np.isfinite(np.array(sc.scStateOutMsg.read().r_BN_N))):
+            raise RuntimeError("the Basilisk comparison run diverged")
+        return wall
+    return advance
+
+
+def _side_by_side(rounds: int = 5, sim_s: float = 100.0) -> dict:
+    """Basilisk and our 6dof plant (full and matched environment) in alternating
+    stretches of sim_s simulated seconds, best of each: the machine's load is shared."""
+    advance = _basilisk_setup()
+    full = _plant("6dof")
+    matched = _plant("6dof", _matched_env())
+    n = int(round(sim_s / TICK_S))
+
+    def plant_wall(p) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            p.step()
+            p.truth()
+        return time.perf_counter() - t0
+    plant_wall(full)
+    plant_wall(matched)
+    best = {"b": np.inf, "f": np.inf, "m": np.inf}
+    for _ in range(rounds):
+        best["b"] = min(best["b"], advance(sim_s))
+        best["f"] = min(best["f"], plant_wall(full))
+        best["m"] = min(best["m"], plant_wall(matched))
+    return {"basilisk_6dof_rtf": sim_s / best["b"], "basilisk_6dof_step_us": best["b"] / n * 1e6,
+            "plant_6dof_vs_basilisk": best["b"] / best["f"],
+            "plant_6dof_matched_vs_basilisk": best["b"] / best["m"]}
 
 
 def run() -> dict:
     out = _plant_figures()
     try:
-        bsk = _basilisk_figures()
+        out.update(_side_by_side())
     except ImportError as err:
         out["basilisk_note"] = f"Basilisk not importable ({err}); install the 'peers' extra to compare"
-        return out
-    out.update(bsk)
-    if "basilisk_6dof_rtf" in bsk:
-        out["plant_6dof_vs_basilisk"] = out["plant_6dof_rtf"] / bsk["basilisk_6dof_rtf"]
+    except Exception as err:  # noqa: BLE001 - the plant's figures stand without the peer
+        out["basilisk_note"] = f"Basilisk run failed: {type(err).__name__}: {err}"
     return out
 
 

@@ -31,6 +31,16 @@ class BurnConfig:
     direction: str = "along"                # along | anti | normal | antinormal
     kind: str = "along_track"               # raan | along_track | spinup
 
+    def __post_init__(self):
+        if self.direction not in ("along", "anti", "normal", "antinormal"):
+            raise ValueError(f"burn direction {self.direction!r}: expected along, anti, normal or antinormal")
+        if self.kind not in ("raan", "along_track", "spinup"):
+            raise ValueError(f"burn kind {self.kind!r}: expected raan, along_track or spinup")
+        if not (self.duration_s > 0 and self.thrust_N > 0):
+            raise ValueError("burn duration_s and thrust_N must be positive")
+        if (self.start_s is None) == (self.true_latitude_deg is None):
+            raise ValueError("a burn has exactly one of start_s or true_latitude_deg")
+
 
 @dataclass(frozen=True)
 class FswConfig:
@@ -48,6 +58,9 @@ class FswConfig:
     thruster_id: int = 0
     thrust_min_N: float = 6.0e-5
     thrust_max_N: float = 1.75e-4
+    isp_s: float = 500.0                         # propellant book-keeping: dm = F dt / (Isp g0)
+    thruster_position_body_m: tuple = (0.0, 0.0, -0.17025)  # thrust line, for the spin-up lever
+    com_body_m: tuple = (0.0, 0.0, 0.0)          # centre of mass as the flight team believes it
     sun_axis_body: tuple = (0.0, 1.0, 0.0)       # solar-panel normal, for sun pointing
     # sensors (mounting and data-sheet noise)
     mag_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
@@ -62,6 +75,11 @@ class FswConfig:
     fss_sigma_rad: float = 0.0035
     gps_sigma_r_m: float = 12.35 / 3 ** 0.5
     gps_sigma_v_mps: float = 0.154 / 3 ** 0.5
+    accel_sigma_mps2: float = 1.0e-5             # per-sample accelerometer noise (data sheet)
+    accel_bias_sigma_mps2: float = 1.0e-5        # accelerometer bias uncertainty
+    # which sensor groups are fitted (keys of the drivers): a fitted one that stays
+    # silent past sensor_timeout_s is reported stale in FSW_HEALTH
+    sensors_fitted: tuple = ("gps", "mag", "css", "gyro", "accel", "tach")
     # estimation and control
     ekf_q_sqrt_m_s1p5: float = 2.5e-4
     kp_Nm: float = 2.0e-4
@@ -74,9 +92,17 @@ class FswConfig:
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
+    sun_point_ok_rad: float = 0.0873            # 5 deg: Sun acquired, go on to the next mode
     hold_s: float = 60.0                        # a condition must hold this long to switch
     pointing_ok_rad: float = 0.1745             # 10 deg: thrust allowed within it
     sensor_timeout_s: float = 5.0
+    # manoeuvres (seed thesis 001 §3): slew lead before a burn, the window after it
+    # over which the orbit-change estimates keep improving, and the process noise of
+    # the orbit EKF during a burn as a fraction of the commanded acceleration
+    burn_lead_s: float = 150.0
+    burn_pointing_ok_rad: float = 0.035         # 2 deg: a burn starts only with its axis this close
+    thrust_est_window_s: float = 60.0
+    burn_q_frac: float = 0.05
     # target orbit (a state on it, ECI; None: hold the energy of the first estimate)
     target_r_eci_m: tuple | None = None
     target_v_eci_mps: tuple | None = None

@@ -7,26 +7,32 @@ validated samples; the orbit EKF (seed thesis 000 §3.2) predicts and takes GPS
 fixes; QUEST (Shuster & Oh 1981) and the multiplicative EKF estimate the attitude
 from the Sun and the magnetic field against the onboard Sun ephemeris and WMM;
 the mode logic steps detumble → sun-point → nominal (velocity-aligned flight with
-the energy controller of seed thesis 000 §3.1) and falls to safe when a sensor goes
-silent; the controllers produce wheel torques, magnetorquer dipoles and the thrust
-level, which leave as raw command signals for the DBC.
+the energy controller of seed thesis 000 §3.1), flies the planned or commanded burns
+in the manoeuvre mode with in-flight thrust determination (firmware_sim.manoeuvre,
+seed thesis 001), and falls to safe when a sensor goes silent; the controllers
+produce wheel torques, magnetorquer dipoles and the thrust level, which leave as raw
+command signals for the DBC. Ground commands and parameter changes are queued and
+take effect at the start of the next cycle.
 
-Bounded work per cycle, no I/O, no randomness: the same frames give the same
-commands, bit for bit, which is what regression of flight code needs.
+Bounded work per cycle, no I/O, no randomness, no clock: the same frames (and the
+same commands at the same cycles) give the same commands, bit for bit, which is what
+regression of flight code needs.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
 from firmware_sim.attitude import control, mekf
 from firmware_sim.attitude.quest import quest
-from firmware_sim.config import MODE_ID, MODES, FswConfig
+from firmware_sim.config import MODE_ID, MODES, BurnConfig, FswConfig
 from firmware_sim.onboard import frames as onboard_frames
 from firmware_sim.onboard import sun as onboard_sun
 from firmware_sim.onboard import time as onboard_time
@@ -37,6 +43,10 @@ from firmware_sim.orbit.models import ForceModelSpec, specific_energy
 from protocols.can_codec import GPS_GROUP, IMU_GROUP, CSS_GROUP, CanCodec, DecodedFrame, GroupAssembler
 
 TT_MINUS_UTC_S = 69.184  # 37 s leap seconds (since 2017) + 32.184 s; valid for the mission epochs
+THRUST_HOLD_US = 100_000  # thrust level recomputed at 10 Hz, held in between (seed 000 §3.1)
+GPS_UPDATE_S = 1.0        # orbit EKF takes at most one fix per second (seed 000 §3.2, 1 Hz receiver)
+# FSW_HEALTH.stale_sensor_mask bit of each driver (protocols/cubesat.dbc)
+STALE_BIT = {"gps": 0, "mag": 1, "css": 2, "fss": 3, "gyro": 4, "accel": 5, "tach": 6}
 
 
 @dataclass
@@ -52,14 +62,68 @@ class FlightSoftware:
     """One instance is one flight computer running: build once, `cycle()` every tick."""
 
     def __init__(self, cfg: FswConfig, codec: CanCodec | None = None):
-        self.cfg = cfg
         self.codec = codec or CanCodec()
         self.assemblers = {g.name: GroupAssembler(g) for g in (GPS_GROUP, IMU_GROUP, CSS_GROUP)}
         self.tick_us = 100_000
-        self.epoch_jd_utc = None         # from BENCH_CONFIG / BENCH_EPOCH
+        self.epoch_jd_utc = None         # from BENCH_CONFIG / BENCH_EPOCH, else from GPS time
         self._epoch_parts = [None, None]
         self.samples: dict[str, Sample] = {}
-        self.counters = {"frames": 0, "stale": 0, "invalid": 0, "gps_fixes": 0, "cycles": 0}
+        self.last_valid_t: dict[str, float] = {}
+        self.counters = {"frames": 0, "stale": 0, "invalid": 0, "gps_fixes": 0, "gps_updates": 0, "cycles": 0,
+                         "commands": 0, "commands_rejected": 0, "param_sets": 0, "burns": 0, "burns_aborted": 0}
+        self.wmm = onboard_wmm.load_wmm()
+        self.energy_spec: EnergyControllerSpec | None = None
+        self._configure(cfg)
+        if cfg.target_r_eci_m is not None:
+            self._set_energy_target(target_energy(np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps),
+                                                  self.force))
+        self.ekf: orbit_ekf.OrbitEkfState | None = None
+        self.att: mekf.MekfState | None = None
+        self.last_gps_update = None
+        self._gps_used_t_s = -math.inf
+        # mode logic; "manoeuvre" is entered for burns, not stepped into
+        self.sequence = [m for m in cfg.mode_sequence if m != "manoeuvre"] or ["nominal"]
+        self.seq_index = 0
+        self.mode = MODE_ID[self.sequence[0]]
+        self.mode_since_s = 0.0
+        self._cond_since: float | None = None
+        self.safe_commanded = False
+        self.degraded = False
+        self.stale_mask = 0
+        self.events: list[tuple[float, str]] = []
+        # manoeuvres and propellant book-keeping
+        self.burn_queue: list[BurnConfig] = list(cfg.burns)
+        self.burn_index = 0
+        self.burn: mnv.BurnRun | None = None
+        self.last_burn: mnv.BurnRun | None = None
+        self.mode_before_burn: str | None = None
+        self.propellant_used_kg = 0.0
+        self.thrust_truth_N: float | None = None    # set by a test bench that knows the truth
+        self.thrust_axis_error_rad = math.nan
+        self._thrust_eci_N = np.zeros(3)  # burn thrust vector commanded last cycle (EKF input)
+        self._next_thrust_us = 0
+        # ground commands and parameter sets, applied at the start of the next cycle
+        self.pending: list[tuple] = []
+        # last outputs
+        self.b_prev_body_T = None
+        self.wheel_torque_cmd = np.zeros(self.n_wheels)
+        self.dipole_cmd = np.zeros(3)
+        self.thrust_cmd_N = 0.0
+        self.thrust_on = False
+        self.q_quest = None
+        self.quest_loss = math.nan
+        self.quest_sigma_rad = np.full(3, math.nan)
+        self.q_target = None
+        self.att_error_rad = math.nan
+        self.energy_error = math.nan
+        self.w_body_radps = np.zeros(3)
+        self.wheel_speed_radps = np.zeros(self.n_wheels)
+        self.t_s = 0.0
+        self.telemetry: dict = {}
+
+    def _configure(self, cfg: FswConfig) -> None:
+        """(Re)build everything derived from the configuration table (at start and on PARAM_SET)."""
+        self.cfg = cfg
         self.inertia = np.asarray(cfg.inertia_kgm2, float)
         self.wheel_axes = np.asarray(cfg.wheel_axes_body, float)  # (n, 3)
         self.n_wheels = len(self.wheel_axes)
@@ -69,42 +133,25 @@ class FlightSoftware:
         self.c_body_gyro = mu.quat_to_dcm(np.asarray(cfg.gyro_q_sensor_body, float)).T
         self.c_body_fss = mu.quat_to_dcm(np.asarray(cfg.fss_q_sensor_body, float)).T
         self.css_normals = np.asarray(cfg.css_normals_body, float)
+        self.thrust_axis = mu.unit(np.asarray(cfg.thruster_axis_body, float))
+        self.torque_axis, self.lever_m = mnv.torque_axis(cfg.thruster_position_body_m, cfg.com_body_m,
+                                                         self.thrust_axis)
         self.force = ForceModelSpec(mass_kg=cfg.mass_kg, cd_area_m2=cfg.drag_cd * cfg.drag_area_m2)
         self.ekf_spec = orbit_ekf.OrbitEkfSpec(force=self.force, q_sqrt_m_s1p5=cfg.ekf_q_sqrt_m_s1p5,
                                                sigma_r_m=cfg.gps_sigma_r_m, sigma_v_mps=cfg.gps_sigma_v_mps)
-        self.ekf: orbit_ekf.OrbitEkfState | None = None
+        self.ekf_spec_burn = self.ekf_spec
         self.mekf_spec = mekf.MekfSpec(sigma_v_rad_sqrts=cfg.gyro_arw_rad_sqrts, sigma_u_rad_s1p5=cfg.gyro_rrw_rad_s1p5)
-        self.att: mekf.MekfState | None = None
         self.ctrl_spec = control.AttitudeControlSpec(
             inertia_kgm2=self.inertia, kp_Nm=cfg.kp_Nm, kd_Nms=cfg.kd_Nms, w_max_radps=cfg.slew_rate_max_radps,
             tau_max_Nm=cfg.wheel_max_torque_Nm,
             h_max_Nms=0.9 * cfg.wheel_rotor_inertia_kgm2 * cfg.wheel_max_speed_radps,
             wheel_axes_body=self.wheel_axes.T)
-        self.wmm = onboard_wmm.load_wmm()
-        self.energy_spec: EnergyControllerSpec | None = None
-        if cfg.target_r_eci_m is not None:
-            self._set_energy_target(target_energy(np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps),
-                                                  self.force))
-        # mode logic
-        self.sequence = [m for m in cfg.mode_sequence]
-        self.seq_index = 0
-        self.mode = MODE_ID[self.sequence[0]]
-        self.mode_since_s = 0.0
-        self._cond_since: float | None = None
-        self.degraded = False
-        self.events: list[tuple[float, str]] = []
-        # last outputs
-        self.b_prev_body_T = None
-        self.wheel_torque_cmd = np.zeros(self.n_wheels)
-        self.dipole_cmd = np.zeros(3)
-        self.thrust_cmd_N = 0.0
-        self.thrust_on = False
-        self.q_quest = None
-        self.quest_loss = math.nan
-        self.q_target = None
-        self.att_error_rad = math.nan
-        self.energy_error = math.nan
-        self.telemetry: dict = {}
+        if self.energy_spec is not None:
+            self._set_energy_target(self.energy_spec.target_energy_m2ps2)
+
+    def mass_kg(self) -> float:
+        """Current wet mass: the configured mass less the propellant the thrust commands used."""
+        return self.cfg.mass_kg - self.propellant_used_kg
 
     # ------------------------------------------------------------------ time
 
@@ -176,7 +223,8 @@ class FlightSoftware:
             vv = phys("GPS_VEL_YZ", fr["GPS_VEL_YZ"].signals)
             raw_t = fr["GPS_TIME"].signals
             ok = raw_t["valid"] == 1 and raw_t["fix"] == 2 and raw_t["fault"] == 0
-            rv = np.array([xy["x"], xy["y"], zv["z"], zv["vx"], vv["vy"], vv["vz"]])
+            gps_s = onboard_time.gps_seconds(int(raw_t["week"]), int(raw_t["tow_ms"]) * 1e-3)
+            rv = np.array([xy["x"], xy["y"], zv["z"], zv["vx"], vv["vy"], vv["vz"], gps_s])
             self._store("gps", self._epoch_of(t_us, now8, raw_t["epoch_mod"]), rv, ok)
             if ok:
                 self.counters["gps_fixes"] += 1
@@ -207,6 +255,8 @@ class FlightSoftware:
             self.counters["stale"] += 1  # older than what we hold: out of order
             return
         self.samples[key] = Sample(t_s, value, ok)
+        if ok:
+            self.last_valid_t[key] = t_s
 
     def fresh(self, key: str, t_s: float, max_age_s: float | None = None) -> Sample | None:
         s = self.samples.get(key)
@@ -222,28 +272,52 @@ class FlightSoftware:
         jd = self.jd_utc(t_s)
         return onboard_frames.ecef_to_eci_matrix(jd, jd + TT_MINUS_UTC_S / 86400.0)
 
-    def _estimate_orbit(self, t_s: float) -> None:
+    def _estimate_orbit(self, t_s: float) -> bool:
+        """Predict over the last tick with the thrust that was commanded for it, then take
+        a GPS fix (at most one a second). Returns True when a fix was taken."""
         dt = self.tick_us * 1e-6
+        mass = self.mass_kg()
+        if self.thrust_on:
+            # the propellant the last command used (dm = F dt / (Isp g0)), booked after the tick
+            self.propellant_used_kg += self.thrust_cmd_N * dt / (self.cfg.isp_s * mnv.G0_MPS2)
         if self.ekf is not None:
-            thrust_t = self.thrust_cmd_N if self.thrust_on else 0.0
-            orbit_ekf.predict(self.ekf_spec, self.ekf, dt, thrust_t)
+            if self.thrust_on and self.burn is not None:
+                # a burn is a known input along the commanded axis (ZOH over the tick),
+                # its level uncertain: the burn's process noise covers that
+                orbit_ekf.predict(self.ekf_spec_burn, self.ekf, dt, 0.0, mass)
+                a = self._thrust_eci_N / mass
+                self.ekf.x[3:] += a * dt
+                self.ekf.x[:3] += 0.5 * a * dt * dt
+            else:
+                thrust_t = self.thrust_cmd_N if self.thrust_on else 0.0
+                orbit_ekf.predict(self.ekf_spec, self.ekf, dt, thrust_t, mass)
+            if self.burn is not None:
+                mnv.step_coast(self.burn, self.ekf_spec, self.ekf, dt, t_s, mass)
         gps = self.fresh("gps", t_s, max_age_s=0.5 * dt)
-        if gps is None or self.epoch_jd_utc is None:
-            return
-        M = self._ecef_to_eci(gps.t_s)
-        r, v = onboard_frames.ecef_to_eci(gps.value[:3], gps.value[3:], M)
+        if gps is None or gps.t_s < self._gps_used_t_s + GPS_UPDATE_S - 1e-6:
+            return False
+        gps_s = float(gps.value[6])
+        if self.epoch_jd_utc is None:
+            # no bench epoch on the bus: the receiver's clock is the time reference
+            self.epoch_jd_utc = onboard_time.jd_utc_from_gps(gps_s) - gps.t_s / 86400.0
+            self.events.append((t_s, "epoch set from GPS time"))
+        # the fix is rotated at its own GPS epoch (week, time of week), the receiver's time
+        r, v = onboard_frames.gps_fix_to_eci(gps_s, gps.value[:3], gps.value[3:6])
         # a fix stamped before the cycle time is carried forward (latency)
         age = t_s - gps.t_s
         if age > 0:
             r = r + v * age
+        self._gps_used_t_s = gps.t_s
+        self.samples["gps"] = Sample(gps.t_s, gps.value, False)  # consumed
         if self.ekf is None:
             s = self.cfg
             self.ekf = orbit_ekf.OrbitEkfState.initial(t_s, r, v, s.gps_sigma_r_m, s.gps_sigma_v_mps)
             self.events.append((t_s, "orbit EKF initialised from GPS"))
-        else:
-            self.ekf.t_s = t_s
-            self.last_gps_update = orbit_ekf.update_gps(self.ekf_spec, self.ekf, r, v)
-        self.samples["gps"] = Sample(gps.t_s, gps.value, False)  # consumed
+            return False
+        self.ekf.t_s = t_s
+        self.last_gps_update = orbit_ekf.update_gps(self.ekf_spec, self.ekf, r, v)
+        self.counters["gps_updates"] += 1
+        return True
 
     def _references(self, t_s: float):
         """Onboard Sun and field directions in ECI at the estimated position."""
@@ -279,6 +353,7 @@ class FlightSoftware:
         r_ref = np.array([s_ref, b_ref / np.linalg.norm(b_ref)])
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
         self.q_quest, self.quest_loss = res.q_ib, res.loss
+        self.quest_sigma_rad = np.sqrt(np.maximum(np.diag(res.cov_rad2), 0.0))
         if self.att is None:
             if gyro is not None:
                 self.att = mekf.MekfState.initial(t_s, res.q_ib, np.zeros(3), 0.2, 1e-3)
@@ -308,56 +383,238 @@ class FlightSoftware:
             self.seq_index += 1
             self._enter(self.sequence[self.seq_index], t_s, why)
 
+    def _sensor_health(self, t_s: float) -> None:
+        """Stale mask: a fitted sensor without a valid sample for sensor_timeout_s."""
+        mask = 0
+        for key in self.cfg.sensors_fitted:
+            if key in STALE_BIT and self._silent(key, t_s):
+                mask |= 1 << STALE_BIT[key]
+        self.stale_mask = mask
+
     def _mode_logic(self, t_s: float) -> None:
         c = self.cfg
         name = MODES[self.mode]
         gyro = self.fresh("gyro", t_s, max_age_s=1.0)
         mag = self.fresh("mag", t_s, max_age_s=1.0)
-        self.degraded = gyro is None or mag is None or (self.ekf is None and t_s > 10.0)
-        if name != "safe" and (gyro is None or mag is None) and t_s > c.sensor_timeout_s:
+        self.degraded = gyro is None or mag is None or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0
+        silent = ("gyro" in c.sensors_fitted and self._silent("gyro", t_s)) or \
+            ("mag" in c.sensors_fitted and self._silent("mag", t_s))
+        if name != "safe" and silent:
+            self._abort_burn(t_s, "attitude sensor timeout")
             self._enter("safe", t_s, "attitude sensor timeout")
             return
         if name == "safe":
-            if gyro is not None and mag is not None and self._held(True, t_s):
+            if not self.safe_commanded and gyro is not None and mag is not None and self._held(True, t_s):
                 self._enter(self.sequence[self.seq_index], t_s, "sensors back")
             return
         if name == "detumble":
             rate = float(np.linalg.norm(gyro.value)) if gyro is not None else math.inf
             if self._held(rate < c.detumble_exit_rate_radps, t_s):
                 self._advance(t_s, f"rate {math.degrees(rate):.2f} deg/s")
-        elif name == "sun_point":
-            ok = self.att is not None and self.att_error_rad < math.radians(5.0)
+            return
+        if name == "sun_point" and self.burn is None:
+            ok = self.att is not None and self.att_error_rad < c.sun_point_ok_rad
             if self._held(ok, t_s) and self.ekf is not None:
                 self._advance(t_s, "Sun acquired")
+        self._burn_logic(t_s)
+
+    def _silent(self, key: str, t_s: float) -> bool:
+        """No valid sample for sensor_timeout_s (from the start, for one never heard)."""
+        return t_s - self.last_valid_t.get(key, 0.0) > self.cfg.sensor_timeout_s
+
+    # ------------------------------------------------------------------ manoeuvres
+
+    def _burn_logic(self, t_s: float) -> None:
+        """Plan the next burn, enter the manoeuvre mode one slew lead ahead, leave it after."""
+        c = self.cfg
+        if self.burn is None and self.burn_index < len(self.burn_queue) and self.ekf is not None:
+            b = self.burn_queue[self.burn_index]
+            if t_s >= max(b.not_before_s, -math.inf if b.start_s is None else b.start_s) - c.burn_lead_s:
+                self._plan_burn(b, t_s, f"burn {self.burn_index}")
+                self.burn_index += 1
+        run = self.burn
+        if run is None:
+            return
+        name = MODES[self.mode]
+        if name != "manoeuvre" and run.t_on_s is None and t_s >= run.start_s - c.burn_lead_s:
+            self.mode_before_burn = name
+            self._enter("manoeuvre", t_s, f"{run.label} in {run.start_s - t_s:.0f} s")
+        elif run.t_on_s is None and t_s > run.start_s + c.burn_lead_s:
+            self._abort_burn(t_s, "thruster axis not on the burn direction")
+        elif name == "manoeuvre" and run.fired:
+            self._enter(self.mode_before_burn or self.sequence[self.seq_index], t_s, f"{run.label} done")
+        if run.fired and t_s >= run.t_off_s + c.thrust_est_window_s:
+            self._finish_burn(t_s)
+
+    def _plan_burn(self, b: BurnConfig, t_s: float, label: str) -> None:
+        dt = self.tick_us * 1e-6
+        start = mnv.burn_start_s(b, t_s, self.ekf.x[:3], self.ekf.x[3:], self.cfg.burn_lead_s)
+        self.burn = mnv.BurnRun(b, label, start, max(1, int(round(b.duration_s / dt))))
+        self.counters["burns"] += 1
+        self.events.append((t_s, f"{label}: {b.direction} {b.thrust_N:.4g} N {b.duration_s:g} s at t={start:.1f}"))
+
+    def _abort_burn(self, t_s: float, why: str) -> None:
+        if self.burn is None:
+            return
+        if self.burn.t_on_s is None or self.burn.firing:
+            self.counters["burns_aborted"] += 1
+            self.events.append((t_s, f"{self.burn.label} aborted: {why}"))
+            self.burn.n_ticks = self.burn.ticks_fired
+        self._finish_burn(t_s)
+
+    def _finish_burn(self, t_s: float) -> None:
+        run = self.burn
+        run.finished = True
+        self.events.append((t_s, mnv.summary_text(run)))
+        self.last_burn, self.burn = run, None
+        if MODES[self.mode] == "manoeuvre":   # an aborted burn: back to where it came from
+            self._enter(self.mode_before_burn or self.sequence[self.seq_index], t_s, f"{run.label} ended")
+
+    def _burn_control(self, t_s: float, w_body, h_w) -> bool:
+        """Manoeuvre mode: thruster axis onto the burn direction; thrust on for n ticks.
+        Returns True when the wheels must hold (a spin-up burn while firing)."""
+        run, c = self.burn, self.cfg
+        if run is None or self.ekf is None or self.att is None:
+            return False
+        r, v = self.ekf.x[:3], self.ekf.x[3:]
+        d = mnv.burn_direction(run.burn, r, v)
+        # roll about the thrust axis left free: the smallest rotation that puts the axis on
+        # the burn direction (the shortest slew); ±T̂ turns at the orbit rate, ±ĥ is fixed
+        tgt = control.target_sun(d, self.thrust_axis, self.att.q_ib)
+        w_t = np.cross(r, v) / (r @ r) if run.burn.direction in ("along", "anti") else np.zeros(3)
+        target = control.Target(tgt.q_ib, w_t)
+        q_t = tgt.q_ib
+        c_ib = mu.quat_to_dcm(self.att.q_ib)
+        self.thrust_axis_error_rad = math.acos(min(1.0, max(-1.0, float((c_ib @ self.thrust_axis) @ d))))
+        hold = False
+        if run.firing or (run.t_on_s is None and t_s >= run.start_s - 1e-9
+                          and self.thrust_axis_error_rad < c.burn_pointing_ok_rad):
+            if run.t_on_s is None:
+                mnv.start_coast(run, self.ekf, t_s, self.mass_kg())
+                if self.lever_m > 1e-3:
+                    run.h_axis_on = self._h_axis(w_body, h_w)
+                qb = max(c.ekf_q_sqrt_m_s1p5, c.burn_q_frac * run.burn.thrust_N / self.mass_kg()
+                         * math.sqrt(run.burn.duration_s))
+                self.ekf_spec_burn = dataclasses.replace(self.ekf_spec, q_sqrt_m_s1p5=qb)
+                self.events.append((t_s, f"{run.label}: thrust on"))
+            self.thrust_on = True
+            self.thrust_cmd_N = min(max(run.burn.thrust_N, c.thrust_min_N), c.thrust_max_N)
+            self._thrust_eci_N = self.thrust_cmd_N * (c_ib @ self.thrust_axis)
+            run.ticks_fired += 1
+            if run.fired:
+                run.t_off_s = t_s + self.tick_us * 1e-6
+            hold = run.burn.kind == "spinup"
+        if not hold:
+            cmd = control.wheel_control(self.ctrl_spec, self.att.q_ib, w_body, h_w, target)
+            self.wheel_torque_cmd = cmd.wheel_torque_Nm
+            self.att_error_rad = cmd.att_error_rad
+        self.q_target = q_t
+        return hold
+
+    def _h_axis(self, w_body, h_w) -> float:
+        """Angular momentum about the thruster's torque axis, â·(J ω + A h_w)."""
+        return float(self.torque_axis @ (self.inertia @ w_body + self.wheel_axes.T @ h_w))
+
+    def _burn_estimates(self, t_s: float, gps_updated: bool, w_body, h_w) -> None:
+        run = self.burn
+        if run is None or run.t_on_s is None:
+            return
+        c = self.cfg
+        truth = self.thrust_truth_N
+        acc = self.samples.get("accel")
+        if acc is not None and acc.valid and run.t_on_s < acc.t_s <= (run.t_off_s or math.inf) + 1e-9 \
+                and acc.t_s > run.last_accel_t_s:
+            run.accel_body.append(acc.value.copy())
+            run.last_accel_t_s = acc.t_s
+        cut_off = run.fired and abs(t_s - run.t_off_s) < 0.5e-6 * self.tick_us
+        if run.accel_body and (gps_updated or cut_off):   # 1 Hz and at cut-off: bounded work
+            c_ib = mu.quat_to_dcm(self.att.q_ib) if self.att is not None else np.eye(3)
+            mnv.accel_estimate(run, self.thrust_axis, run.mass_on_kg,
+                               mnv.drag_body(self.force, self.ekf.x, c_ib, self.mass_kg()),
+                               c.accel_sigma_mps2, c.accel_bias_sigma_mps2, truth)
+        if run.fired and "spinup" not in run.estimates and t_s >= run.t_off_s - 1e-9 and w_body is not None:
+            inertia_axis = float(self.torque_axis @ self.inertia @ self.torque_axis)
+            sigma_w = c.gyro_arw_rad_sqrts / math.sqrt(self.tick_us * 1e-6)
+            mnv.spinup_estimate(run, self._h_axis(w_body, h_w), t_s, inertia_axis, self.lever_m, sigma_w, truth)
+        if gps_updated:
+            mnv.orbit_estimates(run, self.ekf, t_s, self.force, truth)
+
+    # ------------------------------------------------------------------ ground commands
+
+    def queue(self, kind: str, *args) -> None:
+        """Queue a ground command or parameter set; it takes effect at the start of the
+        next cycle, so a run is reproducible from the cycles at which commands arrived."""
+        self.pending.append((kind, *args))
+
+    def _apply_pending(self, t_s: float) -> None:
+        pending, self.pending = self.pending, []
+        for kind, *args in pending:
+            self.counters["commands"] += 1
+            if kind == "set_mode":
+                self._command_mode(args[0], t_s)
+            elif kind == "param":
+                field, value = args
+                self._configure(dataclasses.replace(self.cfg, **{field: float(value)}))
+                self.counters["param_sets"] += 1
+                self.events.append((t_s, f"param {field} = {float(value):.6g}"))
+            elif kind == "burn":
+                self._command_burn(args[0], t_s)
+
+    def _command_mode(self, mode: str, t_s: float) -> None:
+        if mode == "manoeuvre":
+            self.counters["commands_rejected"] += 1
+            self.events.append((t_s, "manoeuvre mode is entered by a burn command"))
+            return
+        self._abort_burn(t_s, "mode commanded")
+        self.safe_commanded = mode == "safe"
+        if mode in self.sequence:
+            self.seq_index = self.sequence.index(mode)
+        self._enter(mode, t_s, "ground command")
+
+    def _command_burn(self, b: BurnConfig, t_s: float) -> None:
+        if self.burn is not None or self.ekf is None or MODES[self.mode] in ("safe", "detumble"):
+            self.counters["commands_rejected"] += 1
+            self.events.append((t_s, "burn command rejected: busy, no orbit or not pointing"))
+            return
+        self._plan_burn(b, t_s, f"ground burn {self.counters['burns']}")
 
     # ------------------------------------------------------------------ control
 
-    def _control(self, t_s: float) -> None:
+    def _control(self, t_s: float, t_us: int) -> tuple:
         c = self.cfg
         name = MODES[self.mode]
         self.wheel_torque_cmd = np.zeros(self.n_wheels)
         self.dipole_cmd = np.zeros(3)
+        thrust_was = self.thrust_cmd_N
         self.thrust_on = False
+        self._thrust_eci_N = np.zeros(3)
         mag = self.fresh("mag", t_s, max_age_s=1.0)
         b_body = mag.value if mag is not None else None
+        w = h_w = None
+        if self.att is not None:
+            gyro = self.fresh("gyro", t_s, max_age_s=1.0)
+            w = (gyro.value - self.att.bias_radps) if gyro is not None else np.zeros(3)
+            tach = self.fresh("tach", t_s, max_age_s=1.0)
+            h_w = (tach.value if tach is not None else np.zeros(self.n_wheels)) * c.wheel_rotor_inertia_kgm2
         if name in ("detumble", "safe"):
             if b_body is not None and self.b_prev_body_T is not None:
                 self.dipole_cmd = control.bdot_dipole(self.b_prev_body_T, b_body, self.tick_us * 1e-6,
                                                       c.bdot_gain_Am2s_per_T, c.mtq_max_dipole_Am2)
+        elif name == "manoeuvre":
+            hold = self._burn_control(t_s, w, h_w)
+            if b_body is not None and h_w is not None and not hold:
+                self.dipole_cmd = control.momentum_dump_dipole(b_body, self.wheel_axes.T @ h_w,
+                                                               c.dump_gain_per_s, c.mtq_max_dipole_Am2)
         else:
             target = None
             if self.att is not None:
-                gyro = self.fresh("gyro", t_s, max_age_s=1.0)
-                w = (gyro.value - self.att.bias_radps) if gyro is not None else np.zeros(3)
-                tach = self.fresh("tach", t_s, max_age_s=1.0)
-                h_w = (tach.value if tach is not None else np.zeros(self.n_wheels)) * c.wheel_rotor_inertia_kgm2
                 if name == "sun_point":
                     s_ref, _ = self._references(t_s)
                     if s_ref is not None:
                         target = control.target_sun(s_ref, c.sun_axis_body, self.att.q_ib)
                     elif self.q_target is not None:
                         target = control.target_inertial(self.q_target)
-                elif name in ("nominal", "manoeuvre") and self.ekf is not None:
+                elif name == "nominal" and self.ekf is not None:
                     target = control.target_velocity(self.ekf.x[:3], self.ekf.x[3:], c.thruster_axis_body, +1.0,
                                                      _secondary(c.thruster_axis_body))
                 if target is not None:
@@ -369,15 +626,20 @@ class FlightSoftware:
                         h_body = self.wheel_axes.T @ h_w
                         self.dipole_cmd = control.momentum_dump_dipole(b_body, h_body, c.dump_gain_per_s,
                                                                        c.mtq_max_dipole_Am2)
+            self.thrust_cmd_N = thrust_was
             if name == "nominal" and self.ekf is not None:
                 if self.energy_spec is None:
                     self._set_energy_target(specific_energy(self.ekf.x[:3], self.ekf.x[3:], self.force))
-                e = energy_thrust(self.energy_spec, self.ekf.x[:3], self.ekf.x[3:])
-                self.energy_error = e.e_minus_et_m2ps2
-                self.thrust_cmd_N = e.thrust_t_N
+                if t_us >= self._next_thrust_us:
+                    # 10 Hz thrust level, held in between whatever the tick rate
+                    self._next_thrust_us = t_us - t_us % THRUST_HOLD_US + THRUST_HOLD_US
+                    e = energy_thrust(self.energy_spec, self.ekf.x[:3], self.ekf.x[3:])
+                    self.energy_error = e.e_minus_et_m2ps2
+                    self.thrust_cmd_N = e.thrust_t_N
                 self.thrust_on = bool(self.att_error_rad < c.pointing_ok_rad)
         if b_body is not None:
             self.b_prev_body_T = b_body
+        return w, h_w
 
     def _commands(self, tick_mod: int) -> list[tuple[str, dict[str, int]]]:
         fp = self.codec.from_physical
@@ -406,16 +668,29 @@ class FlightSoftware:
     def cycle(self, t_us: int, tick_mod: int, frames: Sequence[DecodedFrame]) -> list[tuple[str, dict[str, int]]]:
         """One flight-software cycle; returns the actuator commands as raw DBC signals."""
         t_s = t_us * 1e-6
+        self.t_s = t_s
         self.counters["cycles"] += 1
+        self._apply_pending(t_s)
         self._ingest(t_us, tick_mod, frames)
         for asm in self.assemblers.values():
             asm.push(_SYNC)  # the tick is over: an unfinished group is incomplete
-        self._estimate_orbit(t_s)
+        gps_updated = self._estimate_orbit(t_s)
         self._estimate_attitude(t_s)
+        self._sensor_health(t_s)
         self._mode_logic(t_s)
-        self._control(t_s)
+        w, h_w = self._control(t_s, t_us)
+        if w is not None:
+            self.w_body_radps = w
+            self.wheel_speed_radps = h_w / self.cfg.wheel_rotor_inertia_kgm2
+        self._burn_estimates(t_s, gps_updated, w, h_w)
         self._record(t_s)
         return self._commands(tick_mod)
+
+    def health(self, missed_ticks: int = 0) -> tuple[str, dict[str, int]]:
+        """FSW_HEALTH raw signals: mode, degraded flag, stale sensors, missed ticks."""
+        return ("FSW_HEALTH", {"mode": self.mode, "degraded": int(self.degraded),
+                               "stale_sensor_mask": self.stale_mask & 0xFFFF,
+                               "missed_ticks": min(int(missed_ticks), (1 << 24) - 1)})
 
     def warm_up(self) -> None:
         """Run each algorithm once on made-up inputs (this instance is spoiled after)."""
@@ -424,6 +699,7 @@ class FlightSoftware:
         self.ekf = orbit_ekf.OrbitEkfState.initial(0.0, r, v, 10.0, 0.1)
         orbit_ekf.predict(self.ekf_spec, self.ekf, 0.1, 1e-4)
         orbit_ekf.update_gps(self.ekf_spec, self.ekf, r, v)
+        onboard_frames.gps_fix_to_eci(1.4e9, r, v)
         res = quest(np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array([[0, 1.0, 0], [-1.0, 0, 0]]), np.array([1.0, 1.0]))
         self.att = mekf.MekfState.initial(0.0, res.q_ib, np.zeros(3), 0.1, 1e-3)
         mekf.propagate(self.mekf_spec, self.att, np.array([1e-3, 0, 0]), 0.1)
@@ -438,6 +714,21 @@ class FlightSoftware:
         control.momentum_dump_dipole(np.array([1e-5, 2e-5, 0]), np.array([1e-3, 0, 0]), 1e-3, 0.2)
         self._set_energy_target(specific_energy(r, v, self.force))
         energy_thrust(self.energy_spec, r, v)
+        # a short burn of each kind through the estimators
+        for direction in ("normal", "along"):
+            b = BurnConfig(duration_s=0.2, thrust_N=1e-4, start_s=0.0, direction=direction)
+            run = mnv.BurnRun(b, "warm-up", 0.0, 2)
+            mnv.start_coast(run, self.ekf, 0.0, self.cfg.mass_kg)
+            run.ticks_fired, run.t_off_s = 2, 0.2
+            for k in (1, 2):
+                mnv.step_coast(run, self.ekf_spec, self.ekf, 0.1, 0.1 * k, self.cfg.mass_kg)
+            mnv.orbit_estimates(run, self.ekf, 0.3, self.force, None)
+            run.accel_body.append(np.array([0.0, 0.0, 1e-5]))
+            mnv.accel_estimate(run, self.thrust_axis, self.cfg.mass_kg, np.zeros(3), 1e-5, 1e-5, None)
+            run.h_axis_on = 0.0
+            mnv.spinup_estimate(run, 1e-6, 0.2, 0.01, 0.05, 1e-4, None)
+        mnv.drag_body(self.force, self.ekf.x, np.eye(3), self.cfg.mass_kg)
+        mnv.burn_start_s(BurnConfig(duration_s=5.0, thrust_N=0.1, true_latitude_deg=90.0), 0.0, r, v, 100.0)
         self._commands(0)
 
     def _record(self, t_s: float) -> None:
@@ -464,6 +755,20 @@ class FlightSoftware:
             for k in ("r_est_eci_m", "v_est_eci_mps", "pos_sigma_m", "vel_sigma_mps"):
                 _put(tm, k, None, "xyz")
         _put(tm, "q_target", self.q_target, "wxyz")
+        # manoeuvres: the burn in progress (or the last one) and its thrust estimates
+        run = self.burn if self.burn is not None else self.last_burn
+        tm["burn_active"] = self.burn is not None
+        tm["burn_ticks_fired"] = run.ticks_fired if run is not None else 0
+        tm["thrust_axis_error_deg"] = math.degrees(self.thrust_axis_error_rad)
+        for k in mnv.ESTIMATORS:
+            est = run.estimates.get(k) if run is not None else None
+            tm[f"thrust_est_{k}_N"] = est.thrust_N if est is not None else math.nan
+            tm[f"thrust_est_{k}_sigma_N"] = est.sigma_N if est is not None else math.nan
+            tm[f"thrust_est_{k}_error_N"] = est.error_N if est is not None and est.error_N is not None else math.nan
+        tm["propellant_used_kg"] = self.propellant_used_kg
+        tm["mass_est_kg"] = self.mass_kg()
+        tm["stale_sensor_mask"] = self.stale_mask
+        tm["gps_nis"] = self.last_gps_update.nis if self.last_gps_update is not None else math.nan
         _put(tm, "mtq_dipole_cmd_Am2", self.dipole_cmd, "xyz")
         for k in range(self.n_wheels):
             tm[f"wheel_torque_cmd_Nm_{k}"] = float(self.wheel_torque_cmd[k])

@@ -16,32 +16,56 @@ import sys
 import time
 from pathlib import Path
 
-from firmware_sim.config import MODES, FswConfig
+import numpy as np
+
+from firmware_sim import manoeuvre as mnv
+from firmware_sim import params as fsw_params
+from firmware_sim.config import MODES, BurnConfig, FswConfig
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog
+from firmware_sim.orbit.models import specific_energy
 from protocols.can_codec import CanCodec
 from protocols.lockstep import LockstepClient
 from protocols.transport import FramePipe, open_bus
 
 MAV_CMD_DO_SET_MODE = 176
+# A burn: param1 duration [s], param2 thrust [N], param3 direction (0 along, 1 anti,
+# 2 normal, 3 antinormal), param4 kind (0 along_track, 1 raan, 2 spinup),
+# param5 start delay [s] after the last cycle (0: one slew lead, FswConfig.burn_lead_s)
+MAV_CMD_BURN = 31010   # MAV_CMD_USER_1
+TELEMETRY_PERIOD_US = 1_000_000   # 1 Hz in sim time
+IDLE_HEARTBEAT_S = 1.0            # wall-clock heartbeat while no tick arrives
+# SYS_STATUS sensor bits (common.xml MAV_SYS_STATUS_SENSOR) of the drivers that have one
+_SENSOR_BITS = {"gyro": 1, "accel": 2, "mag": 4, "gps": 32}
 
 
 class FswRunner:
-    """Glue between the lockstep client, the flight software, MAVLink and the log."""
+    """Glue between the lockstep client, the flight software, MAVLink and the log.
 
-    def __init__(self, fsw: FlightSoftware, log: RowLog | None = None, log_every: int = 1, mavlink=None):
+    ``health_pipe`` (a FramePipe) gets one FSW_HEALTH frame per second of sim time;
+    ``missed_ticks`` (a callable) feeds its missed-tick counter."""
+
+    def __init__(self, fsw: FlightSoftware, log: RowLog | None = None, log_every: int = 1, mavlink=None,
+                 health_pipe=None, missed_ticks=lambda: 0):
         self.fsw = fsw
         self.codec = fsw.codec
         self.log = log
         self.log_every = max(1, int(log_every))
         self.mav = mavlink
+        self.health_pipe = health_pipe
+        self.missed_ticks = missed_ticks
         self._events_sent = 0
-        self._last_tm_s = -math.inf
+        self._next_tm_us = 0
+        self._next_health_us = 0
+        self.last_cycle_wall = -math.inf
 
     def on_tick(self, tick) -> list:
         """LockstepClient callback: one cycle, its command frames."""
         cmds = self.fsw.cycle(tick.t_us, tick.tick_mod, tick.frames)
         self.after_cycle(tick.t_us)
+        if self.health_pipe is not None and tick.t_us >= self._next_health_us:
+            self._next_health_us = tick.t_us - tick.t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
+            self.health_pipe.send([self.codec.encode(*self.fsw.health(self.missed_ticks()))])
         return [self.codec.encode(name, raw) for name, raw in cmds]
 
     def after_cycle(self, t_us: int) -> None:
@@ -50,12 +74,30 @@ class FswRunner:
         if self.log is not None and tick % self.log_every == 0:
             self.log.append(dict(fsw.telemetry, tick=int(tick)))
         if self.mav is not None:
-            self._mavlink(t_us * 1e-6)
+            self.last_cycle_wall = time.monotonic()
+            self._mavlink(t_us)
 
     def status(self) -> tuple[int, int]:
         return self.fsw.mode, int(self.fsw.degraded)
 
-    def _mavlink(self, t_s: float) -> None:
+    def poll_idle(self) -> None:
+        """Between ticks: serve the ground station (parameters, commands) and keep a
+        wall-clock heartbeat while the plant is not ticking."""
+        if self.mav is None:
+            return
+        if time.monotonic() - self.last_cycle_wall >= IDLE_HEARTBEAT_S:
+            self.last_cycle_wall = time.monotonic()
+            self._mav_heartbeat()
+        self.mav.poll()
+
+    def _mav_heartbeat(self) -> None:
+        mav, fsw = self.mav, self.fsw
+        mav.custom_mode = fsw.mode
+        from protocols.mavlink_link import mavlink as D
+        mav.system_status = D.MAV_STATE_CRITICAL if MODES[fsw.mode] == "safe" else D.MAV_STATE_ACTIVE
+        mav.send_heartbeat()
+
+    def _mavlink(self, t_us: int) -> None:
         fsw, mav = self.fsw, self.mav
         mav.custom_mode = fsw.mode
         mav.poll()
@@ -63,14 +105,61 @@ class FswRunner:
             _, text = fsw.events[self._events_sent]
             mav.send_statustext(text[:50])
             self._events_sent += 1
-        if t_s - self._last_tm_s >= 1.0:  # 1 Hz telemetry in sim time
-            self._last_tm_s = t_s
-            if fsw.att is not None:
-                mav.send_attitude(fsw.att.q_ib, [0.0, 0.0, 0.0])
+        if t_us >= self._next_tm_us:   # 1 Hz telemetry in sim time
+            self._next_tm_us = t_us - t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
+            self._mav_heartbeat()
+            self.send_telemetry(t_us)
+
+    def send_telemetry(self, t_us: int) -> None:
+        """SYS_STATUS, ATTITUDE_QUATERNION and every dialect message, from the cycle's state."""
+        from protocols.mavlink_link import mavlink as D
+        fsw, mav = self.fsw, self.mav
+        m = mav.mav
+        c = fsw.cfg
+        present = 0
+        for k, bit in _SENSOR_BITS.items():
+            if k in c.sensors_fitted:
+                present |= bit
+        stale = 0
+        for k, bit in _SENSOR_BITS.items():
+            if fsw.stale_mask >> {"gps": 0, "mag": 1, "gyro": 4, "accel": 5}[k] & 1:
+                stale |= bit
+        malformed = _malformed(self.codec)
+        mav.send_sys_status(sensors_present=present, sensors_enabled=present, sensors_health=present & ~stale,
+                            errors_comm=min(malformed, 65535))
+        if fsw.att is not None:
+            mav.send_attitude(fsw.att.q_ib, fsw.w_body_radps, time_boot_ms=(t_us // 1000) & 0xFFFFFFFF)
+            sd = np.sqrt(np.maximum(np.diag(fsw.att.P)[:3], 0.0))
+            mav.send(m.cubesat_attitude_est_encode(t_us, _f4(fsw.att.q_ib), _f3(3.0 * sd), _f3(fsw.att.bias_radps),
+                                                   math.nan, D.CUBESAT_SOURCE_ATTITUDE_FILTER))
+        if fsw.q_quest is not None:
+            mav.send(m.cubesat_attitude_est_encode(t_us, _f4(fsw.q_quest), _f3(3.0 * fsw.quest_sigma_rad),
+                                                   [0.0, 0.0, 0.0], float(fsw.quest_loss), D.CUBESAT_SOURCE_QUEST))
+        if fsw.ekf is not None:
+            x, P = fsw.ekf.x, fsw.ekf.P
+            mav.send(m.cubesat_orbit_state_encode(t_us, *map(float, x), D.CUBESAT_FRAME_ECI_GCRF, D.CUBESAT_SOURCE_ORBIT_EKF))
+            nis = fsw.last_gps_update.nis if fsw.last_gps_update is not None else math.nan
+            d = np.diag(P)
+            mav.send(m.cubesat_orbit_ekf_encode(t_us, *map(float, x), _f3(d[:3]), _f3(d[3:]), [math.nan] * 3,
+                                                [math.nan] * 3, float(nis), D.CUBESAT_FRAME_ECI_GCRF))
+            e = float(specific_energy(x[:3], x[3:], fsw.force))
+            e_t = fsw.energy_spec.target_energy_m2ps2 if fsw.energy_spec is not None else math.nan
+            mav.send(m.cubesat_energy_encode(t_us, e, e - e_t, (e - e_t) / abs(e_t), D.CUBESAT_SOURCE_ORBIT_EKF))
+        n = min(fsw.n_wheels, 6)
+        speed = [float(fsw.wheel_speed_radps[k]) if k < n else 0.0 for k in range(6)]
+        torque = [float(fsw.wheel_torque_cmd[k]) if k < n else 0.0 for k in range(6)]
+        mav.send(m.cubesat_wheels_encode(t_us, speed, [math.nan] * 6, torque, [1 if k < n else 0 for k in range(6)], n))
+        run = fsw.burn if fsw.burn is not None else fsw.last_burn
+        est = mnv.best_estimate(run) if run is not None else None
+        thrust_est = est.thrust_N if est is not None else math.nan
+        dv = thrust_est * run.ticks_fired * fsw.tick_us * 1e-6 / fsw.mass_kg() if est is not None else math.nan
+        mav.send(m.cubesat_thrust_encode(t_us, float(fsw.thrust_cmd_N if fsw.thrust_on else 0.0), float(thrust_est),
+                                         float(est.sigma_N) if est is not None else math.nan, float(dv),
+                                         c.thruster_id, int(fsw.thrust_on)))
 
     def heartbeat(self, pipe, uptime_s: float, dropped: int) -> None:
         """FSW_HEARTBEAT: the plant waits for the first one before tick 0."""
-        malformed = sum(self.codec.stats.values())
+        malformed = _malformed(self.codec)
         pipe.send([self.codec.encode("FSW_HEARTBEAT", {"uptime_s": int(uptime_s), "frames_dropped": min(dropped, 65535),
                                                        "malformed": min(int(malformed), 65535)})])
 
@@ -81,31 +170,55 @@ class FswRunner:
             self.mav.close()
 
 
+def _malformed(codec: CanCodec) -> int:
+    """Frames the codec dropped (unknown id, wrong length, out of range, ...)."""
+    return int(sum(n for k, n in codec.stats.items() if k != "decoded"))
+
+
+def _f3(v) -> list:
+    return [float(v[i]) for i in range(3)]
+
+
+def _f4(v) -> list:
+    return [float(v[i]) for i in range(4)]
+
+
 def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key_hex: str | None):
-    """MAVLink endpoint with the flight software's gains as parameters and signed mode commands."""
+    """MAVLink endpoint serving every float gain and limit of FswConfig as a parameter
+    (firmware_sim.params) and the signed mode and burn commands, all queued into the
+    flight software for its next cycle."""
     from protocols import mavlink_link as ml
     tlog = ml.TlogWriter(tlog_path) if tlog_path else None
     key = bytes.fromhex(key_hex) if key_hex else None
-    params = ml.ParamTable()
-    mav = ml.MavlinkEndpoint(url, secret_key=key, params=params, tlog=tlog)
-    c = fsw.cfg
+    table = ml.ParamTable()
+    # heartbeats are sent by the runner (1 Hz sim time, or wall time while idle)
+    mav = ml.MavlinkEndpoint(url, secret_key=key, params=table, tlog=tlog, heartbeat_period_s=0.0)
 
-    def set_gain(name, value):
-        import dataclasses
-        field = {"ATT_KP": "kp_Nm", "ATT_KD": "kd_Nms", "ENERGY_GAIN": "energy_gain"}[name]
-        fsw.cfg = dataclasses.replace(fsw.cfg, **{field: float(value)})
+    def set_param(name, value):
+        fsw.queue("param", fsw_params.FIELD_OF[name], float(value))
 
-    for name, value in (("ATT_KP", c.kp_Nm), ("ATT_KD", c.kd_Nms), ("ENERGY_GAIN", c.energy_gain)):
-        params.add(name, float(value), set_gain)
+    for name, value in fsw_params.values(fsw.cfg):
+        table.add(name, value, set_param)
 
     def set_mode(msg):
         mode = int(msg.param2)
-        if not 0 <= mode < len(MODES):
+        if not 0 <= mode < len(MODES) or MODES[mode] == "manoeuvre":
             return ml.mavlink.MAV_RESULT_DENIED
-        fsw._enter(MODES[mode], fsw.counters["cycles"] * fsw.tick_us * 1e-6, "ground command")
+        fsw.queue("set_mode", MODES[mode])
+        return ml.mavlink.MAV_RESULT_ACCEPTED
+
+    def burn(msg):
+        duration, thrust, direction, kind, delay = msg.param1, msg.param2, int(msg.param3), int(msg.param4), msg.param5
+        if not (duration > 0 and thrust > 0 and 0 <= direction < 4 and 0 <= kind < 3 and delay >= 0):
+            return ml.mavlink.MAV_RESULT_DENIED
+        # from the last cycle's time: the same command at the same cycle plans the same burn
+        start = fsw.t_s + (float(delay) if delay > 0 else fsw.cfg.burn_lead_s)
+        fsw.queue("burn", BurnConfig(duration_s=float(duration), thrust_N=float(thrust), start_s=start,
+                                     direction=mnv.DIRECTION_CODE[direction], kind=mnv.KIND_CODE[kind]))
         return ml.mavlink.MAV_RESULT_ACCEPTED
 
     mav.register_command(MAV_CMD_DO_SET_MODE, set_mode, changes_spacecraft=True)
+    mav.register_command(MAV_CMD_BURN, burn, changes_spacecraft=True)
     return mav
 
 
@@ -132,10 +245,11 @@ def main(argv=None) -> int:
     log = RowLog(out / "fsw.parquet") if out else None
     mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, args.signing_key) \
         if args.mavlink else None
-    runner = FswRunner(fsw, log, args.log_every, mav)
     bus = open_bus(args.can)
     pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("FSW"))
+    runner = FswRunner(fsw, log, args.log_every, mav, health_pipe=pipe)
     client = LockstepClient(pipe, codec, runner.on_tick, runner.status)
+    runner.missed_ticks = lambda: client.stats["missed_ticks"]
     stop = {"now": False}
 
     def _stop(signum, frame):
@@ -152,11 +266,15 @@ def main(argv=None) -> int:
             if now >= next_hb:
                 runner.heartbeat(pipe, now - t0, client.stats["sample_frames_lost"] + client.stats["missed_ticks"])
                 next_hb = now + 1.0
-            client.poll(timeout_s=0.2)
+            # short waits while a ground station is attached, so it is served between ticks
+            client.poll(timeout_s=0.2 if mav is None else 0.05)
+            runner.poll_idle()
     finally:
         runner.close()
         bus.shutdown()
-    print(f"flight software stopped: {fsw.counters['cycles']} cycles, lockstep {dict(client.stats)}",
+    mav_stats = dict(mav.stats) if mav is not None else {}
+    print(f"flight software stopped: {fsw.counters['cycles']} cycles, counters {fsw.counters}, "
+          f"malformed frames {dict(codec.stats)}, lockstep {dict(client.stats)}, mavlink {mav_stats}",
           file=sys.stderr)
     return 0
 

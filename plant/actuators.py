@@ -6,6 +6,9 @@ maximum, quantised to its resolution and cut at the speed limit; a thrust clampe
 T_min..T_max, ramped, with its noise drawn from the thruster's own random stream and
 its propellant consumed (dm = T dt / (Isp g0)); a dipole clamped to the rod's
 maximum. The dynamics (MuJoCo or the orbit integrator) then apply these values.
+The wheel and dipole laws are compiled kernels, called by the plant's per-tick kernel
+(`plant.forces.pre_6dof`) and by the Python wrappers here alike; the thrusters stay
+in Python (each draws from its own random stream) and are skipped while idle.
 """
 
 from __future__ import annotations
@@ -13,9 +16,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from plant.constants import G0_MPS2
 from plant.spacecraft import SpacecraftSpec
+
+
+WHEEL_SPEED_GAIN_NMS = 2e-5       # the wheels' own speed loop in speed mode (N m per rad/s)
 
 
 @dataclass
@@ -30,23 +37,37 @@ class WheelCommands:
         return cls(np.zeros(n, dtype=np.int8), np.zeros(n))
 
 
-def wheel_torque(spec: SpacecraftSpec, cmd: WheelCommands, speed_radps: np.ndarray,
-                 speed_gain_Nms: float = 2e-5) -> np.ndarray:
-    """Motor torque each wheel delivers for the command, given its speed."""
-    n = len(spec.wheels)
-    tau = np.zeros(n)
-    for i, w in enumerate(spec.wheels):
-        if cmd.mode[i] == 1:  # speed mode: the wheel's own speed loop (proportional)
-            t = speed_gain_Nms * (cmd.value[i] - speed_radps[i])
+@njit(cache=True)
+def wheel_torque_kernel(max_torque_Nm, resolution_Nm, max_speed_radps, speed_gain_Nms,
+                        speed_radps, mode, value, out_Nm):
+    """Motor torque of each wheel for its command (compiled; the plant calls it each tick).
+
+    Speed mode (1): the wheel's own proportional loop; then the clamp to the maximum
+    torque, the quantisation to the torque resolution (round half to even, as
+    Python's round) and the driver's refusal to accelerate the rotor past its limit.
+    """
+    for i in range(out_Nm.shape[0]):
+        if mode[i] == 1:  # speed mode: the wheel's own speed loop (proportional)
+            t = speed_gain_Nms * (value[i] - speed_radps[i])
         else:
-            t = cmd.value[i]
-        t = float(np.clip(t, -w.max_torque_Nm, w.max_torque_Nm))
-        if w.torque_resolution_Nm > 0:
-            t = round(t / w.torque_resolution_Nm) * w.torque_resolution_Nm
+            t = value[i]
+        t = min(max(t, -max_torque_Nm[i]), max_torque_Nm[i])
+        if resolution_Nm[i] > 0:
+            t = np.rint(t / resolution_Nm[i]) * resolution_Nm[i]
         # at the speed limit the driver refuses to accelerate the rotor further
-        if abs(speed_radps[i]) >= w.max_speed_radps and t * speed_radps[i] > 0:
+        if abs(speed_radps[i]) >= max_speed_radps[i] and t * speed_radps[i] > 0:
             t = 0.0
-        tau[i] = t
+        out_Nm[i] = t
+
+
+def wheel_torque(spec: SpacecraftSpec, cmd: WheelCommands, speed_radps: np.ndarray,
+                 speed_gain_Nms: float = WHEEL_SPEED_GAIN_NMS) -> np.ndarray:
+    """Motor torque each wheel delivers for the command, given its speed."""
+    ws = spec.wheels
+    tau = np.zeros(len(ws))
+    wheel_torque_kernel(np.array([w.max_torque_Nm for w in ws]), np.array([w.torque_resolution_Nm for w in ws]),
+                        np.array([w.max_speed_radps for w in ws]), speed_gain_Nms,
+                        np.asarray(speed_radps, float), np.asarray(cmd.mode), np.asarray(cmd.value, float), tau)
     return tau
 
 
@@ -104,8 +125,15 @@ def thrust_wrench_body(spec: SpacecraftSpec, thrust_N: np.ndarray, com_body_m: n
     return F, T
 
 
+@njit(cache=True)
+def dipole_clamp_kernel(max_dipole_Am2, dipole_Am2, out_Am2):
+    """Each rod's dipole clamped to its maximum (0 where no rod is fitted)."""
+    for i in range(3):
+        out_Am2[i] = min(max(dipole_Am2[i], -max_dipole_Am2[i]), max_dipole_Am2[i])
+
+
 def dipole_clamp(spec: SpacecraftSpec, dipole_Am2: np.ndarray) -> np.ndarray:
-    if spec.magnetorquers is None:
-        return np.zeros(3)
-    mx = np.asarray(spec.magnetorquers.max_dipole_Am2)
-    return np.clip(dipole_Am2, -mx, mx)
+    mx = np.zeros(3) if spec.magnetorquers is None else np.asarray(spec.magnetorquers.max_dipole_Am2, float)
+    out = np.empty(3)
+    dipole_clamp_kernel(mx, np.asarray(dipole_Am2, float), out)
+    return out

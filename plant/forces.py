@@ -1,4 +1,5 @@
-"""The force model of the plant: every force and torque on the spacecraft at one state.
+"""The force model of the plant and its per-tick kernels: every force and torque on the
+spacecraft at one state, and the compiled tick around it.
 
 Both fidelities call the same compiled kernel, `wrench_com`, which sums at the
 centre of mass: gravity (point mass, zonal J2..J6 or spherical harmonics in the
@@ -6,15 +7,20 @@ Earth-fixed frame), free-molecular drag and lift of every plate in the co-rotati
 atmosphere, solar radiation pressure on the sunlit plates, gravity-gradient and
 magnetic (m × B) torques, and the thrusters' force and torque. The `6dof` plant calls
 it from MuJoCo's passive-force callback at every RK4 stage (`plant.passive`); the
-`orbit` plant calls it from its own RK4 with the attitude given.
+`orbit` plant calls it from its own RK4 with the attitude given (`orbit_rk4_step`,
+`orbit_run` for many ticks in one call).
 
-What changes slowly is evaluated by the plant once per tick and held in the flat
-float64 parameter block `P` (one array, so it can live in `mjData.userdata`):
-the GCRF->pole matrix and the Earth rotation angle at the tick, the density at the
-tick's altitude with the local scale height (the stage density is
-rho0·exp(-(h-h0)/H), exact for an exponential atmosphere and second order
-otherwise), the Sun direction and radiation pressure with the shadow fraction, the
-geomagnetic field, the commanded dipole and thrust. The stage-dependent parts
+Everything lives in one flat float64 parameter block `P` (one array, so it can live
+in `mjData.userdata` and reach the callback): configuration, plates, mass
+properties, the tick-held environment (the GCRF->pole matrix and Earth rotation
+angle at the tick, the density at the tick's altitude with the local scale height,
+so that the stage density is rho0·exp(-(h-h0)/H), exact for an exponential
+atmosphere and second order otherwise, Sun direction, radiation pressure, shadow
+fraction, geomagnetic field, commanded dipole and thrust), the caches of the
+environment refresh (`env_update`: TAI - UTC of the day, the two precession-nutation
+grid matrices, the WMM year) and a scratch region. The kernels do no heap allocation
+per stage or per tick: plate columns are read as views of P and work vectors live in
+the scratch region, one slot range per caller level. The stage-dependent parts
 (position, velocity, attitude, the Earth's rotation within the step) are evaluated
 at every call.
 """
@@ -24,8 +30,8 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
+from plant import actuators
 from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
 from plant.environment import frames, geomagnetic, gravity, sun
 from plant.environment import plates as plate_models
@@ -383,34 +389,8 @@ def orbit_rk4_step(P, t, h, x, R_ib):
 # ---- the tick: actuators in, environment refresh out ------------------------------
 
 @numba.njit(cache=True)
-def wheel_torque_kernel(P, speed_radps, mode, value):
-    """Motor torque of each wheel for its command (same law as actuators.wheel_torque).
-
-    Speed mode (1): the wheel's own proportional loop, gain P[WHEEL_GAIN]; then the
-    clamp to the maximum torque, the quantisation to the torque resolution (rounding
-    half to even, as Python's round) and the driver's refusal to accelerate the rotor
-    beyond its speed limit. Written into P[WHEEL_TORQUE + k].
-    """
-    for k in range(int(P[N_WHEELS])):
-        if mode[k] == 1:
-            t = P[WHEEL_GAIN] * (value[k] - speed_radps[k])
-        else:
-            t = value[k]
-        tmax = P[WHEEL_TMAX + k]
-        t = min(max(t, -tmax), tmax)
-        res = P[WHEEL_RES + k]
-        if res > 0:
-            t = np.rint(t / res) * res
-        if abs(speed_radps[k]) >= P[WHEEL_WMAX + k] and t * speed_radps[k] > 0:
-            t = 0.0
-        P[WHEEL_TORQUE + k] = t
-
-
-@numba.njit(cache=True)
 def _clamp_dipole(P, dipole_cmd):
-    for i in range(3):
-        mx = P[DIPOLE_MAX + i]
-        P[DIPOLE + i] = min(max(dipole_cmd[i], -mx), mx)
+    actuators.dipole_clamp_kernel(P[DIPOLE_MAX:DIPOLE_MAX + 3], dipole_cmd, P[DIPOLE:DIPOLE + 3])
 
 
 @numba.njit(cache=True)
@@ -432,7 +412,9 @@ def com_state_6dof(P, qpos, qvel, r, v):
 def pre_6dof(P, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd):
     """Before mj_step: wheel torques into ctrl, dipole clamp, floating-origin anchor."""
     nw = int(P[N_WHEELS])
-    wheel_torque_kernel(P, qvel[6:6 + nw], wheel_mode, wheel_value)
+    actuators.wheel_torque_kernel(P[WHEEL_TMAX:WHEEL_TMAX + nw], P[WHEEL_RES:WHEEL_RES + nw],
+                                  P[WHEEL_WMAX:WHEEL_WMAX + nw], P[WHEEL_GAIN], qvel[6:6 + nw],
+                                  wheel_mode, wheel_value, P[WHEEL_TORQUE:WHEEL_TORQUE + nw])
     for k in range(nw):
         ctrl[k] = P[WHEEL_TORQUE + k]
     _clamp_dipole(P, dipole_cmd)
@@ -587,30 +569,32 @@ def post_6dof_env(P, wmm, qpos, qvel):
 
 
 @numba.njit(cache=True)
-def velocity_pointing(P, R):
-    """Orbit-fidelity attitude: +z along the velocity, +x along the orbit normal, then
-    the pointing error (R = R_vel @ R_err), from the CoM state in P[X_ORBIT]."""
-    x = P[X_ORBIT:X_ORBIT + 6]
-    vn = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
-    t0 = x[3] / vn; t1 = x[4] / vn; t2 = x[5] / vn
-    w0 = x[1] * x[5] - x[2] * x[4]
-    w1 = x[2] * x[3] - x[0] * x[5]
-    w2 = x[0] * x[4] - x[1] * x[3]
+def velocity_pointing_kernel(r, v, R):
+    """Body -> GCRF for velocity-aligned flight: +z along T = v/|v|, +x along the orbit
+    normal W = r x v / |r x v|, +y = T x W (seed thesis 000's thrust along T)."""
+    vn = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    t0 = v[0] / vn; t1 = v[1] / vn; t2 = v[2] / vn
+    w0 = r[1] * v[2] - r[2] * v[1]
+    w1 = r[2] * v[0] - r[0] * v[2]
+    w2 = r[0] * v[1] - r[1] * v[0]
     wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     w0 /= wn; w1 /= wn; w2 /= wn
-    y0 = t1 * w2 - t2 * w1
-    y1 = t2 * w0 - t0 * w2
-    y2 = t0 * w1 - t1 * w0
+    R[0, 0] = w0; R[0, 1] = t1 * w2 - t2 * w1; R[0, 2] = t0
+    R[1, 0] = w1; R[1, 1] = t2 * w0 - t0 * w2; R[1, 2] = t1
+    R[2, 0] = w2; R[2, 1] = t0 * w1 - t1 * w0; R[2, 2] = t2
+
+
+@numba.njit(cache=True)
+def velocity_pointing(P, R):
+    """Orbit-fidelity attitude: velocity pointing from the CoM state in P[X_ORBIT], then
+    the pointing error (R = R_vel @ R_err)."""
+    x = P[X_ORBIT:X_ORBIT + 6]
+    velocity_pointing_kernel(x[0:3], x[3:6], R)
     if P[PERR_ON] > 0:
         for i in range(3):
-            e0 = P[PERR + i]; e1 = P[PERR + 3 + i]; e2 = P[PERR + 6 + i]
-            R[0, i] = w0 * e0 + y0 * e1 + t0 * e2
-            R[1, i] = w1 * e0 + y1 * e1 + t1 * e2
-            R[2, i] = w2 * e0 + y2 * e1 + t2 * e2
-    else:
-        R[0, 0] = w0; R[0, 1] = y0; R[0, 2] = t0
-        R[1, 0] = w1; R[1, 1] = y1; R[1, 2] = t1
-        R[2, 0] = w2; R[2, 1] = y2; R[2, 2] = t2
+            a0 = R[i, 0]; a1 = R[i, 1]; a2 = R[i, 2]
+            for j in range(3):
+                R[i, j] = a0 * P[PERR + j] + a1 * P[PERR + 3 + j] + a2 * P[PERR + 6 + j]
 
 
 @numba.njit(cache=True)

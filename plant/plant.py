@@ -8,11 +8,31 @@ the commanded pointing plus an optional pointing error, as the seed theses
 simulate). Each tick it takes the actuator commands as they arrived from the flight
 software, advances by one tick, and hands out a `TruthSample`.
 
-What changes slowly is evaluated once a tick, or on a cadence, and held in the force
-kernel's parameter block (`plant.forces`): frames (precession-nutation on a grid,
-Earth rotation exact), Sun and shadow, density with its local scale height, the
-geomagnetic field. The cadences are part of `EnvironmentConfig` and their errors are
-measured in the tests.
+All per-tick work is compiled (`plant.forces`): the wheel law, dipole clamp and
+floating-origin anchor before `mj_step` (`pre_6dof`), and after it one call
+(`post_6dof_env` / `env_update`) that moves the origin on and refreshes the
+environment held in the parameter block P: UTC, GCRF -> ITRF, the CoM's ITRF state
+and geodetic position, Sun, shadow and the geomagnetic field. Python runs only the
+rare cache refreshes env_update asks for, the thrusters while one is active, and
+MSIS. The shortcuts and their measured errors (tests/unit/test_plant_cadence.py,
+test_env_time_frames.py):
+
+- UTC: TAI - UTC of the current UTC day (SOFA's day of 86400 or 86401 s), refreshed
+  at each UTC midnight: < 1 ns from erfa's utctai/taiutc, across a leap second too.
+- GCRF -> ITRF: precession-nutation C on a `frames_cadence_s` (60 s) TT grid,
+  linear in between, ERA exact: 5e-15 rad at 60 s (frames.GcrfItrfCache's law).
+- density: the atmosphere model every `density_cadence_s` (10 s) at the tick's
+  altitude and 1 km above, rho0 exp(-(h - h0)/H) in between: against NRLMSIS 2.1
+  every second along seed 000's 213 km orbit, 0.60 % at worst, 0.10 % median.
+- field: every tick by default (`field_cadence_s` = 0, exact); with a cadence it is
+  held between refreshes (lags by |dB/dt| * cadence, ~10 nT/s in LEO).
+- Sun (Almanac formula), shadow and flux: every tick, no cadence.
+- thrusters: skipped while every thruster is off and idle (exactly a no-op then).
+- `step_many(n)` (orbit fidelity): n ticks in one compiled loop, truth-only values
+  (geodetic position, the field when no torque needs it) at the last tick only:
+  bit-identical to n `step()` calls (test_plant_orbit_fidelity.py).
+Speed: benchmarks/bench_plant.py (25-32 us a 6dof tick with truth, 4-5 us an
+orbit tick through step_many, on a 2-core machine).
 """
 
 from __future__ import annotations
@@ -48,7 +68,7 @@ class EnvironmentConfig:
     f107_sfu: float = 150.0
     f107a_sfu: float = 150.0
     ap: float = 15.0
-    magnetic_model: str = "WMM2025"    # "WMM2025" | "WMMHR2025"
+    magnetic_model: str = "WMM2025"    # "WMM2025" | "WMMHR2025" | "none" (no field, B = 0)
     srp: bool = True
     eclipse: str = "conical"           # "conical" | "cylindrical" | "none"
     lift: bool = True
@@ -61,7 +81,6 @@ class EnvironmentConfig:
 
 _GRAVITY_MODELS = {"pointmass": 0, "zonal": 1, "sh": 2}
 _ECLIPSE_MODELS = {"none": 0, "conical": 1, "cylindrical": 2}
-_WHEEL_SPEED_GAIN_NMS = 2e-5       # the wheels' own speed loop (actuators.wheel_torque's default)
 
 
 def _atmosphere_spec(env: EnvironmentConfig):
@@ -95,11 +114,9 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
     """Body->GCRF for velocity-aligned flight: +z along T (velocity), +x along W (orbit normal)."""
-    t = v_eci_mps / np.linalg.norm(v_eci_mps)
-    w = np.cross(r_eci_m, v_eci_mps)
-    w /= np.linalg.norm(w)
-    y = np.cross(t, w)
-    return np.column_stack([w, y, t])
+    R = np.empty((3, 3))
+    forces.velocity_pointing_kernel(np.asarray(r_eci_m, float), np.asarray(v_eci_mps, float), R)
+    return R
 
 
 _TRUTH_FIELDS = tuple(f.name for f in dataclasses.fields(TruthSample))
@@ -151,12 +168,16 @@ class Plant:
         n_user = forces.block_size(len(self.plates), sh_deg)
         self._atm = _atmosphere_spec(env)
         self._msis_args = None
-        self._mag = geomagnetic.load_model(env.magnetic_model)
-        nm = self._mag.n_max + 1
         # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh
-        self._wmm = np.zeros((6, nm, nm))
-        self._wmm[0], self._wmm[1] = self._mag.g_nT, self._mag.h_nT
-        self._wmm[2], self._wmm[3] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
+        if env.magnetic_model == "none":
+            self._mag = None                   # no field: B = 0 (e.g. epochs outside WMM2025's 2025-2030)
+            self._wmm = np.zeros((6, 1, 1))
+        else:
+            self._mag = geomagnetic.load_model(env.magnetic_model)
+            nm = self._mag.n_max + 1
+            self._wmm = np.zeros((6, nm, nm))
+            self._wmm[0], self._wmm[1] = self._mag.g_nT, self._mag.h_nT
+            self._wmm[2], self._wmm[3] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
 
         r0 = np.asarray(r_eci_m, float)
         v0 = np.asarray(v_eci_mps, float)
@@ -241,14 +262,17 @@ class Plant:
         P[forces.NEXT_FIELD_US] = 0.0
         P[forces.FIELD_CADENCE_US] = int(env.field_cadence_s * 1e6)
         P[forces.YEAR_J0] = math.inf
-        P[forces.WMM_EPOCH] = self._mag.epoch_year
-        P[forces.WMM_RREF] = self._mag.r_ref_m
-        P[forces.WMM_FROM] = self._mag.valid_from_year
-        P[forces.WMM_TO] = self._mag.valid_to_year
+        if self._mag is None:
+            P[forces.NEXT_FIELD_US] = math.inf
+        else:
+            P[forces.WMM_EPOCH] = self._mag.epoch_year
+            P[forces.WMM_RREF] = self._mag.r_ref_m
+            P[forces.WMM_FROM] = self._mag.valid_from_year
+            P[forces.WMM_TO] = self._mag.valid_to_year
         if self.pointing_error_q is not None:
             P[forces.PERR:forces.PERR + 9] = quat_to_matrix(self.pointing_error_q).ravel()
             P[forces.PERR_ON] = 1.0
-        P[forces.WHEEL_GAIN] = _WHEEL_SPEED_GAIN_NMS
+        P[forces.WHEEL_GAIN] = actuators.WHEEL_SPEED_GAIN_NMS
         for k, w in enumerate(self.spec.wheels):
             P[forces.WHEEL_FRICTION + 2 * k] = w.coulomb_friction_Nm
             P[forces.WHEEL_FRICTION + 2 * k + 1] = w.viscous_friction_Nmps
@@ -617,11 +641,12 @@ class Plant:
 
         Returns (F_eci_N, tau_body_Nm, b_body_nT), each (n, 3); see forces.evaluate_states.
         """
-        r = np.ascontiguousarray(np.atleast_2d(r_eci_m), dtype=float)
-        v = np.ascontiguousarray(np.atleast_2d(v_eci_mps), dtype=float)
-        q = np.ascontiguousarray(np.atleast_2d(q_ib), dtype=float)
+        r = np.ascontiguousarray(r_eci_m, dtype=float).reshape(-1, 3)
+        v = np.ascontiguousarray(v_eci_mps, dtype=float).reshape(-1, 3)
+        q = np.ascontiguousarray(q_ib, dtype=float).reshape(-1, 4)
         F = np.empty_like(r); T = np.empty_like(r); B = np.empty_like(r)
-        if not np.any(self._wmm[4]):
+        if self._mag is not None and self.P[forces.YEAR_J0] == math.inf:
+            # no field refresh yet (cadence): the coefficients at the instant
             self._wmm[4], self._wmm[5] = geomagnetic.coefficients_at(self._mag, decimal_year(self.jd_utc))
         forces.evaluate_states(self.P, self._wmm, r, v, q, F, T, B)
         return F, T, B

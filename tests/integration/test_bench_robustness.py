@@ -1,0 +1,174 @@
+"""A run that goes wrong ends within seconds, says why, leaves readable files and no processes.
+
+`cubesat-bench run` is started as a subprocess on a long quickstart (hil, python-can-remote
+protocol on loopback); once the tick loop is past 30 s of sim time (read from can.log,
+whose timestamps are sim time) the test kills, stops or interrupts a process and checks
+the summary's end_reason against the list in bench/runner.py, the files against their
+readers (pandas, python-can's log reader), and /proc for leftover processes. Reference
+for the time limits: the task's requirement (a crash ends the run within 5 s), given the
+lockstep's retry budget of 4 x 0.5 s per tick (bench/runner.py, hil mode).
+"""
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import pandas as pd
+import pytest
+
+from bench.scenario import REPO_ROOT
+
+pytestmark = [pytest.mark.bus, pytest.mark.timeout(150),
+              pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc for process checks")]
+
+QUICKSTART = REPO_ROOT / "scenarios" / "quickstart.toml"
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Direct children of pid: {pid: command line} (from /proc)."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            ppid = int(stat.rsplit(")", 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def _gone(pid: int, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            return True
+        if state == "Z":  # exited, waiting to be reaped by its new parent
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _last_sim_time(log: Path) -> float:
+    try:
+        with log.open("rb") as f:
+            f.seek(max(0, log.stat().st_size - 200))
+            lines = f.read().splitlines()
+        return float(lines[-2].split(b")")[0][1:]) if len(lines) >= 2 else 0.0
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+@pytest.fixture
+def start_run(tmp_path):
+    """start_run(min_sim_s, own_group=False) -> (proc, out, fsw pid, relay pid): a
+    `cubesat-bench run` subprocess past min_sim_s of sim; always ended with a timeout."""
+    procs = []
+
+    def start(min_sim_s: float, own_group: bool = False):
+        out = tmp_path / "run"
+        cmd = [sys.executable, "-m", "bench", "run", str(QUICKSTART), "--duration", "5000", "--out", str(out),
+               "--quiet", "--set", "output.plots=false", "--set", "output.fsw_rate_hz=10.0"]
+        proc = subprocess.Popen(cmd, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=own_group)
+        procs.append(proc)
+        deadline = time.monotonic() + 90
+        while _last_sim_time(out / "can.log") < min_sim_s:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, f"the run did not reach {min_sim_s} s of sim time"
+            time.sleep(0.1)
+        kids = _children(proc.pid)
+        fsw = [p for p, c in kids.items() if "firmware_sim" in c]
+        relay = [p for p, c in kids.items() if "can_hub" in c or "can_remote" in c]
+        assert len(fsw) == 1 and len(relay) == 1, kids
+        return proc, out, fsw[0], relay[0]
+    try:
+        yield start
+    finally:
+        for proc in procs:
+            kids = _children(proc.pid)
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate(timeout=30)
+            for pid in kids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+
+
+def _end(proc, out: Path, t_event: float) -> tuple[dict, float]:
+    proc.wait(timeout=60)
+    elapsed = time.monotonic() - t_event
+    return json.loads((out / "summary.json").read_text()), elapsed
+
+
+def _files_readable(out: Path, summary: dict) -> pd.DataFrame:
+    truth = pd.read_parquet(out / "truth.parquet")
+    fsw = pd.read_parquet(out / "fsw.parquet")
+    assert len(truth) >= 24  # at least the 12 s of sim at 2 Hz reached before the event
+    assert truth["t_s"].iloc[-1] <= summary["sim_time_s"] + 1e-9
+    frames = sum(1 for _ in can.LogReader(str(out / "can.log")))
+    assert frames == summary["can_frames"] > 0
+    assert not (out / "fsw.arrows").exists() and not (out / "truth.arrows").exists()
+    return fsw
+
+
+def test_killed_flight_software_ends_run_as_fsw_crashed(start_run):
+    proc, out, fsw_pid, relay_pid = start_run(30.0)  # past the first 256-row batch of fsw.arrows at 10 Hz
+    os.kill(fsw_pid, signal.SIGKILL)
+    summary, elapsed = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "fsw_crashed", summary["end_detail"]
+    assert "-9" in summary["end_detail"]  # the exit code of a SIGKILL
+    assert elapsed < 5.0
+    assert proc.returncode == 1
+    fsw = _files_readable(out, summary)
+    # the killed process's Arrow stream, finished by the bench: complete 256-row batches at 10 Hz
+    assert len(fsw) >= 256 and len(fsw) % 256 == 0
+    assert _gone(relay_pid)
+
+
+def test_stopped_flight_software_ends_run_as_fsw_hung(start_run):
+    proc, out, fsw_pid, relay_pid = start_run(12.0)
+    os.kill(fsw_pid, signal.SIGSTOP)
+    summary, elapsed = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "fsw_hung", summary["end_detail"]
+    assert elapsed < 10.0  # hang limit 3 s after the first unacknowledged tick, then the stop
+    _files_readable(out, summary)
+    assert _gone(fsw_pid) and _gone(relay_pid)
+
+
+def test_killed_bus_relay_ends_run_as_bus_failed(start_run):
+    proc, out, fsw_pid, relay_pid = start_run(12.0)
+    os.kill(relay_pid, signal.SIGKILL)
+    summary, elapsed = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "bus_failed", summary["end_detail"]
+    assert elapsed < 5.0
+    _files_readable(out, summary)
+    assert _gone(fsw_pid)
+
+
+@pytest.mark.parametrize("target", ["bench", "process group"])
+def test_sigint_ends_run_as_interrupted_with_readable_files(start_run, target):
+    """SIGINT to the bench, or to its whole process group as a Ctrl-C at a terminal does
+    (the bus relay gets it too and quits: still `interrupted`, not `bus_failed`)."""
+    proc, out, fsw_pid, relay_pid = start_run(12.0, own_group=target == "process group")
+    if target == "bench":
+        proc.send_signal(signal.SIGINT)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
+    summary, elapsed = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "interrupted", summary["end_detail"]
+    assert elapsed < 10.0
+    fsw = _files_readable(out, summary)
+    # the flight software got SIGTERM and closed its own log: every cycle up to the end, at 10 Hz
+    assert len(fsw) >= 120
+    assert _gone(fsw_pid) and _gone(relay_pid)
