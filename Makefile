@@ -3,7 +3,7 @@ PY      ?= python3
 VENV    := .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
-OUT     ?= out/quickstart
+OUT     ?= runs/quickstart
 
 .PHONY: setup run test test-fast bench-perf validate vcan clean lint-imports
 

@@ -92,7 +92,11 @@ def _version(md, package: str) -> str:
 
 def _replay(args) -> int:
     from bench.replay import replay
-    result = replay(Path(args.dir), set_params=args.set or [])
+    try:
+        result = replay(Path(args.dir), set_params=args.set or [])
+    except (ValueError, OSError) as err:  # a bad --set, an unreadable fsw_config.json
+        print(err, file=sys.stderr)
+        return 2
     print(result.message)
     return 0 if result.identical else 1
 

@@ -162,13 +162,16 @@ class DirectPlantLink:
         self.link = DirectLink(codec, self._on_tick, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
                                status=runner.status)
         self.fsw_mode = 0
+        self.cycle_s = 0.0  # wall time in the flight software's cycle (and its log), summed
 
     def _on_tick(self, tick_input) -> list:
+        t0 = time.perf_counter()
         try:
             cmds = self.runner.fsw.cycle(tick_input.t_us, tick_input.tick_mod, tick_input.frames)
             self.runner.after_cycle(tick_input.t_us)
         except Exception as err:  # noqa: BLE001 - the flight software's failure ends the run, named
             raise RunAborted("fsw_crashed", f"flight software raised {err!r}") from err
+        self.cycle_s += time.perf_counter() - t0
         self._last = tick_input, cmds
         return cmds
 
@@ -263,7 +266,7 @@ class BusLink:
         self.describe_death = lambda: "the flight software stopped"
         self.unacked_since: float | None = None
         self.fsw_mode = 0
-        # real-time pacing: tick k is due at t0 + (k - k0) dt / f, t0 = first SYNC (seed of the schedule)
+        # real-time schedule as the lockstep keeps it: tick k due at t0 + (k - k0) dt / f, t0 = the first SYNC
         self._rt_t0: float | None = None
         self._rt_k0 = 0
         self.late_s: list[float] = []
@@ -746,6 +749,8 @@ def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0
         "mavlink_messages": _count_tlog(out / "mavlink.tlog"),
         "tick_profile_us": profile.means_us(),
     }
+    if isinstance(link, DirectPlantLink):  # the flight software's share of link_us
+        fig["tick_profile_us"]["fsw_cycle_us"] = link.cycle_s / max(profile.ticks, 1) * 1e6
     if realtime:
         fig["realtime"] = {"requested_factor": realtime, "achieved_factor": fig["realtime_factor"],
                            "overruns": int(stats.get("overruns", 0)),

@@ -51,7 +51,7 @@ class Figure:
 
     def tolerance_text(self) -> str:
         if self.bound:
-            return f"|bench| ≤ {self.thesis * self.scale:g} {self.unit}".rstrip()
+            return f"≤ {self.thesis * self.scale:g} {self.unit} in magnitude".replace("  ", " ")
         if self.tol_rel is not None:
             return f"±{self.tol_rel * 100:g} %"
         if self.tol_abs is not None:
@@ -358,11 +358,12 @@ def run_case(case: Case, out_root: Path) -> CaseResult:
         scn = load_scenario(REPO / case.scenario, list(case.overrides))
         if case.driver == "run":
             summary = run_scenario(scn, RunOptions(out_dir=out, quiet=True, report=False))
-            summary.setdefault("metrics", {})["fall_time_s"] = fall_time_s(summary)
+            if summary.get("end_reason") == "reentry":
+                summary.setdefault("metrics", {})["fall_time_s"] = fall_time_s(summary)
             if case.steady_from_s is not None:
-                summary["metrics"].update(steady_figures(out, case.steady_from_s))
+                summary.setdefault("metrics", {}).update(steady_figures(out, case.steady_from_s))
             if case.raan_burn:
-                summary["metrics"].update(raan_thrust_figures(out))
+                summary.setdefault("metrics", {}).update(raan_thrust_figures(out))
             (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
         elif case.driver == "open_loop_burn":
             summary = run_open_loop_burn(scn, out, stop_energy_m2ps2=seed000_phase2_energy_m2ps2())
@@ -415,8 +416,8 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                         bench = f"{_fmt(v * f.scale)} {f.unit}".strip()
                         d = v - f.thesis
                         d = 0.0 if abs(d) < 1e-9 * max(1.0, abs(f.thesis)) else d
-                        rel = d / f.thesis * 100 if f.thesis else math.nan
-                        diff = f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
+                        rel = d / abs(f.thesis) * 100 if f.thesis else math.nan
+                        diff = "—" if f.bound else f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
                         mark = {True: "yes", False: "**no**", None: "—"}[ok]
                     lines.append(f"| {f.label} | {_fmt(f.thesis * f.scale)} {f.unit} | {bench} | {diff} | "
                                  f"{f.tolerance_text()} | {mark} | {r.wall_time_s:.1f} | "
@@ -435,6 +436,15 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
 
 
 SEED_NOTES = {
+    "001": [
+        "How the bench flies it: `scenarios/seed001_raan_chemical.toml` on the orbit fidelity with "
+        "`spacecraft/seed001_apex.toml` (5.0 kg, the thesis's centre of mass and inertia, thruster along "
+        "body +x, which the velocity-aligned attitude puts along the orbit normal), J2 only, ideal 1 Hz GPS. "
+        "The flight software plans the burn on its orbit EKF, fires when its estimated thrust axis is within "
+        "2° of ĥ, and estimates the thrust from the RAAN change with the J2 correction (thesis Eq. 3.4) each "
+        "second; the error is against the orbit-normal component of the thrust the plant applied "
+        "(`bench.validate.raan_thrust_figures`), from 1 s after thrust-on.",
+    ],
     "002": [
         "How the bench flies it: `scenarios/seed002_lift.toml` on the orbit fidelity with "
         "`spacecraft/seed002_wing.toml` (1 kg, a 72-facet specular prism about the pitch axis giving the "
@@ -449,7 +459,10 @@ SEED_NOTES = {
         "§7.1 item 8). When the orbit steepens in the last minutes of the fall the two differ, and the "
         "bench's times are longer, more so at high α. With the thesis's radial lift and the same models, "
         "`pytest tests/regression/test_seed002_fall_time.py` reproduces every row of Table 3.3 within 5 s "
-        "and Table 3.1 exactly: the bench's models are the thesis's, the convention is not.",
+        "and the dt = 10, 5, 0.5 s rows of Table 3.1 exactly, and with lift normal to the velocity the same "
+        "independent integration agrees with the bench within 5 s at α = 0, 10 and 25° "
+        "(`pytest tests/regression/test_seed002_bench.py`): the models are the thesis's, the lift direction "
+        "is not.",
     ],
     "000": [
         "Phase I runs open loop on the plant (`bench.validate.run_open_loop_burn`): the thruster held at "
@@ -457,32 +470,68 @@ SEED_NOTES = {
         "51.64°, until the orbit's J2–J6 energy equals that of the Phase II start (the B5.3 elements), "
         "with the shipped seed-000 density table on spherical altitude and C_d S = 0.022 m². The bundled "
         "flight software cannot yet fly a retrograde burn in the orbit fidelity.",
+        "Phase II slices: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, "
+        "the orbit EKF and the energy controller; the steady figures are over the second half of the first "
+        "orbit (`bench.validate.steady_figures(out, 2700.0)` on the run's files), the thesis's over the "
+        "whole mission (energy) or at its end (EKF), so these rows are indicative. The controller gain is "
+        "part of the result: with `cubesat-bench run scenarios/seed000_phase2.toml --duration 5400 --set "
+        "fsw.gains.energy.c=8.0e5` the second-half energy error is −12.93 / 16.66 m²/s² (mean / RMS), with "
+        "`--set fsw.gains.energy.c=5.2e5` −23.61 / 26.03; the mean scales as 1/C, and the scenario's "
+        "C = 6e5 gives the rows above (seed extract 000 §9 found about 8e5 with its own filter).",
+        "EKF position RMS outside 25 %: 2.09 m against the thesis's 1.19 m. It does not follow the filter's "
+        "process noise: `--set fsw.gains.energy.c=5.2e5` gives 2.090 m and 0.385 cm/s, adding `--set "
+        "fsw.gains.ekf.q_sqrt=1.0e-4` gives 2.091 m and 0.299 cm/s. The cause is not found yet (a bias "
+        "between the flight software's onboard models and the plant is the first suspect).",
     ],
 }
 
 
-def validate(out_root: Path, doc: Path | None, only: str | None = None, quiet: bool = False) -> list[CaseResult]:
+def _load_previous(out_root: Path) -> tuple[dict[str, CaseResult], dict]:
+    """Results of an earlier `validate` in the same folder (validation.json), by case name."""
+    path = Path(out_root) / "validation.json"
+    if not path.exists():
+        return {}, {}
+    data = json.loads(path.read_text())
+    by_name = {c.name: c for c in CASES}
+    prev = {}
+    for d in data.get("cases", []):
+        case = by_name.get(d["case"])
+        if case is not None:
+            prev[case.name] = CaseResult(case, d.get("metrics", {}), d.get("end_reason", ""),
+                                         float(d.get("sim_time_s", math.nan)),
+                                         float(d.get("wall_time_s", math.nan)), d.get("error", ""))
+    return prev, data.get("phase2_cost", {})
+
+
+def validate(out_root: Path, doc: Path | None, only: str | None = None, quiet: bool = False,
+             doc_only: bool = False) -> list[CaseResult]:
+    """Run the cases (all, or those starting with `only`), keep the results of earlier
+    runs in the same folder for the others, write validation.json and the document.
+    `doc_only`: run nothing, rebuild the document from validation.json."""
     out_root = Path(out_root)
-    cases = [c for c in CASES if only is None or c.name.startswith(only)]
-    results = []
+    prev, cost = _load_previous(out_root)
+    cases = [] if doc_only else [c for c in CASES if only is None or c.name.startswith(only)]
     for c in cases:
         t0 = time.perf_counter()
         r = run_case(c, out_root)
-        results.append(r)
+        prev[c.name] = r
         if not quiet:
             figs = ", ".join(f"{f.metric} = {r.metrics.get(f.metric, math.nan):.6g}" for f in c.figures)
             print(f"{c.name}: {r.end_reason or r.error} ({time.perf_counter() - t0:.1f} s): {figs}", flush=True)
+    results = [prev[c.name] for c in CASES if c.name in prev]
+    if doc is not None and (not cost or (only is None and not doc_only)):
+        cost = _phase2_cost(out_root)
     out_root.mkdir(parents=True, exist_ok=True)
-    (out_root / "validation.json").write_text(json.dumps(
-        [{"case": r.case.name, "command": r.case.command(str(out_root)), "end_reason": r.end_reason,
-          "error": r.error, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s, "metrics": r.metrics,
-          "figures": [{"label": f.label, "metric": f.metric, "thesis": f.thesis,
-                       "bench": r.metrics.get(f.metric, math.nan),
-                       "within": f.within(float(r.metrics.get(f.metric, math.nan)))} for f in r.case.figures]}
-         for r in results], indent=1, default=float))
+    (out_root / "validation.json").write_text(json.dumps({"phase2_cost": cost, "cases": [
+        {"case": r.case.name, "command": r.case.command(str(out_root)), "end_reason": r.end_reason,
+         "error": r.error, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s, "metrics": r.metrics,
+         "figures": [{"label": f.label, "metric": f.metric, "thesis": f.thesis,
+                      "bench": r.metrics.get(f.metric, math.nan),
+                      "within": f.within(float(r.metrics.get(f.metric, math.nan)))} for f in r.case.figures]}
+        for r in results]}, indent=1, default=float))
     if doc is not None:
         notes = dict(SEED_NOTES)
-        notes["_fmt"] = _phase2_cost(out_root)
+        notes["_fmt"] = cost
         write_doc(results, Path(doc), str(out_root), notes)
     return results
 
@@ -508,6 +557,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--doc", default=None, help="write the validation document here (e.g. docs/validation.md)")
     p.add_argument("--only", default=None, metavar="NAME", help="only the cases whose name starts with NAME")
     p.add_argument("--list", action="store_true", help="list the cases and exit")
+    p.add_argument("--doc-only", action="store_true",
+                   help="run nothing: rebuild the document from the folder's validation.json")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cli)
     return p
@@ -518,7 +569,8 @@ def _cli(args) -> int:
         for c in CASES:
             print(f"{c.name:24s} {c.command(args.out)}")
         return 0
-    results = validate(Path(args.out), Path(args.doc) if args.doc else None, args.only, args.quiet)
+    results = validate(Path(args.out), Path(args.doc) if args.doc else None, args.only, args.quiet,
+                       doc_only=args.doc_only)
     bad = [r.case.name for r in results if r.error]
     return 1 if bad else 0
 

@@ -5,11 +5,14 @@ tick's time goes, and the tick-deadline jitter of real-time pacing.
 protocol over loopback, protocols.can_hub relay, plant frames CAN FD packed), inprocess
 and direct; the real-time factor is the tick loop's (start-up excluded, as summary.json
 reports it). The per-tick split is the bench's own `tick_profile_us` (truth + truth log,
-sensors, link, commands + plant step); the flight-software cycle is the direct run's
-link time with the candump log off, and the hil lockstep round trip is the hil link
-time minus that cycle and the encoding of the tick's frames. Then hil at `--realtime 1`
+sensors, link, commands + plant step); the flight-software cycle (with its log) is timed
+in the direct run, and the hil lockstep round trip is the hil link time minus that cycle
+and the encoding of the tick's frames (so it holds the relay, both processes' frame
+handling and context switches, and the candump log writes that do not overlap). Then hil at `--realtime 1`
 for 20 s at tick_hz 10 and 100: p99 of each tick's SYNC lateness against its absolute
-deadline t0 + k dt. Python-can-remote's own server is measured side by side with the hub.
+deadline t0 + k dt. Side by side: python-can-remote's own server with classic frames (what
+the bench used before), and the hub with classic frames. Figures are the best of two
+interleaved runs (other load on a shared machine only ever slows a run down).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 
 SIM_S = 300.0
 RT_SIM_S = 20.0
+REPEATS = 2
 
 
 def _run(out: Path, mode: str, duration_s: float, *extra: str, **options) -> dict:
@@ -53,17 +57,23 @@ def run() -> dict:
     fig: dict = {}
     with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
         tmp = Path(tmp)
-        runs = {mode: _run(tmp / mode, mode, SIM_S) for mode in ("hil", "inprocess", "direct")}
-        for mode, s in runs.items():
-            fig[f"quickstart_{mode}_rtf"] = s["realtime_factor"]
-            fig[f"quickstart_{mode}_startup_s"] = s["startup_wall_s"]
-        fig["quickstart_hil_can_remote_rtf"] = _run(tmp / "hil_cr", "hil", SIM_S,
-                                                    server_impl="can_remote")["realtime_factor"]
-        fig["quickstart_hil_classic_frames_rtf"] = _run(tmp / "hil_classic", "hil", SIM_S,
-                                                        fd_pack=False)["realtime_factor"]
+        # best of REPEATS, interleaved: on a shared machine the other load comes and goes
+        variants = {"hil": ("hil", {}), "inprocess": ("inprocess", {}), "direct": ("direct", {}),
+                    "hil_can_remote_classic": ("hil", {"server_impl": "can_remote", "fd_pack": False}),
+                    "hil_classic_frames": ("hil", {"fd_pack": False})}
+        runs: dict = {}
+        for rep in range(REPEATS):
+            for name, (mode, options) in variants.items():
+                s = _run(tmp / f"{name}{rep}", mode, SIM_S, **options)
+                if name not in runs or s["realtime_factor"] > runs[name]["realtime_factor"]:
+                    runs[name] = s
+        for name, s in runs.items():
+            fig[f"quickstart_{name}_rtf"] = s["realtime_factor"]
+        for mode in ("hil", "inprocess", "direct"):
+            fig[f"quickstart_{mode}_startup_s"] = runs[mode]["startup_wall_s"]
         for phase, us in runs["hil"]["tick_profile_us"].items():
             fig[f"hil_tick_{phase}"] = us
-        cycle = _run(tmp / "direct_nolog", "direct", SIM_S, "output.can_log=false")["tick_profile_us"]["link_us"]
+        cycle = runs["direct"]["tick_profile_us"]["fsw_cycle_us"]
         fig["fsw_cycle_us"] = cycle
         fig["tick_encode_us"] = _encode_us()
         fig["hil_lockstep_round_trip_us"] = runs["hil"]["tick_profile_us"]["link_us"] - cycle - fig["tick_encode_us"]

@@ -2,9 +2,17 @@
 
 This is what runs on the flight computer (`python -m firmware_sim`): it opens the
 CAN bus by configuration, answers the plant's lockstep (protocols.lockstep), runs
-one `FlightSoftware.cycle()` per tick, sends telemetry and serves parameters and
-signed commands over MAVLink, and logs its state to `fsw.parquet` as it goes. On
-SIGTERM or SIGINT it finishes its logs and exits 0.
+one `FlightSoftware.cycle()` per tick, sends FSW_HEALTH once a second of sim time,
+and over MAVLink sends HEARTBEAT (custom_mode = mode), SYS_STATUS,
+ATTITUDE_QUATERNION and every message of the project dialect at 1 Hz of sim time,
+STATUSTEXT for every event, serves every float gain and limit of FswConfig as a
+parameter (firmware_sim.params) and takes signed commands: MAV_CMD_DO_SET_MODE and a
+burn (MAV_CMD_USER_1). Parameter sets and commands are queued into the flight
+software and take effect at the start of its next cycle, so a run depends on the
+cycles at which they arrived and on nothing else of the MAVLink traffic. Between
+ticks it keeps serving the ground station (and a wall-clock heartbeat while the plant
+is idle). It logs its state to `fsw.parquet` as it goes; on SIGTERM or SIGINT it
+finishes its logs, prints its counters and exits 0.
 """
 
 from __future__ import annotations

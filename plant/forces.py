@@ -207,18 +207,10 @@ def gravity_eci(P, t, r, out):
         out[i] = P[NPB + i] * ap0 + P[NPB + 3 + i] * ap1 + P[NPB + 6 + i] * ap2
 
 
-@numba.njit(cache=True)
-def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
-    """Total force (GCRF, N) and torque about the CoM (body, N m) at one state.
-
-    r, v: CoM position and velocity (GCRF); R: body->GCRF rotation; w_body: body rate.
-    f_ng_body receives the non-gravitational specific force (body, m/s^2), what an
-    accelerometer at the CoM measures. No heap allocation: the plate table is read
-    in place from P and the work vectors live in P's scratch region.
-    """
-    m = P[MASS]
-    g = P[_S_G:_S_G + 3]
-    gravity_eci(P, t, r, g)
+@numba.njit(cache=True, inline="always")
+def _surface_wrench(P, r, v, R):
+    """Thrust, plate drag and lift, and SRP at one state: (force, torque about the CoM),
+    both body frame, as six scalars: the non-gravitational part of wrench_com."""
     Fb0 = P[F_THR]; Fb1 = P[F_THR + 1]; Fb2 = P[F_THR + 2]
     Tb0 = P[TAU_THR]; Tb1 = P[TAU_THR + 1]; Tb2 = P[TAU_THR + 2]
     n_pl = int(P[N_PLATES])
@@ -271,6 +263,22 @@ def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
                 Tb0 += cpc[k, 1] * fk[2] - cpc[k, 2] * fk[1]
                 Tb1 += cpc[k, 2] * fk[0] - cpc[k, 0] * fk[2]
                 Tb2 += cpc[k, 0] * fk[1] - cpc[k, 1] * fk[0]
+    return Fb0, Fb1, Fb2, Tb0, Tb1, Tb2
+
+
+@numba.njit(cache=True)
+def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
+    """Total force (GCRF, N) and torque about the CoM (body, N m) at one state.
+
+    r, v: CoM position and velocity (GCRF); R: body->GCRF rotation; w_body: body rate.
+    f_ng_body receives the non-gravitational specific force (body, m/s^2), what an
+    accelerometer at the CoM measures. No heap allocation: the plate table is read
+    in place from P and the work vectors live in P's scratch region.
+    """
+    m = P[MASS]
+    g = P[_S_G:_S_G + 3]
+    gravity_eci(P, t, r, g)
+    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
     rn2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     if P[GG_ON] > 0:
         # 3 mu / r^3 (u x I u), u the nadir-to-zenith unit vector in body (Wertz 1978, eq. 17-43)
@@ -552,7 +560,8 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
                     g_t[a, b] = wmm[0, a, b] + dt_yr * wmm[2, a, b]
                     h_t[a, b] = wmm[1, a, b] + dt_yr * wmm[3, a, b]
             be = P[_S_ENV + 6:_S_ENV + 9]
-            geomagnetic.b_ecef_kernel(g_t, h_t, P[WMM_RREF], P[R_ECEF:R_ECEF + 3], be)
+            geomagnetic.b_ecef_work_kernel(g_t, h_t, P[WMM_RREF], P[R_ECEF:R_ECEF + 3], be,
+                                           wmm[6, :geomagnetic.WORK_ROWS])
             for i in range(3):
                 bi = P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2]
                 P[B_ECI_NT + i] = bi
@@ -624,7 +633,8 @@ def orbit_run(P, wmm, qpos, qvel, dipole_cmd, n, t_end_us):
 @numba.njit(cache=True)
 def truth_fill(P, qpos, qvel, out):
     """The truth vectors now into out: r(3) v(3) q(4) w(3) b_body_nT(3) sun_body(3)
-    f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3)."""
+    f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3), then the scalars
+    t_us, jd_utc, sun fraction, solar flux, mass, altitude (6)."""
     R = P[_S_ENV + 9:_S_ENV + 18].reshape((3, 3))
     r = out[0:3]; v = out[3:6]
     w = P[_S_ENV + 33:_S_ENV + 36]
@@ -666,14 +676,18 @@ def truth_fill(P, qpos, qvel, out):
         out[10 + i] = w[i]
         out[13 + i] = R[0, i] * P[B_ECI_NT] + R[1, i] * P[B_ECI_NT + 1] + R[2, i] * P[B_ECI_NT + 2]
         out[16 + i] = R[0, i] * P[SUN] + R[1, i] * P[SUN + 1] + R[2, i] * P[SUN + 2]
-    F = P[_S_ENV + 24:_S_ENV + 27]; T = P[_S_ENV + 27:_S_ENV + 30]
-    wrench_com(P, P[T_US] * 1e-6, r, v, R, w, F, T, out[19:22])
+    # f_ng: the surface forces only (what wrench_com adds to gravity, same arithmetic)
+    Fb0, Fb1, Fb2, _, _, _ = _surface_wrench(P, r, v, R)
+    m = P[MASS]
+    out[19] = Fb0 / m; out[20] = Fb1 / m; out[21] = Fb2 / m
     for k in range(nw):
         out[22 + nw + k] = P[WHEEL_TORQUE + k]
     o = 22 + 2 * nw
     for i in range(3):
         out[o + i] = P[R_ECEF + i]
         out[o + 3 + i] = P[V_ECEF + i]
+    out[o + 6] = P[T_US]; out[o + 7] = P[JD_UTC]; out[o + 8] = P[SUN_FRAC]
+    out[o + 9] = P[FLUX]; out[o + 10] = P[MASS]; out[o + 11] = P[ALT]
 
 
 @numba.njit(cache=True)
@@ -700,7 +714,7 @@ def evaluate_states(P, wmm, r_eci, v_eci, q_ib, F_eci, tau_body, b_body_nT):
         r = r_eci[k]
         for i in range(3):
             re[i] = P[R_FI + 3 * i] * r[0] + P[R_FI + 3 * i + 1] * r[1] + P[R_FI + 3 * i + 2] * r[2]
-        geomagnetic.b_ecef_kernel(wmm[4], wmm[5], P[WMM_RREF], re, be)
+        geomagnetic.b_ecef_work_kernel(wmm[4], wmm[5], P[WMM_RREF], re, be, wmm[6, :geomagnetic.WORK_ROWS])
         for i in range(3):
             P[B_ECI + i] = 1e-9 * (P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2])
         d0 = rs[0] - r[0]; d1 = rs[1] - r[1]; d2 = rs[2] - r[2]

@@ -44,8 +44,13 @@ def _zaxis_quat(axis) -> np.ndarray:
 
 
 def spacecraft_mjcf(spec: SpacecraftSpec, timestep_s: float = 0.1, propellant_kg: float | None = None,
-                    integrator: str = "RK4") -> str:
-    """The MJCF text of the spacecraft (origin of the world = Earth centre, GCRF axes)."""
+                    integrator: str = "RK4", visual: bool = True) -> str:
+    """The MJCF text of the spacecraft (origin of the world = Earth centre, GCRF axes).
+
+    ``visual=False`` leaves out the light, the geoms and the sites: bodies, joints,
+    inertias and actuators are the same, so the dynamics are identical, and MuJoCo has
+    no frames to place at each of RK4's four stages (the plant steps this model; the
+    exported and rendered models keep the visuals)."""
     m_body, com_body, i_body = spec.mass_properties(propellant_kg, include_wheels=False)
     hx, hy, hz = (0.5 * s for s in spec.bus.size_m)
     lines = [
@@ -63,14 +68,15 @@ def spacecraft_mjcf(spec: SpacecraftSpec, timestep_s: float = 0.1, propellant_kg
         f'      <inertial pos="{_v(com_body)}" mass="{m_body!r}" fullinertia="{_fullinertia(i_body)}"/>',
         f'      <geom name="bus" type="box" size="{_v([hx, hy, hz])}" mass="0" contype="0" conaffinity="0" rgba="0.75 0.75 0.8 1"/>',
     ]
-    for p in spec.plates:
+    lines = [ln for ln in lines if visual or not ln.lstrip().startswith(("<light", "<geom"))]
+    for p in spec.plates if visual else ():
         n = np.asarray(p.normal)
         side = math.sqrt(p.area_m2)
         q = _zaxis_quat(n)
         lines.append(f'      <geom name={quoteattr("plate_" + p.name)} type="box" size="{_v([side / 2, side / 2, 0.001])}" '
                      f'pos="{_v(p.cp_m)}" quat="{_v(q)}" mass="0" contype="0" conaffinity="0" rgba="0.1 0.2 0.6 1"/>')
         lines.append(f'      <site name={quoteattr("cp_" + p.name)} pos="{_v(p.cp_m)}" size="0.005"/>')
-    for t in spec.thrusters:
+    for t in spec.thrusters if visual else ():
         q = _zaxis_quat(t.force_direction_body())
         lines.append(f'      <site name={quoteattr("thruster_" + t.name)} pos="{_v(t.position_m)}" quat="{_v(q)}" '
                      'type="cylinder" size="0.01 0.01" rgba="0.9 0.3 0.1 1"/>')
@@ -84,6 +90,8 @@ def spacecraft_mjcf(spec: SpacecraftSpec, timestep_s: float = 0.1, propellant_kg
             f'        <geom type="cylinder" size="0.02 0.006" quat="{_v(q)}" mass="0" contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>',
             '      </body>',
         ]
+        if not visual:
+            del lines[-2]
     lines += ['    </body>', '  </worldbody>', '  <actuator>']
     for w in spec.wheels:
         lines.append(f'    <motor name={quoteattr("wheel_" + w.name)} joint={quoteattr("wheel_" + w.name)} gear="1" '

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+from pathlib import Path
 
 import mujoco
 import numba
@@ -47,12 +48,25 @@ def _discover_offsets() -> tuple[int, int, int, int, int]:
     d = mujoco.MjData(m)
     sentinel = 8.125e8 + 0.5
     d.time = sentinel
-    nwords = 120_000  # mjData's fixed header (solver statistics) is ~160 kB; the struct ends beyond
-    words_f = np.frombuffer((ctypes.c_double * nwords).from_address(d._address), dtype=np.float64)
-    hits = np.nonzero(words_f == sentinel)[0]
-    if len(hits) != 1:
-        raise RuntimeError(f"cannot locate mjData.time in MuJoCo {mujoco.__version__} (found {len(hits)})")
-    t_word = int(hits[0])
+    # mjData's fixed header (solver statistics) is ~160 kB and `time` follows it: scan
+    # forward in chunks and stop at the first match, so that the scan never reads far
+    # past the struct (into memory that may not be mapped)
+    chunk, nwords, t_word = 4096, 0, -1
+    while t_word < 0 and nwords < 240_000:
+        nwords += chunk
+        words_f = np.frombuffer((ctypes.c_double * nwords).from_address(d._address), dtype=np.float64)
+        hits = np.nonzero(words_f[nwords - chunk:] == sentinel)[0] + (nwords - chunk)
+        # a copy of the value elsewhere is not the field: the field follows a second value
+        d.time = sentinel + 1.0
+        hits = hits[words_f[hits] == sentinel + 1.0]
+        d.time = sentinel
+        if len(hits) > 1:
+            raise RuntimeError(f"cannot locate mjData.time in MuJoCo {mujoco.__version__} (found {len(hits)})")
+        if len(hits) == 1:
+            t_word = int(hits[0])
+    if t_word < 0:
+        raise RuntimeError(f"cannot locate mjData.time in MuJoCo {mujoco.__version__}")
+    nwords = t_word + 400     # the array pointers follow `time` closely (mjdata.h)
     words_i = np.frombuffer((ctypes.c_int64 * nwords).from_address(d._address), dtype=np.int64)
 
     def field(arr, last=False):
@@ -97,6 +111,72 @@ def _deref_ptr(typingctx, ptr):
         pp = builder.bitcast(args[0], cgutils.voidptr_t.as_pointer())
         return builder.load(pp)
     return sig, codegen
+
+
+@intrinsic
+def _int_ptr(typingctx, address):
+    """The pointer held in an integer (an address from MjModel/MjData._address)."""
+    sig = types.voidptr(types.int64)
+
+    def codegen(cgctx, builder, sig, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+    return sig, codegen
+
+
+def _mujoco_library_path() -> str:
+    """MuJoCo's shared library inside the `mujoco` package (the one its bindings load)."""
+    pkg = Path(mujoco.__file__).parent
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll"):
+        found = sorted(pkg.glob(pattern))
+        if found:
+            return str(found[0])
+    raise RuntimeError(f"cannot find MuJoCo's shared library in {pkg}")
+
+
+@functools.lru_cache(maxsize=1)
+def _mj_step_c():
+    """MuJoCo's C `mj_step(const mjModel*, mjData*)` as a ctypes function numba can call.
+
+    The same library (dlopen returns the loaded one), so the passive callback installed
+    through the bindings is the one it calls."""
+    fn = ctypes.CDLL(_mujoco_library_path()).mj_step
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    fn.restype = None
+    return fn
+
+
+@functools.lru_cache(maxsize=1)
+def tick_kernel():
+    """One 6dof tick compiled into a single call: `forces.pre_6dof`, `SUBSTEPS` calls of
+    MuJoCo's C `mj_step`, then `forces.post_6dof_env` (or only `forces.post_6dof`).
+
+    `tick(P, wmm, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd, model_address,
+    data_address, with_env) -> NEED_* flags` (0 without env). Calling `mj_step` from
+    compiled code skips the bindings' per-call cost (~1 µs of a ~25 µs tick) and the
+    Python round trips between the three steps; the arithmetic is that of
+    `mujoco.mj_step`. MuJoCo's fatal errors (which the bindings turn into exceptions)
+    cannot occur for the plant's fixed model short of running out of memory; warnings
+    land in `MjData.warning` as usual."""
+    off_time = _discover_offsets()[0]
+    mj_step = _mj_step_c()
+    pre, post, post_env = forces.pre_6dof, forces.post_6dof, forces.post_6dof_env
+
+    @numba.njit(nogil=False)
+    def tick(P, wmm, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd, model_address, data_address,
+             with_env):
+        mp = _int_ptr(model_address)
+        dp = _int_ptr(data_address)
+        # MjData.time = the tick start: the stage times the callback reads follow from it
+        carray(_addr(dp, off_time), 1, dtype=np.float64)[0] = pre(P, qpos, qvel, ctrl, wheel_mode,
+                                                                   wheel_value, dipole_cmd)
+        for _ in range(int(P[forces.SUBSTEPS])):
+            mj_step(mp, dp)
+        if with_env:
+            return post_env(P, wmm, qpos, qvel)
+        post(P, qpos, qvel)
+        return 0
+
+    return tick
 
 
 @functools.lru_cache(maxsize=1)

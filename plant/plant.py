@@ -37,7 +37,6 @@ orbit tick through step_many, on a 2-core machine).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -119,17 +118,7 @@ def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
     return R
 
 
-_TRUTH_FIELDS = tuple(f.name for f in dataclasses.fields(TruthSample))
-
-
-def _truth_sample(**values) -> TruthSample:
-    """A TruthSample without the frozen dataclass's per-field __setattr__ (a third of the
-    cost of truth()): the same object as TruthSample(**values) when every field is given."""
-    if len(values) != len(_TRUTH_FIELDS):
-        return TruthSample(**values)
-    s = object.__new__(TruthSample)
-    s.__dict__.update(values)
-    return s
+_new_truth = tuple.__new__   # TruthSample from its 19 values in field order, without keyword parsing
 
 
 class Plant:
@@ -168,16 +157,20 @@ class Plant:
         n_user = forces.block_size(len(self.plates), sh_deg)
         self._atm = _atmosphere_spec(env)
         self._msis_args = None
-        # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh
+        # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh; the
+        # field kernel's work rows (plane 6: no allocation per tick). A model of degree
+        # below WORK_ROWS - 1 is zero-padded so that the plane holds the rows (the padded
+        # terms add exact zeros).
         if env.magnetic_model == "none":
             self._mag = None                   # no field: B = 0 (e.g. epochs outside WMM2025's 2025-2030)
-            self._wmm = np.zeros((6, 1, 1))
+            self._wmm = np.zeros((7, geomagnetic.WORK_ROWS, geomagnetic.WORK_ROWS))
         else:
             self._mag = geomagnetic.load_model(env.magnetic_model)
-            nm = self._mag.n_max + 1
-            self._wmm = np.zeros((6, nm, nm))
-            self._wmm[0], self._wmm[1] = self._mag.g_nT, self._mag.h_nT
-            self._wmm[2], self._wmm[3] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
+            n1 = self._mag.n_max + 1
+            nm = max(n1, geomagnetic.WORK_ROWS)
+            self._wmm = np.zeros((7, nm, nm))
+            self._wmm[0, :n1, :n1], self._wmm[1, :n1, :n1] = self._mag.g_nT, self._mag.h_nT
+            self._wmm[2, :n1, :n1], self._wmm[3, :n1, :n1] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
 
         r0 = np.asarray(r_eci_m, float)
         v0 = np.asarray(v_eci_mps, float)
@@ -188,7 +181,7 @@ class Plant:
         self._mass_prop = None
 
         if fidelity == "6dof":
-            xml = spacecraft_mjcf(spacecraft, timestep_s=self.dt_s / substeps)
+            xml = spacecraft_mjcf(spacecraft, timestep_s=self.dt_s / substeps, visual=False)
             xml = xml.replace("<compiler", f'<size nuserdata="{n_user}"/>\n  <compiler', 1)
             self.model = mujoco.MjModel.from_xml_string(xml)
             self.data = mujoco.MjData(self.model)
@@ -197,6 +190,8 @@ class Plant:
             self._body = self.model.body("spacecraft").id
             # MjData's arrays are fixed views of its buffer: fetch them once
             self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+            self._tick = passive.tick_kernel()
+            self._model_address, self._data_address = self.model._address, self.data._address
         else:
             self.model = self.data = None
             self.P = np.zeros(n_user)
@@ -218,7 +213,7 @@ class Plant:
         else:
             P[forces.X_ORBIT:forces.X_ORBIT + 6] = np.concatenate([r0, v0])
             P[forces.R_IB:forces.R_IB + 9] = quat_to_matrix(q0).ravel()
-        self._truth_len = 28 + 2 * self.n_wheels
+        self._truth_len = 34 + 2 * self.n_wheels
         self._update_environment()
 
     # ---- parameter block ----------------------------------------------------------
@@ -573,17 +568,14 @@ class Plant:
         if thrusting:
             self._thrust_tick()
         if self.fidelity == "6dof":
-            qpos, qvel = self._qpos, self._qvel
-            self.data.time = forces.pre_6dof(P, qpos, qvel, self._ctrl, self.wheel_cmd.mode,
-                                             self.wheel_cmd.value, self.dipole_cmd)
-            for _ in range(self.substeps):
-                mujoco.mj_step(self.model, self.data)
+            # pre_6dof, mj_step x substeps, post_6dof(+ env_update) in one compiled call
+            cmd = self.wheel_cmd
+            flags = self._tick(P, self._wmm, self._qpos, self._qvel, self._ctrl, cmd.mode, cmd.value,
+                               self.dipole_cmd, self._model_address,
+                               self._data_address, not thrusting)
             if thrusting:
-                forces.post_6dof(P, qpos, qvel)
                 self._update_mass_properties()
-                flags = forces.env_update(P, self._wmm, qpos, qvel, P[forces.T_US])
-            else:
-                flags = forces.post_6dof_env(P, self._wmm, qpos, qvel)
+                flags = forces.env_update(P, self._wmm, self._qpos, self._qvel, P[forces.T_US])
         else:
             _, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, 1,
                                         P[forces.T_US] + self.tick_us)
@@ -647,23 +639,23 @@ class Plant:
         F = np.empty_like(r); T = np.empty_like(r); B = np.empty_like(r)
         if self._mag is not None and self.P[forces.YEAR_J0] == math.inf:
             # no field refresh yet (cadence): the coefficients at the instant
-            self._wmm[4], self._wmm[5] = geomagnetic.coefficients_at(self._mag, decimal_year(self.jd_utc))
+            n1 = self._mag.n_max + 1
+            self._wmm[4, :n1, :n1], self._wmm[5, :n1, :n1] = geomagnetic.coefficients_at(
+                self._mag, decimal_year(self.jd_utc))
         forces.evaluate_states(self.P, self._wmm, r, v, q, F, T, B)
         return F, T, B
 
     def truth(self) -> TruthSample:
-        P, nw = self.P, self.n_wheels
+        nw = self.n_wheels
         b = np.empty(self._truth_len)
-        forces.truth_fill(P, self._qpos, self._qvel, b)
+        forces.truth_fill(self.P, self._qpos, self._qvel, b)
         o = 22 + 2 * nw
-        t_us = int(P[forces.T_US])
-        return _truth_sample(
-            tick=t_us // self.tick_us, t_us=t_us, jd_utc=float(P[forces.JD_UTC]),
-            r_eci_m=b[0:3], v_eci_mps=b[3:6], r_ecef_m=b[o:o + 3], v_ecef_mps=b[o + 3:o + 6],
-            q_ib=b[6:10], w_body_radps=b[10:13], b_body_nT=b[13:16],
-            sun_body_unit=b[16:19], sun_fraction=float(P[forces.SUN_FRAC]),
-            solar_flux_Wpm2=float(P[forces.FLUX]), f_ng_body_mps2=b[19:22],
-            wheel_speed_radps=b[22:22 + nw], wheel_torque_Nm=b[22 + nw:22 + 2 * nw],
-            thrust_N=self.thrusters.thrust_N.copy(), mass_kg=float(P[forces.MASS]),
-            altitude_m=float(P[forces.ALT]),
-        )
+        t_us, jd_utc, sun_fraction, flux, mass, alt = b[o + 6:o + 12].tolist()
+        t_us = int(t_us)
+        # positional, in TruthSample's field order (the record's fast constructor)
+        return _new_truth(TruthSample, (
+            t_us // self.tick_us, t_us, jd_utc,
+            b[0:3], b[3:6], b[o:o + 3], b[o + 3:o + 6],
+            b[6:10], b[10:13], b[13:16], b[16:19], sun_fraction, flux, b[19:22],
+            b[22:22 + nw], b[22 + nw:22 + 2 * nw], self.thrusters.thrust_N.copy(), mass, alt,
+        ))

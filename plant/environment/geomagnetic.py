@@ -31,6 +31,10 @@ from plant.constants import E2_WGS84, R_EQ_WGS84_M
 # WMM geomagnetic reference radius a (WMM2025 report, Table 2), distinct from WGS-84 a.
 R_REF_WMM_M = 6371200.0
 
+# rows of the field kernels' work array: the Legendre rows P, dP, Q of degrees n, n-1,
+# n-2 (9), cos(m lon), sin(m lon), and the geocentric X', Y', Z' (with their rates)
+WORK_ROWS = 12
+
 _PYGEOMAG_COF = {"WMM2025": "WMM_2025.COF", "WMMHR2025": "WMMHR_2025.COF"}
 
 
@@ -123,7 +127,7 @@ class MagneticElements:
 
 @njit(cache=True)
 def _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr, r_m, sin_latc, cos_latc,
-                         lon_rad, with_rates, out):
+                         lon_rad, with_rates, out, work):
     """Geocentric field X', Y', Z' (north, east, down; nT) into out[0:3], and their
     rates (nT/yr) into out[3:6] if ``with_rates`` (WMM2025 report eqs. 10-12, 16).
 
@@ -133,22 +137,28 @@ def _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr, r_m, sin_latc, cos_latc,
     with their theta-derivatives by differentiating the same recursions. For m >= 1
     the recursion is also run on Q_n^m = P_n^m / sin(theta), so Y' (eq. 11, which
     divides by cos(phi')) stays finite at the geographic poles.
+
+    ``work`` (WORK_ROWS x max(n_max + 1, 6)) holds the rows below, so that the
+    per-tick call allocates nothing.
     """
     n_max = g.shape[0] - 1
     t = sin_latc          # cos(theta)
     u = cos_latc          # sin(theta)
     # Rolling rows of degree n, n-1, n-2 (index m): the recursion needs no more.
-    P = np.zeros(n_max + 1)
-    P1 = np.zeros(n_max + 1)
-    P2 = np.zeros(n_max + 1)
-    dP = np.zeros(n_max + 1)    # dP/dtheta = -dP/dphi'
-    dP1 = np.zeros(n_max + 1)
-    dP2 = np.zeros(n_max + 1)
-    Q = np.zeros(n_max + 1)
-    Q1 = np.zeros(n_max + 1)
-    Q2 = np.zeros(n_max + 1)
-    cm = np.empty(n_max + 1)
-    sm = np.empty(n_max + 1)
+    for i in range(9):
+        for m in range(n_max + 1):
+            work[i, m] = 0.0
+    P = work[0, :n_max + 1]
+    P1 = work[1, :n_max + 1]
+    P2 = work[2, :n_max + 1]
+    dP = work[3, :n_max + 1]    # dP/dtheta = -dP/dphi'
+    dP1 = work[4, :n_max + 1]
+    dP2 = work[5, :n_max + 1]
+    Q = work[6, :n_max + 1]
+    Q1 = work[7, :n_max + 1]
+    Q2 = work[8, :n_max + 1]
+    cm = work[9, :n_max + 1]
+    sm = work[10, :n_max + 1]
     cl = math.cos(lon_rad)
     sl = math.sin(lon_rad)
     cm[0] = 1.0
@@ -222,6 +232,14 @@ def _coefficients_at(g, h, gd, hd, dt_yr):
 def b_ecef_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT):
     """Field vector in ECEF (nT) at ``r_ecef_m`` (3,), from coefficients already set to
     the wanted time (``_coefficients_at``). Geocentric spherical only: no geodetic step.
+    (Allocates its work rows; the plant's per-tick path is ``b_ecef_work_kernel``.)"""
+    b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, np.empty((WORK_ROWS, max(g_t.shape[0], 6))))
+
+
+@njit(cache=True)
+def b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, work):
+    """b_ecef_kernel with caller-held work rows ``work`` (WORK_ROWS x max(n_max + 1, 6)):
+    no heap allocation, the same arithmetic.
 
     The geocentric NED triad at (phi', lambda) in ECEF is
       north' = (-sin phi' cos l, -sin phi' sin l,  cos phi')
@@ -236,8 +254,8 @@ def b_ecef_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT):
     sin_latc = zz / r
     cos_latc = p / r
     lon = math.atan2(yy, xx)
-    buf = np.empty(6)
-    _sh_field_geocentric(g_t, h_t, g_t, h_t, r_ref_m, 0.0, r, sin_latc, cos_latc, lon, False, buf)
+    buf = work[WORK_ROWS - 1]
+    _sh_field_geocentric(g_t, h_t, g_t, h_t, r_ref_m, 0.0, r, sin_latc, cos_latc, lon, False, buf, work)
     cl = math.cos(lon)
     sl = math.sin(lon)
     xn = buf[0]
@@ -250,8 +268,9 @@ def b_ecef_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT):
 
 @njit(cache=True)
 def _b_ecef_batch(g_t, h_t, r_ref_m, r_ecef_m, out):
+    work = np.empty((WORK_ROWS, max(g_t.shape[0], 6)))
     for i in range(r_ecef_m.shape[0]):
-        b_ecef_kernel(g_t, h_t, r_ref_m, r_ecef_m[i], out[i])
+        b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m[i], out[i], work)
 
 
 @njit(cache=True)
@@ -272,9 +291,10 @@ def _geodetic_to_geocentric(lat_rad, h_m, a_m, e2):
 def _elements_batch(g, h, gd, hd, r_ref_m, a_m, e2, dt_yr, lat_rad, lon_rad, h_m, out):
     """Geodetic X, Y, Z and rates per point into out[i, 0:6] (eqs. 7-8, 10-12, 16-17)."""
     buf = np.empty(6)
+    work = np.empty((WORK_ROWS, max(g.shape[0], 6)))
     for i in range(lat_rad.shape[0]):
         r, s_c, c_c = _geodetic_to_geocentric(lat_rad[i], h_m[i], a_m, e2)
-        _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr[i], r, s_c, c_c, lon_rad[i], True, buf)
+        _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr[i], r, s_c, c_c, lon_rad[i], True, buf, work)
         # rotate geocentric -> geodetic by psi = phi' - phi (eq. 17)
         latc = math.atan2(s_c, c_c)
         psi = latc - lat_rad[i]

@@ -36,6 +36,22 @@ _DEG = math.pi / 180.0
 _ARCSEC = _DEG / 3600.0
 
 
+@nb.njit(cache=True, inline="always")
+def _almanac_mod(jd: float):
+    """(x, y, z) of the geocentric Sun [m], mean of date (the kernels' arithmetic as
+    scalars, so that the per-tick GCRF kernel allocates nothing)."""
+    n = jd - JD_J2000                                                  # Eq. 20
+    lmean = (280.460 + 0.9856474 * n) % 360.0                          # Eq. 21
+    g = ((357.528 + 0.9856003 * n) % 360.0) * _DEG                     # Eq. 22
+    lam = (lmean + 1.915 * math.sin(g) + 0.020 * math.sin(2.0 * g)) * _DEG   # Eq. 23
+    eps = (23.439 - 0.0000004 * n) * _DEG                              # Eq. 24
+    r_au = 1.00014 - 0.01671 * math.cos(g) - 0.00014 * math.cos(2.0 * g)     # Eq. 25
+    r = r_au * AU_M
+    return (r * math.cos(lam),                                         # Eq. 26
+            r * math.cos(eps) * math.sin(lam),
+            r * math.sin(eps) * math.sin(lam))
+
+
 @nb.njit(cache=True)
 def sun_position_almanac_mod_kernel(jd: float, out: np.ndarray) -> None:
     """Geocentric Sun [m], mean equator and equinox of date, into out[0:3].
@@ -44,16 +60,22 @@ def sun_position_almanac_mod_kernel(jd: float, out: np.ndarray) -> None:
     (UT1 in the Almanac; using UTC or TT instead changes the result by < 0.001 deg).
     Astronomical Almanac low-precision formulae, as in seed thesis 000 Eqs. 20-26.
     """
-    n = jd - JD_J2000                                                  # Eq. 20
-    lmean = (280.460 + 0.9856474 * n) % 360.0                          # Eq. 21
-    g = ((357.528 + 0.9856003 * n) % 360.0) * _DEG                     # Eq. 22
-    lam = (lmean + 1.915 * math.sin(g) + 0.020 * math.sin(2.0 * g)) * _DEG   # Eq. 23
-    eps = (23.439 - 0.0000004 * n) * _DEG                              # Eq. 24
-    r_au = 1.00014 - 0.01671 * math.cos(g) - 0.00014 * math.cos(2.0 * g)     # Eq. 25
-    r = r_au * AU_M
-    out[0] = r * math.cos(lam)                                         # Eq. 26
-    out[1] = r * math.cos(eps) * math.sin(lam)
-    out[2] = r * math.sin(eps) * math.sin(lam)
+    out[0], out[1], out[2] = _almanac_mod(jd)
+
+
+@nb.njit(cache=True, inline="always")
+def _precession_iau1976(jd_tt: float):
+    """The nine elements of P (row-major) as scalars; see precession_iau1976_kernel."""
+    t = (jd_tt - JD_J2000) / DAYS_PER_JULIAN_CENTURY
+    zeta = (2306.2181 + (0.30188 + 0.017998 * t) * t) * t * _ARCSEC
+    z = (2306.2181 + (1.09468 + 0.018203 * t) * t) * t * _ARCSEC
+    theta = (2004.3109 + (-0.42665 - 0.041833 * t) * t) * t * _ARCSEC
+    cz, sz = math.cos(zeta), math.sin(zeta)
+    cZ, sZ = math.cos(z), math.sin(z)
+    ct, st = math.cos(theta), math.sin(theta)
+    return (cZ * ct * cz - sZ * sz, -cZ * ct * sz - sZ * cz, -cZ * st,
+            sZ * ct * cz + cZ * sz, -sZ * ct * sz + cZ * cz, -sZ * st,
+            st * cz, -st * sz, ct)
 
 
 @nb.njit(cache=True)
@@ -64,22 +86,9 @@ def precession_iau1976_kernel(jd_tt: float, out: np.ndarray) -> None:
     P = R3(-z) R2(theta) R3(-zeta), angles of Lieske et al. (1977) (Vallado 4th ed.
     eq. 3-88; SOFA iauPrec76 / iauPmat76).
     """
-    t = (jd_tt - JD_J2000) / DAYS_PER_JULIAN_CENTURY
-    zeta = (2306.2181 + (0.30188 + 0.017998 * t) * t) * t * _ARCSEC
-    z = (2306.2181 + (1.09468 + 0.018203 * t) * t) * t * _ARCSEC
-    theta = (2004.3109 + (-0.42665 - 0.041833 * t) * t) * t * _ARCSEC
-    cz, sz = math.cos(zeta), math.sin(zeta)
-    cZ, sZ = math.cos(z), math.sin(z)
-    ct, st = math.cos(theta), math.sin(theta)
-    out[0, 0] = cZ * ct * cz - sZ * sz
-    out[0, 1] = -cZ * ct * sz - sZ * cz
-    out[0, 2] = -cZ * st
-    out[1, 0] = sZ * ct * cz + cZ * sz
-    out[1, 1] = -sZ * ct * sz + cZ * cz
-    out[1, 2] = -sZ * st
-    out[2, 0] = st * cz
-    out[2, 1] = -st * sz
-    out[2, 2] = ct
+    p = _precession_iau1976(jd_tt)
+    for k in range(9):
+        out[k // 3, k % 3] = p[k]
 
 
 @nb.njit(cache=True)
@@ -87,13 +96,13 @@ def sun_position_almanac_gcrf_kernel(jd: float, out: np.ndarray) -> None:
     """Geocentric Sun [m] in GCRF (Almanac formula, precessed back to J2000) into out[0:3].
 
     Kernel signature: (jd float64, out float64[3]) -> None. r_gcrf = P^T r_mod.
+    No heap allocation (the plant calls it every tick).
     """
-    r_mod = np.empty(3)
-    sun_position_almanac_mod_kernel(jd, r_mod)
-    p = np.empty((3, 3))
-    precession_iau1976_kernel(jd, p)
-    for i in range(3):
-        out[i] = p[0, i] * r_mod[0] + p[1, i] * r_mod[1] + p[2, i] * r_mod[2]
+    x, y, z = _almanac_mod(jd)
+    p00, p01, p02, p10, p11, p12, p20, p21, p22 = _precession_iau1976(jd)
+    out[0] = p00 * x + p10 * y + p20 * z
+    out[1] = p01 * x + p11 * y + p21 * z
+    out[2] = p02 * x + p12 * y + p22 * z
 
 
 def sun_position_almanac_gcrf(jd: float) -> np.ndarray:

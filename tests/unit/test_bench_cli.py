@@ -79,3 +79,12 @@ def test_doctor_names_the_transport_make_run_uses(capsys):
     spec, why = transport.best_transport()
     assert "`make run`" in text and why in text
     assert ("socketcan:vcan0" in text) and ("protocols.can_hub" in text)
+
+
+def test_replay_refuses_an_unknown_config_field(tmp_path, capsys):
+    """`cubesat-bench replay --set FIELD=VALUE` takes fields of FswConfig only (bench/replay.py)."""
+    from firmware_sim.config import FswConfig
+    (tmp_path / "can.log").write_text("")
+    (tmp_path / "fsw_config.json").write_text(FswConfig().to_json())
+    assert cli.main(["replay", str(tmp_path), "--set", "kp=3e-4"]) == 2
+    assert "kp=3e-4" in capsys.readouterr().err
