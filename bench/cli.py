@@ -32,11 +32,12 @@ def _model(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bench import envquery, runcmd
+    from bench import envquery, runcmd, validate
     ap = argparse.ArgumentParser(prog="cubesat-bench", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     runcmd.add_parsers(sub)
     envquery.add_parser(sub)
+    validate.add_parser(sub)
     m = sub.add_parser("model", help="write the MuJoCo model (MJCF) of a spacecraft spec")
     m.add_argument("spacecraft", help="spacecraft TOML, e.g. spacecraft/3u.toml")
     m.add_argument("--export", metavar="FILE", help="write the MJCF here (else to stdout)")

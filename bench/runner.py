@@ -24,7 +24,6 @@ run starts is stopped (terminate, then kill) however the run ends.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import gc
 import json
 import math
@@ -56,7 +55,7 @@ from plant import forces as plant_forces
 from plant.environment.gravity import specific_energy_zonal
 from protocols.can_codec import DBC_PATH, CanCodec
 from protocols.lockstep import DirectLink, LockstepClient, LockstepServer
-from protocols.transport import FramePipe, RemoteServer, best_transport, open_bus
+from protocols.transport import FramePipe, RemoteServer, best_transport, die_with_parent, open_bus
 
 BITRATE = 1_000_000
 END_OK = ("completed", "reentry", "propellant_exhausted")
@@ -440,15 +439,6 @@ def _resolve_transport(scn: Scenario, opts: RunOptions, mode: str) -> tuple[str,
 
 # ------------------------------------------------------------------------------ process control
 
-def _die_with_parent() -> None:
-    """Child side of Popen: get SIGTERM if the bench dies, even by SIGKILL (Linux
-    prctl PR_SET_PDEATHSIG), so that no flight software outlives its plant."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):
-        pass
-
-
 def _stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
     if p.poll() is not None:
         return
@@ -463,18 +453,21 @@ def _stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
 
 
 @contextlib.contextmanager
-def _signals_as_interrupt(received: list):
-    """SIGINT and SIGTERM raise KeyboardInterrupt while the run goes (so a terminated bench
-    still stops its processes and finishes its files), and are noted in `received`: a
-    Ctrl-C at a terminal also reaches the bus relay, whose end must not be taken for a
-    bus failure."""
+def _signals_as_interrupt(received: list, in_loop: list):
+    """SIGINT and SIGTERM end the run as interrupted (so a terminated bench still stops
+    its processes and finishes its files), and are noted in `received`: a Ctrl-C at a
+    terminal also reaches the bus relay, whose end must not be taken for a bus failure.
+    Before the tick loop a signal raises KeyboardInterrupt at once; inside it, the loop
+    checks `received` at the next tick boundary, so a signal never lands between a frame
+    and its log line (the candump log and the frame count stay equal)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def on_signal(signum, frame):
         received.append(signal.Signals(signum).name)
-        raise KeyboardInterrupt(received[-1])
+        if not in_loop:
+            raise KeyboardInterrupt(received[-1])
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
@@ -516,7 +509,7 @@ def _start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every
         # its own session: a Ctrl-C at the terminal reaches the bench only, which then
         # stops the flight software in order (SIGTERM: it finishes its logs)
         return subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr, stderr=subprocess.STDOUT,
-                                start_new_session=True, preexec_fn=_die_with_parent)
+                                start_new_session=True, preexec_fn=die_with_parent)
 
 
 def _bench_fsw_thread(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Event, failure: list):
@@ -592,7 +585,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     t_loop0 = t_loop1 = None
     perf = time.perf_counter
     signals: list[str] = []
-    with _signals_as_interrupt(signals):
+    in_loop: list = []
+    with _signals_as_interrupt(signals, in_loop):
         try:
             if mode == "direct":
                 in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
@@ -635,7 +629,10 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             gc.freeze()
             progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
             t_loop0 = perf()
+            in_loop.append(True)
             for tick in range(n_ticks):
+                if signals:
+                    raise KeyboardInterrupt(signals[-1])
                 t0 = perf()
                 try:
                     t_us = plant.t_us

@@ -31,7 +31,7 @@ REPO = Path(__file__).resolve().parents[1]
 CLI = "cubesat-bench"
 # how the validation cases are run from a shell; "cubesat-bench validate" once the
 # subcommand (add_parser below) is registered in bench/cli.py
-VALIDATE_CMD = "python -m bench.validate"
+VALIDATE_CMD = "cubesat-bench validate"
 
 
 # ------------------------------------------------------------------------------ figures

@@ -40,9 +40,11 @@ class RowLog:
             self._schema = pa.Table.from_pylist(self._rows[:1]).select(cols).schema
             self._sink = pa.OSFile(str(self.stream_path), "wb")
             self._writer = pa.ipc.new_stream(self._sink, self._schema)
-        names = self._schema.names
-        table = pa.Table.from_pylist([{k: r.get(k, _missing(self._schema.field(k).type)) for k in names}
-                                      for r in self._rows], schema=self._schema)
+            # a column a later row lacks is filled with its type's missing value
+            self._defaults = {f.name: _missing(f.type) for f in self._schema}
+        defaults = self._defaults
+        columns = {k: [r.get(k, d) for r in self._rows] for k, d in defaults.items()}
+        table = pa.Table.from_pydict(columns, schema=self._schema)
         self._writer.write_table(table)
         self._sink.flush()
         self.rows_written += len(self._rows)

@@ -258,6 +258,18 @@ def best_transport(vcan: str = "vcan0") -> tuple[str, str]:
             f"with python-can-remote on {DEFAULT_REMOTE_HOST} (loopback TCP, ordered and lossless).")
 
 
+def die_with_parent() -> None:
+    """Child side of Popen (preexec_fn): get SIGTERM when the parent dies, even by
+    SIGKILL (Linux prctl PR_SET_PDEATHSIG), so that no server or flight software
+    outlives the bench that started it."""
+    try:
+        import ctypes
+        import signal
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
 def free_tcp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
@@ -304,7 +316,8 @@ class RemoteServer:
             if self.fd:
                 cmd.append("--fd")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+                                     stderr=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=die_with_parent)
         deadline = time.monotonic() + self.start_timeout_s
         while True:
             if self.proc.poll() is not None:
