@@ -178,7 +178,14 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
     updates: dict = {}
     mag = _params(scn, "mag")
     if mag is not None:
-        updates["mag_sigma_nT"] = max(float(mag.get("noise_nT", 150.0)), 50.0)
+        # the flight team's error budget: noise, uncalibrated bias, scale and
+        # misalignment at a typical LEO field of 45 000 nT, root-sum-squared
+        b_typ = 45000.0
+        bias = np.asarray(mag.get("bias_nT", (0.0, 0.0, 0.0)), float)
+        mis = np.asarray(mag.get("misalignment_rad", (0.0, 0.0, 0.0)), float)
+        budget = math.sqrt(float(mag.get("noise_nT", 150.0)) ** 2 + float(bias @ bias) / 3.0
+                           + (float(mag.get("scale", 0.0)) * b_typ) ** 2 + float(mis @ mis) / 3.0 * b_typ ** 2)
+        updates["mag_sigma_nT"] = max(budget, 50.0)
     css = _params(scn, "css")
     if css is not None and "full_scale_counts" in css:
         updates["css_full_scale_counts"] = float(css["full_scale_counts"])

@@ -683,10 +683,20 @@ def build_report(out_dir: Path) -> Path:
                         f'<p class="caption">{html.escape(caption)}</p>')
 
     renders = sorted(out_dir.glob("render_*.png"))
+    try:
+        render_times = json.loads((out_dir / "render_times.json").read_text())
+    except (OSError, ValueError):
+        render_times = {}
     if renders:
-        views = "".join(f'<img src="{p.name}" alt="{html.escape(p.stem)}">' for p in renders)
+        views = "".join(
+            f'<figure style="display:inline-block;margin:0 8px"><img src="{p.name}" alt="{html.escape(p.stem)}" '
+            f'style="width:320px"><figcaption>'
+            f'{html.escape(f"t = {render_times[p.name]:.0f} s" if p.name in render_times else p.stem)}'
+            f'</figcaption></figure>' for p in renders)
     else:
-        views = '<p class="note">Rendering not available on this machine.</p>'
+        why = out_dir / "render_unavailable.txt"
+        reason = f" ({why.read_text().strip()})" if why.exists() else ""
+        views = f'<p class="note">Rendering not available on this machine{html.escape(reason)}.</p>'
     sections.append(f"<h2>Spacecraft views</h2>{views}")
 
     name = _scenario_name(summary)

@@ -695,12 +695,43 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                                          propellant_used_kg=prop0 - plant.propellant_kg())
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
+        _render_key_instants(out, spec)
         try:
             from bench.report import build_report
             build_report(out)
         except Exception as err:  # noqa: BLE001 - a failed plot must not lose the run
             (out / "report_error.txt").write_text(repr(err))
     return summary
+
+
+def _render_key_instants(out: Path, spec) -> None:
+    """MuJoCo pictures of the spacecraft at the start, at each mode change and at the end."""
+    import pandas as pd
+    from plant.render import RenderingUnavailable, render_views
+    try:
+        truth = pd.read_parquet(out / "truth.parquet", columns=["t_s", "q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"])
+    except Exception:  # noqa: BLE001 - no truth, no pictures
+        return
+    if truth.empty:
+        return
+    times = [float(truth["t_s"].iloc[0])]
+    try:
+        fsw = pd.read_parquet(out / "fsw.parquet", columns=["t_s", "mode_name"])
+        change = fsw["mode_name"].ne(fsw["mode_name"].shift())
+        times += [float(t) for t in fsw.loc[change, "t_s"].iloc[1:4]]
+    except Exception:  # noqa: BLE001 - a foreign flight software may log nothing
+        pass
+    times.append(float(truth["t_s"].iloc[-1]))
+    idx = sorted({int((truth["t_s"] - t).abs().idxmin()) for t in times})
+    q = truth.loc[idx, ["q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"]].to_numpy()
+    try:
+        paths = render_views(spec, list(q), out, prefix="render_")
+        (out / "render_times.json").write_text(json.dumps(
+            {p.name: float(truth.loc[i, "t_s"]) for p, i in zip(paths, idx)}))
+    except RenderingUnavailable as err:
+        (out / "render_unavailable.txt").write_text(str(err) + "\n")
+    except Exception as err:  # noqa: BLE001 - pictures never cost a run
+        (out / "render_unavailable.txt").write_text(repr(err) + "\n")
 
 
 def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw, can_log):

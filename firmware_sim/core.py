@@ -345,10 +345,16 @@ class FlightSoftware:
         if sun is None:
             sun, sun_sigma = self.fresh("css", t_s, max_age_s=1.0), c.css_sigma_rad
         self.q_quest = None
-        if s_ref is None or b_ref is None or mag is None or sun is None:
+        if b_ref is None or mag is None:
             return
         b_norm = float(np.linalg.norm(mag.value))
         mag_sigma = c.mag_sigma_nT * 1e-9 / b_norm
+        if s_ref is None or sun is None:
+            # no Sun (eclipse, or no sun sensor): the field alone still fixes two axes
+            # (Markley & Crassidis 2014, §6.2 vector measurement update)
+            if self.att is not None:
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+            return
         b_body = np.array([sun.value, mag.value / b_norm])
         r_ref = np.array([s_ref, b_ref / np.linalg.norm(b_ref)])
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
