@@ -6,22 +6,35 @@ Figures (best of a few repeats, after numba warm-up; time.perf_counter):
 the 6dof fidelity with the full environment (NRLMSIS 2.1 on its 10 s cadence, WMM2025
 every tick, Sun and conical shadow, the 3U's 8 plates with Sentman drag/lift and SRP,
 gravity-gradient and magnetic torques, zonal J2..J6, three wheels commanded), at a
-0.1 s tick; rtf = simulated seconds per wall second. ``plant_orbit_*``: the orbit
+0.1 s tick; rtf = simulated seconds per wall second. ``plant_6dof_attitude_loop_step_us``:
+the same plus the bench's own attitude loop in-process at 10 Hz (every tick): the
+flight software's quaternion-feedback wheel law (`firmware_sim.attitude.control.
+wheel_control`, inertial hold) fed from the truth's attitude, rate and wheel momenta,
+its wheel torques commanded back (`Plant.command_wheels`), no bus, no estimator: the
+same work as Basilisk's in-process loop. ``plant_orbit_*``: the orbit
 fidelity through `Plant.step_many` (the compiled multi-tick loop), per tick, with
 the same environment; ``plant_orbit_step_loop_us`` is one `step()` + `truth()` from
 Python. ``env_eval_us``: one full environment + plate-force evaluation of one state
 (`Plant.evaluate_states` with one state); ``env_batch_eval_us``: per state in a batch
 of 1000. ``plant_6dof_matched_*``: the 6dof plant with the Basilisk scenario's environment
 (J2, exponential atmosphere, gravity gradient; no SRP, shadow or magnetic torque; the
-field is still computed for the truth). ``basilisk_6dof_rtf``,
-``plant_6dof_vs_basilisk`` (full environment here, > 1: this plant is faster) and
-``plant_6dof_matched_vs_basilisk`` when the ``bsk`` package (the ``peers`` extra)
-imports; else ``basilisk_note`` says why. The ratios come from alternating 100 s
-stretches of Basilisk and of our plant (best of five each), so both see the same
-machine load. Basilisk's figure includes its in-process
-attitude loop at 10 Hz; ours has no flight loop in it (the flight software is a
-separate process in the bench), so the comparison slightly favours us by the cost
-of Basilisk's five small FSW modules.
+field, Sun and shadow are still computed for the truth).
+
+Side by side, when the ``bsk`` package (the ``peers`` extra) imports (else
+``basilisk_note`` says why): ``basilisk_6dof_step_us`` / ``basilisk_6dof_rtf``, one
+0.1 s tick of Basilisk's comparable scenario (3U hub, three balanced wheels, point mass
++ J2, exponential atmosphere with six-facet drag, gravity gradient, RK4, and its MRP
+attitude loop in-process at 10 Hz: simpleNav -> inertial3D -> attTrackingError ->
+mrpFeedback -> rwMotorTorque); then ratios Basilisk time / our time (> 1: this plant
+is faster): ``plant_6dof_vs_basilisk`` (our full environment, plant only: step +
+truth, no flight loop, which in the bench runs in its own process),
+``plant_6dof_matched_vs_basilisk``
+(the matched environment, plant only), and ``plant_6dof_attitude_loop_vs_basilisk`` /
+``plant_6dof_matched_attitude_loop_vs_basilisk`` (plant + the attitude loop above: both
+sides do the same kind of work). All ratios come from alternating 100 s stretches of
+Basilisk and of each of our loops in the same run (best of nine each), so every side
+sees the same machine load; ``plant_6dof_side_by_side_step_us`` and
+``plant_6dof_attitude_loop_side_by_side_step_us`` are our per-tick times in them.
 """
 
 from __future__ import annotations
@@ -57,6 +70,32 @@ def _plant(fidelity: str, env=None):
     return p
 
 
+def _attitude_loop(p):
+    """The bench's attitude loop, in-process from truth: one call per tick (10 Hz).
+
+    Quaternion-feedback wheel law of the flight software (inertial hold of the
+    identity attitude, as Basilisk's inertial3D with sigma_R0N = 0), wheel momenta
+    from the truth's wheel speeds, torques back to the plant in torque mode."""
+    from firmware_sim.attitude.control import AttitudeControlSpec, target_inertial, wheel_control
+    sc = p.spec
+    _, _, inertia = sc.mass_properties()
+    axes = np.array([w.axis for w in sc.wheels], float).T
+    spec = AttitudeControlSpec(inertia_kgm2=inertia, kp_Nm=4e-4, kd_Nms=4e-3,
+                               tau_max_Nm=min(w.max_torque_Nm for w in sc.wheels),
+                               h_max_Nms=min(w.rotor_inertia_kgm2 * w.max_speed_radps for w in sc.wheels),
+                               wheel_axes_body=axes)
+    rotor = np.array([w.rotor_inertia_kgm2 for w in sc.wheels])
+    target = target_inertial([1.0, 0.0, 0.0, 0.0])
+    torque_mode = np.zeros(len(sc.wheels), dtype=np.int8)
+
+    def tick() -> None:
+        p.step()
+        t = p.truth()
+        cmd = wheel_control(spec, t.q_ib, t.w_body_radps, rotor * t.wheel_speed_radps, target)
+        p.command_wheels(torque_mode, cmd.wheel_torque_Nm)
+    return tick
+
+
 def _best_per_call_us(fn, n: int, repeats: int = 5) -> float:
     best = np.inf
     for _ in range(repeats):
@@ -88,6 +127,14 @@ def _plant_figures() -> dict:
     loopm(200)
     out["plant_6dof_matched_step_us"] = _best_per_call_us(loopm, 2000)
     out["plant_6dof_matched_rtf"] = TICK_S / (out["plant_6dof_matched_step_us"] * 1e-6)
+
+    loop_tick = _attitude_loop(_plant("6dof"))
+
+    def loopa(n):
+        for _ in range(n):
+            loop_tick()
+    loopa(200)
+    out["plant_6dof_attitude_loop_step_us"] = _best_per_call_us(loopa, 2000)
 
     po = _plant("orbit")
     po.step_many(200)
@@ -253,30 +300,40 @@ def _basilisk_setup():
     return advance
 
 
-def _side_by_side(rounds: int = 5, sim_s: float = 100.0) -> dict:
-    """Basilisk and our 6dof plant (full and matched environment) in alternating
-    stretches of sim_s simulated seconds, best of each: the machine's load is shared."""
+def _side_by_side(rounds: int = 9, sim_s: float = 100.0) -> dict:
+    """Basilisk and our 6dof plant (full and matched environment, each without and with
+    the attitude loop) in alternating stretches of sim_s simulated seconds, best of
+    each: the machine's load is shared."""
     advance = _basilisk_setup()
-    full = _plant("6dof")
-    matched = _plant("6dof", _matched_env())
     n = int(round(sim_s / TICK_S))
 
-    def plant_wall(p) -> float:
-        t0 = time.perf_counter()
-        for _ in range(n):
+    def plant_only(p):
+        def tick() -> None:
             p.step()
             p.truth()
+        return tick
+    loops = {"f": plant_only(_plant("6dof")), "m": plant_only(_plant("6dof", _matched_env())),
+             "fa": _attitude_loop(_plant("6dof")), "ma": _attitude_loop(_plant("6dof", _matched_env()))}
+
+    def wall(tick) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            tick()
         return time.perf_counter() - t0
-    plant_wall(full)
-    plant_wall(matched)
-    best = {"b": np.inf, "f": np.inf, "m": np.inf}
+    for tick in loops.values():
+        wall(tick)
+    best = {k: np.inf for k in ("b", *loops)}
     for _ in range(rounds):
         best["b"] = min(best["b"], advance(sim_s))
-        best["f"] = min(best["f"], plant_wall(full))
-        best["m"] = min(best["m"], plant_wall(matched))
+        for k, tick in loops.items():
+            best[k] = min(best[k], wall(tick))
     return {"basilisk_6dof_rtf": sim_s / best["b"], "basilisk_6dof_step_us": best["b"] / n * 1e6,
+            "plant_6dof_side_by_side_step_us": best["f"] / n * 1e6,
+            "plant_6dof_attitude_loop_side_by_side_step_us": best["fa"] / n * 1e6,
             "plant_6dof_vs_basilisk": best["b"] / best["f"],
-            "plant_6dof_matched_vs_basilisk": best["b"] / best["m"]}
+            "plant_6dof_matched_vs_basilisk": best["b"] / best["m"],
+            "plant_6dof_attitude_loop_vs_basilisk": best["b"] / best["fa"],
+            "plant_6dof_matched_attitude_loop_vs_basilisk": best["b"] / best["ma"]}
 
 
 def run() -> dict:

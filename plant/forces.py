@@ -22,7 +22,10 @@ grid matrices, the WMM year) and a scratch region. The kernels do no heap alloca
 per stage or per tick: plate columns are read as views of P and work vectors live in
 the scratch region, one slot range per caller level. The stage-dependent parts
 (position, velocity, attitude, the Earth's rotation within the step) are evaluated
-at every call.
+at every call, with one exact reuse: the truth (`truth_fill`) evaluates the surface
+wrench (thrust, plates, SRP) at the state the next tick's first RK4 stage starts
+from, and that stage takes it over when its state and every block value the wrench
+reads are bit-for-bit those the truth used (`_surface_cache_hit`), else recomputes.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from plant import actuators
 from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
@@ -134,7 +138,12 @@ NODE_WANT = 238       # grid node env_update asked for (with NEED_NODE)
 WMM_FROM = 239        # validity of the field model, decimal years [from, to)
 WMM_TO = 240
 SCRATCH = 256         # 256..415 work space of the kernels (no heap allocation per stage)
-PARAM_HEADER = 416
+# the truth's surface wrench, kept for the next tick's first RK4 stage (wrench_6dof_stage)
+SC_VALID = 416        # 1: the values below were written by truth_fill and not used yet
+SC_VAL = 417          # 417..422 surface force and torque about the CoM (body)
+SC_STATE = 423        # 423..437 the CoM state and attitude they were computed at: r(3) v(3) R(9)
+SC_ENV = 438          # 438..460 the block values they depend on (_SURFACE_INPUTS, in order)
+PARAM_HEADER = 480
 PLATE_STRIDE = 17    # area, n(3), cp(3) from the body origin, two_sided, accommodation, Tw,
                      # absorbed, specular, diffuse, specular_aero, cp(3) from the CoM
 
@@ -146,7 +155,14 @@ _S_STAGE = SCRATCH + 16    # wrench_6dof_stage: R(9) rc(3) vc(3) F(3) T(3) fng(3
 _S_ORBIT = SCRATCH + 48    # orbit_rk4_step: k(24) xs(6) F(3) T(3) fng(3) w0(3)
 _S_ENV = SCRATCH + 96      # env_update / truth: g(3) sun(3) b_ecef(3) R(9) r(3) v(3) F(3) T(3) fng(3) w(3) (to +36)
 
-assert _S_ENV + 36 <= PARAM_HEADER, "scratch region overlaps the plate table"
+assert _S_ENV + 36 <= SC_VALID, "scratch region overlaps the surface-wrench cache"
+
+# every block value _surface_wrench reads that can change during a run (the rest is
+# configuration and the plate table, whose CoM-relative centres follow COM)
+_SURFACE_INPUTS = np.array([SUN_FRAC, NPB + 6, NPB + 7, NPB + 8, R_ALT, RHO0, H0, HSCALE, T_ATM, M_MEAN,
+                            SUN, SUN + 1, SUN + 2, FLUX, F_THR, F_THR + 1, F_THR + 2,
+                            TAU_THR, TAU_THR + 1, TAU_THR + 2, COM, COM + 1, COM + 2], dtype=np.int64)
+assert SC_ENV + len(_SURFACE_INPUTS) <= PARAM_HEADER
 
 # flags returned by env_update: what the plant must refresh in Python before going on
 NEED_DAY = 1          # a new UTC day (TAI - UTC, or a leap-second day: slow path)
@@ -275,10 +291,17 @@ def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
     accelerometer at the CoM measures. No heap allocation: the plate table is read
     in place from P and the work vectors live in P's scratch region.
     """
+    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
+    _wrench_with_surface(P, t, r, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F_eci, tau_body, f_ng_body)
+
+
+@numba.njit(cache=True, inline="always")
+def _wrench_with_surface(P, t, r, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F_eci, tau_body, f_ng_body):
+    """wrench_com's sum given its surface part (body force Fb, torque Tb): gravity,
+    gravity-gradient and magnetic torques added."""
     m = P[MASS]
     g = P[_S_G:_S_G + 3]
     gravity_eci(P, t, r, g)
-    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
     rn2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     if P[GG_ON] > 0:
         # 3 mu / r^3 (u x I u), u the nadir-to-zenith unit vector in body (Wertz 1978, eq. 17-43)
@@ -306,6 +329,37 @@ def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
         F_eci[i] = m * g[i] + R[i, 0] * Fb0 + R[i, 1] * Fb1 + R[i, 2] * Fb2
     tau_body[0] = Tb0; tau_body[1] = Tb1; tau_body[2] = Tb2
     f_ng_body[0] = Fb0 / m; f_ng_body[1] = Fb1 / m; f_ng_body[2] = Fb2 / m
+
+
+@numba.njit(cache=True, inline="always")
+def _surface_cache_store(P, r, v, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2):
+    P[SC_VAL] = Fb0; P[SC_VAL + 1] = Fb1; P[SC_VAL + 2] = Fb2
+    P[SC_VAL + 3] = Tb0; P[SC_VAL + 4] = Tb1; P[SC_VAL + 5] = Tb2
+    for i in range(3):
+        P[SC_STATE + i] = r[i]
+        P[SC_STATE + 3 + i] = v[i]
+    for i in range(9):
+        P[SC_STATE + 6 + i] = R[i // 3, i % 3]
+    for j in range(_SURFACE_INPUTS.shape[0]):
+        P[SC_ENV + j] = P[_SURFACE_INPUTS[j]]
+    P[SC_VALID] = 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def _surface_cache_hit(P, r, v, R) -> bool:
+    """The stored surface wrench was computed from exactly these inputs."""
+    if P[SC_VALID] == 0.0:
+        return False
+    for i in range(3):
+        if P[SC_STATE + i] != r[i] or P[SC_STATE + 3 + i] != v[i]:
+            return False
+    for i in range(9):
+        if P[SC_STATE + 6 + i] != R[i // 3, i % 3]:
+            return False
+    for j in range(_SURFACE_INPUTS.shape[0]):
+        if P[SC_ENV + j] != P[_SURFACE_INPUTS[j]]:
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -341,7 +395,16 @@ def wrench_6dof_stage(P, t, qpos, qvel, qfrc):
         vref = P[REF_V + i] + tau * P[REF_A + i]
         rc[i] = rref + (qpos[i] + (R[i, 0] * com[0] + R[i, 1] * com[1] + R[i, 2] * com[2]))
         vc[i] = vref + (qvel[i] + (R[i, 0] * wxc0 + R[i, 1] * wxc1 + R[i, 2] * wxc2))
-    wrench_com(P, t, rc, vc, R, w, F, T, fng)
+    # The first stage of a tick is the state the truth was just taken at (same r, v, R,
+    # bit for bit): its surface wrench, the costly part, is reused when nothing it
+    # depends on has changed since (_surface_cache_hit compares every input).
+    if tau == 0.0 and _surface_cache_hit(P, rc, vc, R):
+        Fb0 = P[SC_VAL]; Fb1 = P[SC_VAL + 1]; Fb2 = P[SC_VAL + 2]
+        Tb0 = P[SC_VAL + 3]; Tb1 = P[SC_VAL + 4]; Tb2 = P[SC_VAL + 5]
+    else:
+        Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, rc, vc, R)
+    P[SC_VALID] = 0.0
+    _wrench_with_surface(P, t, rc, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F, T, fng)
     m = P[MASS]
     for i in range(3):
         F[i] -= m * P[REF_A + i]
@@ -561,7 +624,7 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
                     h_t[a, b] = wmm[1, a, b] + dt_yr * wmm[3, a, b]
             be = P[_S_ENV + 6:_S_ENV + 9]
             geomagnetic.b_ecef_work_kernel(g_t, h_t, P[WMM_RREF], P[R_ECEF:R_ECEF + 3], be,
-                                           wmm[6, :geomagnetic.WORK_ROWS])
+                                           wmm[6, :geomagnetic.WORK_ROWS], wmm[7:10])
             for i in range(3):
                 bi = P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2]
                 P[B_ECI_NT + i] = bi
@@ -633,8 +696,8 @@ def orbit_run(P, wmm, qpos, qvel, dipole_cmd, n, t_end_us):
 @numba.njit(cache=True)
 def truth_fill(P, qpos, qvel, out):
     """The truth vectors now into out: r(3) v(3) q(4) w(3) b_body_nT(3) sun_body(3)
-    f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3), then the scalars
-    t_us, jd_utc, sun fraction, solar flux, mass, altitude (6)."""
+    f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3); returns the scalars
+    (t_us, jd_utc, sun fraction, solar flux, mass, altitude)."""
     R = P[_S_ENV + 9:_S_ENV + 18].reshape((3, 3))
     r = out[0:3]; v = out[3:6]
     w = P[_S_ENV + 33:_S_ENV + 36]
@@ -676,8 +739,11 @@ def truth_fill(P, qpos, qvel, out):
         out[10 + i] = w[i]
         out[13 + i] = R[0, i] * P[B_ECI_NT] + R[1, i] * P[B_ECI_NT + 1] + R[2, i] * P[B_ECI_NT + 2]
         out[16 + i] = R[0, i] * P[SUN] + R[1, i] * P[SUN + 1] + R[2, i] * P[SUN + 2]
-    # f_ng: the surface forces only (what wrench_com adds to gravity, same arithmetic)
-    Fb0, Fb1, Fb2, _, _, _ = _surface_wrench(P, r, v, R)
+    # f_ng: the surface forces only (what wrench_com adds to gravity, same arithmetic);
+    # in 6dof kept for the next tick's first RK4 stage, which starts from this state
+    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
+    if P[FIDELITY] == 0:
+        _surface_cache_store(P, r, v, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2)
     m = P[MASS]
     out[19] = Fb0 / m; out[20] = Fb1 / m; out[21] = Fb2 / m
     for k in range(nw):
@@ -686,8 +752,7 @@ def truth_fill(P, qpos, qvel, out):
     for i in range(3):
         out[o + i] = P[R_ECEF + i]
         out[o + 3 + i] = P[V_ECEF + i]
-    out[o + 6] = P[T_US]; out[o + 7] = P[JD_UTC]; out[o + 8] = P[SUN_FRAC]
-    out[o + 9] = P[FLUX]; out[o + 10] = P[MASS]; out[o + 11] = P[ALT]
+    return P[T_US], P[JD_UTC], P[SUN_FRAC], P[FLUX], P[MASS], P[ALT]
 
 
 @numba.njit(cache=True)
@@ -714,7 +779,8 @@ def evaluate_states(P, wmm, r_eci, v_eci, q_ib, F_eci, tau_body, b_body_nT):
         r = r_eci[k]
         for i in range(3):
             re[i] = P[R_FI + 3 * i] * r[0] + P[R_FI + 3 * i + 1] * r[1] + P[R_FI + 3 * i + 2] * r[2]
-        geomagnetic.b_ecef_work_kernel(wmm[4], wmm[5], P[WMM_RREF], re, be, wmm[6, :geomagnetic.WORK_ROWS])
+        geomagnetic.b_ecef_work_kernel(wmm[4], wmm[5], P[WMM_RREF], re, be, wmm[6, :geomagnetic.WORK_ROWS],
+                                       wmm[7:10])
         for i in range(3):
             P[B_ECI + i] = 1e-9 * (P[R_FI + i] * be[0] + P[R_FI + 3 + i] * be[1] + P[R_FI + 6 + i] * be[2])
         d0 = rs[0] - r[0]; d1 = rs[1] - r[1]; d2 = rs[2] - r[2]

@@ -16,7 +16,9 @@ looking for known values (a sentinel time, the known array addresses) in the str
 memory. The parameters of the force model (tick-held environment values, plates,
 mass properties, actuator wrenches) live in `mjData.userdata` as one flat float64
 block (layout in `plant.forces`), so several plants can coexist in one process even
-though MuJoCo callbacks are process-wide.
+though MuJoCo callbacks are process-wide. The same offsets let `tick_kernel()` run a
+whole 6dof tick (pre-step kernel, MuJoCo's C `mj_step`, post-step environment
+refresh) as one compiled call.
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ _PROBE_XML = """<mujoco><option timestep="0.1" integrator="RK4"/><size nuserdata
 
 
 @functools.lru_cache(maxsize=1)
-def _discover_offsets() -> tuple[int, int, int, int, int]:
-    """Byte offsets of (time, qpos, qvel, qfrc_passive, userdata) inside mjData."""
+def _discover_offsets() -> tuple[int, int, int, int, int, int]:
+    """Byte offsets of (time, qpos, qvel, qfrc_passive, userdata, ctrl) inside mjData."""
     m = mujoco.MjModel.from_xml_string(_PROBE_XML)
     d = mujoco.MjData(m)
     sentinel = 8.125e8 + 0.5
@@ -79,7 +81,7 @@ def _discover_offsets() -> tuple[int, int, int, int, int]:
     qpos = qvel - 8  # qpos immediately precedes qvel in mjData (mjdata.h)
     if words_i[qpos // 8] != d.qpos.ctypes.data:
         raise RuntimeError("mjData layout differs from the expected qpos/qvel order")
-    return 8 * t_word, qpos, qvel, field(d.qfrc_passive), field(d.userdata, last=True)
+    return 8 * t_word, qpos, qvel, field(d.qfrc_passive), field(d.userdata, last=True), field(d.ctrl)
 
 
 @intrinsic
@@ -150,22 +152,29 @@ def tick_kernel():
     """One 6dof tick compiled into a single call: `forces.pre_6dof`, `SUBSTEPS` calls of
     MuJoCo's C `mj_step`, then `forces.post_6dof_env` (or only `forces.post_6dof`).
 
-    `tick(P, wmm, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd, model_address,
-    data_address, with_env) -> NEED_* flags` (0 without env). Calling `mj_step` from
-    compiled code skips the bindings' per-call cost (~1 µs of a ~25 µs tick) and the
-    Python round trips between the three steps; the arithmetic is that of
-    `mujoco.mj_step`. MuJoCo's fatal errors (which the bindings turn into exceptions)
-    cannot occur for the plant's fixed model short of running out of memory; warnings
-    land in `MjData.warning` as usual."""
-    off_time = _discover_offsets()[0]
+    `tick(wmm, wheel_mode, wheel_value, dipole_cmd, model_address, data_address,
+    with_env) -> NEED_* flags` (0 without env). Like the callback, it reaches the
+    parameter block (`userdata`), `qpos`, `qvel` and `ctrl` through their offsets in
+    mjData. Calling `mj_step` from compiled code skips the bindings' per-call cost
+    (~1 µs of a ~20 µs tick) and the Python round trips between the three steps; the
+    arithmetic is that of `mujoco.mj_step`. MuJoCo's fatal errors (which the bindings
+    turn into exceptions) cannot occur for the plant's fixed model short of running out
+    of memory; warnings land in `MjData.warning` as usual."""
+    off_time, off_qpos, off_qvel, _, off_user, off_ctrl = _discover_offsets()
     mj_step = _mj_step_c()
     pre, post, post_env = forces.pre_6dof, forces.post_6dof, forces.post_6dof_env
 
-    @numba.njit(nogil=False)
-    def tick(P, wmm, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd, model_address, data_address,
-             with_env):
+    @numba.njit
+    def tick(wmm, wheel_mode, wheel_value, dipole_cmd, model_address, data_address, with_env):
         mp = _int_ptr(model_address)
         dp = _int_ptr(data_address)
+        user_p = _deref_ptr(_addr(dp, off_user))
+        P = carray(user_p, int(carray(user_p, forces.PARAM_HEADER, dtype=np.float64)[forces.N_USERDATA]),
+                   dtype=np.float64)
+        nw = int(P[forces.N_WHEELS])
+        qpos = carray(_deref_ptr(_addr(dp, off_qpos)), 7 + nw, dtype=np.float64)
+        qvel = carray(_deref_ptr(_addr(dp, off_qvel)), 6 + nw, dtype=np.float64)
+        ctrl = carray(_deref_ptr(_addr(dp, off_ctrl)), nw, dtype=np.float64)
         # MjData.time = the tick start: the stage times the callback reads follow from it
         carray(_addr(dp, off_time), 1, dtype=np.float64)[0] = pre(P, qpos, qvel, ctrl, wheel_mode,
                                                                    wheel_value, dipole_cmd)
@@ -182,7 +191,7 @@ def tick_kernel():
 @functools.lru_cache(maxsize=1)
 def passive_callback():
     """The compiled callback as a ctypes function pointer for `mujoco.set_mjcb_passive`."""
-    off_time, off_qpos, off_qvel, off_qfrc, off_user = _discover_offsets()
+    off_time, off_qpos, off_qvel, off_qfrc, off_user, _ = _discover_offsets()
     wrench_stage = forces.wrench_6dof_stage
 
     @numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True)

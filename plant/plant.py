@@ -8,12 +8,17 @@ the commanded pointing plus an optional pointing error, as the seed theses
 simulate). Each tick it takes the actuator commands as they arrived from the flight
 software, advances by one tick, and hands out a `TruthSample`.
 
-All per-tick work is compiled (`plant.forces`): the wheel law, dipole clamp and
-floating-origin anchor before `mj_step` (`pre_6dof`), and after it one call
-(`post_6dof_env` / `env_update`) that moves the origin on and refreshes the
+All per-tick work is compiled (`plant.forces`) and, in the `6dof` fidelity, runs as
+one call (`passive.tick_kernel`): the wheel law, dipole clamp and floating-origin
+anchor (`pre_6dof`), MuJoCo's C `mj_step` (called from compiled code, not through the
+bindings), then `post_6dof_env`, which moves the origin on and refreshes the
 environment held in the parameter block P: UTC, GCRF -> ITRF, the CoM's ITRF state
-and geodetic position, Sun, shadow and the geomagnetic field. Python runs only the
-rare cache refreshes env_update asks for, the thrusters while one is active, and
+and geodetic position, Sun, shadow and the geomagnetic field. MuJoCo steps the
+spacecraft's model without its visual geoms, sites and light (`spacecraft_mjcf(...,
+visual=False)`: the same bodies, joints, inertias and actuators, so the same
+dynamics; the exported and rendered models keep them). `truth()` is one compiled
+fill of a fresh buffer and an immutable `TruthSample` of views into it. Python runs
+only the rare cache refreshes env_update asks for, the thrusters while one is active, and
 MSIS. The shortcuts and their measured errors (tests/unit/test_plant_cadence.py,
 test_env_time_frames.py):
 
@@ -31,8 +36,8 @@ test_env_time_frames.py):
 - `step_many(n)` (orbit fidelity): n ticks in one compiled loop, truth-only values
   (geodetic position, the field when no torque needs it) at the last tick only:
   bit-identical to n `step()` calls (test_plant_orbit_fidelity.py).
-Speed: benchmarks/bench_plant.py (25-32 us a 6dof tick with truth, 4-5 us an
-orbit tick through step_many, on a 2-core machine).
+Speed: benchmarks/bench_plant.py (about 20 us a 6dof tick with truth and the full
+environment, 4-5 us an orbit tick through step_many, on a 2-core machine).
 """
 
 from __future__ import annotations
@@ -118,7 +123,7 @@ def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
     return R
 
 
-_new_truth = tuple.__new__   # TruthSample from its 19 values in field order, without keyword parsing
+_object_new = object.__new__
 
 
 class Plant:
@@ -157,18 +162,19 @@ class Plant:
         n_user = forces.block_size(len(self.plates), sh_deg)
         self._atm = _atmosphere_spec(env)
         self._msis_args = None
-        # g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field refresh; the
-        # field kernel's work rows (plane 6: no allocation per tick). A model of degree
-        # below WORK_ROWS - 1 is zero-padded so that the plane holds the rows (the padded
-        # terms add exact zeros).
+        # planes: g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field
+        # refresh; the field kernel's work rows (6) and its recursion tables (7..9), so
+        # that the tick allocates nothing. A model of degree below WORK_ROWS - 1 is
+        # zero-padded so that plane 6 holds the rows (the padded terms add exact zeros).
         if env.magnetic_model == "none":
             self._mag = None                   # no field: B = 0 (e.g. epochs outside WMM2025's 2025-2030)
-            self._wmm = np.zeros((7, geomagnetic.WORK_ROWS, geomagnetic.WORK_ROWS))
+            self._wmm = np.zeros((10, geomagnetic.WORK_ROWS, geomagnetic.WORK_ROWS))
         else:
             self._mag = geomagnetic.load_model(env.magnetic_model)
             n1 = self._mag.n_max + 1
             nm = max(n1, geomagnetic.WORK_ROWS)
-            self._wmm = np.zeros((7, nm, nm))
+            self._wmm = np.zeros((10, nm, nm))
+            self._wmm[7:10] = geomagnetic.recursion_tables(nm - 1)
             self._wmm[0, :n1, :n1], self._wmm[1, :n1, :n1] = self._mag.g_nT, self._mag.h_nT
             self._wmm[2, :n1, :n1], self._wmm[3, :n1, :n1] = self._mag.g_dot_nTpyr, self._mag.h_dot_nTpyr
 
@@ -213,7 +219,7 @@ class Plant:
         else:
             P[forces.X_ORBIT:forces.X_ORBIT + 6] = np.concatenate([r0, v0])
             P[forces.R_IB:forces.R_IB + 9] = quat_to_matrix(q0).ravel()
-        self._truth_len = 34 + 2 * self.n_wheels
+        self._truth_len = 28 + 2 * self.n_wheels
         self._update_environment()
 
     # ---- parameter block ----------------------------------------------------------
@@ -570,8 +576,7 @@ class Plant:
         if self.fidelity == "6dof":
             # pre_6dof, mj_step x substeps, post_6dof(+ env_update) in one compiled call
             cmd = self.wheel_cmd
-            flags = self._tick(P, self._wmm, self._qpos, self._qvel, self._ctrl, cmd.mode, cmd.value,
-                               self.dipole_cmd, self._model_address,
+            flags = self._tick(self._wmm, cmd.mode, cmd.value, self.dipole_cmd, self._model_address,
                                self._data_address, not thrusting)
             if thrusting:
                 self._update_mass_properties()
@@ -648,14 +653,18 @@ class Plant:
     def truth(self) -> TruthSample:
         nw = self.n_wheels
         b = np.empty(self._truth_len)
-        forces.truth_fill(self.P, self._qpos, self._qvel, b)
+        t_us, jd_utc, sun_fraction, flux, mass, alt = forces.truth_fill(self.P, self._qpos, self._qvel, b)
         o = 22 + 2 * nw
-        t_us, jd_utc, sun_fraction, flux, mass, alt = b[o + 6:o + 12].tolist()
         t_us = int(t_us)
-        # positional, in TruthSample's field order (the record's fast constructor)
-        return _new_truth(TruthSample, (
-            t_us // self.tick_us, t_us, jd_utc,
-            b[0:3], b[3:6], b[o:o + 3], b[o + 3:o + 6],
-            b[6:10], b[10:13], b[13:16], b[16:19], sun_fraction, flux, b[19:22],
-            b[22:22 + nw], b[22 + nw:22 + 2 * nw], self.thrusters.thrust_N.copy(), mass, alt,
-        ))
+        # the frozen dataclass filled in place, without its per-field __setattr__ (two
+        # thirds of its construction time); every field is given (test_plant_fast_paths)
+        s = _object_new(TruthSample)
+        s.__dict__.update(
+            tick=t_us // self.tick_us, t_us=t_us, jd_utc=jd_utc,
+            r_eci_m=b[0:3], v_eci_mps=b[3:6], r_ecef_m=b[o:o + 3], v_ecef_mps=b[o + 3:o + 6],
+            q_ib=b[6:10], w_body_radps=b[10:13], b_body_nT=b[13:16], sun_body_unit=b[16:19],
+            sun_fraction=sun_fraction, solar_flux_Wpm2=flux, f_ng_body_mps2=b[19:22],
+            wheel_speed_radps=b[22:22 + nw], wheel_torque_Nm=b[22 + nw:22 + 2 * nw],
+            thrust_N=self.thrusters.thrust_N.copy(), mass_kg=mass, altitude_m=alt,
+        )
+        return s

@@ -2,25 +2,20 @@
 
 `TruthSample` is the one record the plant hands out each tick: what the spacecraft
 really is and feels at that instant. Sensors (``sensors/``) turn it into device
-counts; the bench logs it to ``truth.parquet``. It is an immutable named record of
-numpy arrays and numbers (a `typing.NamedTuple`: fields are read by name, cannot be
-reassigned, and the record is built in a fraction of a frozen dataclass's time, which
-matters at one record per tick), so that it can be copied into a ring buffer (sensor
-latency) and logged without touching the plant's MuJoCo state. The arrays the plant
-hands out are fresh each tick (views of one new buffer), never the plant's own state.
+counts; the bench logs it to ``truth.parquet``. It is a plain frozen record of numpy
+arrays so that it can be copied into a ring buffer (sensor latency) and logged
+without touching the plant's MuJoCo state.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import dataclass, field
 
 import numpy as np
 
-_EMPTY = np.zeros(0)
-_EMPTY.flags.writeable = False     # the shared default of the optional per-device fields
 
-
-class TruthSample(NamedTuple):
+@dataclass(frozen=True)
+class TruthSample:
     tick: int                     # plant tick counter since the scenario epoch
     t_us: int                     # sim time since the scenario epoch, integer microseconds
     jd_utc: float                 # Julian date (UTC) of this instant (for GPS time, WMM date)
@@ -35,8 +30,8 @@ class TruthSample(NamedTuple):
     sun_fraction: float           # 1 = full Sun, 0 = umbra, in between = penumbra
     solar_flux_Wpm2: float        # solar flux at the spacecraft's distance from the Sun
     f_ng_body_mps2: np.ndarray    # (3,) non-gravitational specific force (drag, lift, SRP, thrust), body
-    wheel_speed_radps: np.ndarray = _EMPTY  # (n,) wheel rates rel. to body
-    wheel_torque_Nm: np.ndarray = _EMPTY    # (n,) applied motor torque
-    thrust_N: np.ndarray = _EMPTY           # (k,) actual thrust per thruster
+    wheel_speed_radps: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (n,) wheel rates rel. to body
+    wheel_torque_Nm: np.ndarray = field(default_factory=lambda: np.zeros(0))    # (n,) applied motor torque
+    thrust_N: np.ndarray = field(default_factory=lambda: np.zeros(0))           # (k,) actual thrust per thruster
     mass_kg: float = 0.0
     altitude_m: float = 0.0

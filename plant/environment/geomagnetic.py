@@ -127,7 +127,7 @@ class MagneticElements:
 
 @njit(cache=True)
 def _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr, r_m, sin_latc, cos_latc,
-                         lon_rad, with_rates, out, work):
+                         lon_rad, with_rates, out, work, rec):
     """Geocentric field X', Y', Z' (north, east, down; nT) into out[0:3], and their
     rates (nT/yr) into out[3:6] if ``with_rates`` (WMM2025 report eqs. 10-12, 16).
 
@@ -139,7 +139,8 @@ def _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr, r_m, sin_latc, cos_latc,
     divides by cos(phi')) stays finite at the geographic poles.
 
     ``work`` (WORK_ROWS x max(n_max + 1, 6)) holds the rows below, so that the
-    per-tick call allocates nothing.
+    per-tick call allocates nothing; ``rec`` holds the recursions' constant
+    coefficients (``recursion_tables``), computed once per model.
     """
     n_max = g.shape[0] - 1
     t = sin_latc          # cos(theta)
@@ -184,14 +185,13 @@ def _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr, r_m, sin_latc, cos_latc,
                     Q[1] = 1.0
                     dP[1] = t
                 else:
-                    k = math.sqrt((2.0 * n - 1.0) / (2.0 * n))
+                    k = rec[2, 0, n]          # sqrt((2n - 1) / (2n))
                     Q[n] = k * u * Q1[n - 1]
                     dP[n] = k * (t * P1[n - 1] + u * dP1[n - 1])
                 P[n] = u * Q[n]
             else:
-                root = math.sqrt(float(n * n - m * m))
-                a_c = (2.0 * n - 1.0) / root
-                b_c = math.sqrt(float((n - 1) * (n - 1) - m * m)) / root
+                a_c = rec[0, n, m]            # (2n - 1) / sqrt(n^2 - m^2)
+                b_c = rec[1, n, m]            # sqrt((n - 1)^2 - m^2) / sqrt(n^2 - m^2)
                 # P2[m] is zero when m > n - 2 (rows start zeroed, never written there)
                 P[m] = a_c * t * P1[m] - b_c * P2[m]
                 dP[m] = a_c * (t * dP1[m] - u * P1[m]) - b_c * dP2[m]
@@ -229,17 +229,35 @@ def _coefficients_at(g, h, gd, hd, dt_yr):
 
 
 @njit(cache=True)
+def recursion_tables(n_max):
+    """The Legendre recursions' constant coefficients up to degree n_max, (3, n+1, n+1):
+    [0, n, m] = (2n-1)/sqrt(n^2-m^2), [1, n, m] = sqrt((n-1)^2-m^2)/sqrt(n^2-m^2) for
+    m < n, [2, 0, n] = sqrt((2n-1)/(2n)) (the sectoral step), computed exactly as the
+    recursion would at each term."""
+    rec = np.zeros((3, n_max + 1, n_max + 1))
+    for n in range(1, n_max + 1):
+        rec[2, 0, n] = math.sqrt((2.0 * n - 1.0) / (2.0 * n))
+        for m in range(n):
+            root = math.sqrt(float(n * n - m * m))
+            rec[0, n, m] = (2.0 * n - 1.0) / root
+            rec[1, n, m] = math.sqrt(float((n - 1) * (n - 1) - m * m)) / root
+    return rec
+
+
+@njit(cache=True)
 def b_ecef_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT):
     """Field vector in ECEF (nT) at ``r_ecef_m`` (3,), from coefficients already set to
     the wanted time (``_coefficients_at``). Geocentric spherical only: no geodetic step.
     (Allocates its work rows; the plant's per-tick path is ``b_ecef_work_kernel``.)"""
-    b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, np.empty((WORK_ROWS, max(g_t.shape[0], 6))))
+    b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, np.empty((WORK_ROWS, max(g_t.shape[0], 6))),
+                       recursion_tables(g_t.shape[0] - 1))
 
 
 @njit(cache=True)
-def b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, work):
-    """b_ecef_kernel with caller-held work rows ``work`` (WORK_ROWS x max(n_max + 1, 6)):
-    no heap allocation, the same arithmetic.
+def b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, work, rec):
+    """b_ecef_kernel with caller-held work rows ``work`` (WORK_ROWS x max(n_max + 1, 6))
+    and recursion coefficients ``rec`` (``recursion_tables(n_max)``): no heap
+    allocation, the same arithmetic.
 
     The geocentric NED triad at (phi', lambda) in ECEF is
       north' = (-sin phi' cos l, -sin phi' sin l,  cos phi')
@@ -255,7 +273,7 @@ def b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, work):
     cos_latc = p / r
     lon = math.atan2(yy, xx)
     buf = work[WORK_ROWS - 1]
-    _sh_field_geocentric(g_t, h_t, g_t, h_t, r_ref_m, 0.0, r, sin_latc, cos_latc, lon, False, buf, work)
+    _sh_field_geocentric(g_t, h_t, g_t, h_t, r_ref_m, 0.0, r, sin_latc, cos_latc, lon, False, buf, work, rec)
     cl = math.cos(lon)
     sl = math.sin(lon)
     xn = buf[0]
@@ -269,8 +287,9 @@ def b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m, b_ecef_nT, work):
 @njit(cache=True)
 def _b_ecef_batch(g_t, h_t, r_ref_m, r_ecef_m, out):
     work = np.empty((WORK_ROWS, max(g_t.shape[0], 6)))
+    rec = recursion_tables(g_t.shape[0] - 1)
     for i in range(r_ecef_m.shape[0]):
-        b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m[i], out[i], work)
+        b_ecef_work_kernel(g_t, h_t, r_ref_m, r_ecef_m[i], out[i], work, rec)
 
 
 @njit(cache=True)
@@ -292,9 +311,10 @@ def _elements_batch(g, h, gd, hd, r_ref_m, a_m, e2, dt_yr, lat_rad, lon_rad, h_m
     """Geodetic X, Y, Z and rates per point into out[i, 0:6] (eqs. 7-8, 10-12, 16-17)."""
     buf = np.empty(6)
     work = np.empty((WORK_ROWS, max(g.shape[0], 6)))
+    rec = recursion_tables(g.shape[0] - 1)
     for i in range(lat_rad.shape[0]):
         r, s_c, c_c = _geodetic_to_geocentric(lat_rad[i], h_m[i], a_m, e2)
-        _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr[i], r, s_c, c_c, lon_rad[i], True, buf, work)
+        _sh_field_geocentric(g, h, gd, hd, r_ref_m, dt_yr[i], r, s_c, c_c, lon_rad[i], True, buf, work, rec)
         # rotate geocentric -> geodetic by psi = phi' - phi (eq. 17)
         latc = math.atan2(s_c, c_c)
         psi = latc - lat_rad[i]
