@@ -3,8 +3,9 @@
 ``run()`` feeds the cycle 600 ticks (60 s) of real quickstart sensor frames, decoded
 from the wire encoding, and times each call after warm-up: mean, 99th percentile and
 worst case in µs, the cycles that took a GPS fix (1 Hz) separately, and the cost of a
-cycle during a burn (manoeuvre mode with the thrust estimators running). The budget
-of a 10 Hz flight computer is 100 000 µs per cycle.
+cycle during a burn (manoeuvre mode with the thrust estimators running). The telemetry
+row is built on demand (only for the cycles a log keeps), so its cost is a figure of
+its own. The budget of a 10 Hz flight computer is 100 000 µs per cycle.
 """
 from __future__ import annotations
 
@@ -41,12 +42,16 @@ def _frames(n_ticks: int):
     return cfg, codec, ticks
 
 
-def _time_cycles(fsw, ticks):
+def _time_cycles(fsw, ticks, rows=None):
     out = []
     for t_us, k, frames in ticks:
         t0 = time.perf_counter()
         fsw.cycle(t_us, k % 65536, frames)
         out.append((time.perf_counter() - t0) * 1e6)
+        if rows is not None:
+            t0 = time.perf_counter()
+            dict(fsw.telemetry)
+            rows.append((time.perf_counter() - t0) * 1e6)
     return np.array(out)
 
 
@@ -57,7 +62,8 @@ def run() -> dict:
     cfg, codec, ticks = _frames(600)
     FlightSoftware(cfg, codec).warm_up()
     nominal = replace(cfg, mode_sequence=("nominal",))
-    us = _time_cycles(FlightSoftware(nominal, codec), ticks)
+    rows = []
+    us = _time_cycles(FlightSoftware(nominal, codec), ticks, rows)
     gps = np.array([any(f.name == "GPS_TIME" for f in fr) for _, _, fr in ticks])
     burn = BurnConfig(duration_s=30.0, thrust_N=1.5e-4, start_s=5.0, direction="normal", kind="raan")
     man = FlightSoftware(replace(cfg, mode_sequence=("sun_point",), burns=(burn,), burn_lead_s=4.0,
@@ -72,6 +78,7 @@ def run() -> dict:
         "fsw_cycle_no_gps_mean_us": float(us[~gps].mean()),
         "fsw_cycle_burn_mean_us": float(firing.mean()),
         "fsw_cycle_burn_max_us": float(firing.max()),
+        "fsw_telemetry_row_us": float(np.mean(rows)),
     }
 
 

@@ -5,7 +5,8 @@ how the frames arrived (a CAN bus in `hil` and `inprocess`, handed over directly
 `direct`): the drivers turn the raw counts of each sensor message into timed,
 validated samples; the orbit EKF (seed thesis 000 §3.2) predicts and takes GPS
 fixes; QUEST (Shuster & Oh 1981) and the multiplicative EKF estimate the attitude
-from the Sun and the magnetic field against the onboard Sun ephemeris and WMM;
+from the Sun and the magnetic field against the onboard Sun ephemeris and WMM (their
+slowly varying terms held over 10 s windows, firmware_sim.onboard.references);
 the mode logic steps detumble → sun-point → nominal (velocity-aligned flight with
 the energy controller of seed thesis 000 §3.1), flies the planned or commanded burns
 in the manoeuvre mode with in-flight thrust determination (firmware_sim.manoeuvre,
@@ -34,7 +35,7 @@ from firmware_sim.attitude import control, mekf
 from firmware_sim.attitude.quest import quest
 from firmware_sim.config import MODE_ID, MODES, BurnConfig, FswConfig
 from firmware_sim.onboard import frames as onboard_frames
-from firmware_sim.onboard import sun as onboard_sun
+from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.onboard import time as onboard_time
 from firmware_sim.onboard import wmm as onboard_wmm
 from firmware_sim.orbit import ekf as orbit_ekf
@@ -47,6 +48,14 @@ THRUST_HOLD_US = 100_000  # thrust level recomputed at 10 Hz, held in between (s
 GPS_UPDATE_S = 1.0        # orbit EKF takes at most one fix per second (seed 000 §3.2, 1 Hz receiver)
 # FSW_HEALTH.stale_sensor_mask bit of each driver (protocols/cubesat.dbc)
 STALE_BIT = {"gps": 0, "mag": 1, "css": 2, "fss": 3, "gyro": 4, "accel": 5, "tach": 6}
+# the signals of each sensor message the drivers read, in the order they use them
+_SIGNALS_USED = {
+    "MAG": ("bx", "by", "bz"), "FSS": ("alpha", "beta"),
+    "TACH_0": ("w_0", "w_1", "w_2"), "TACH_1": ("w_3", "w_4", "w_5"),
+    "GPS_POS_XY": ("x", "y"), "GPS_POS_Z_VX": ("z", "vx"), "GPS_VEL_YZ": ("vy", "vz"),
+    "GYRO": ("wx", "wy", "wz"), "ACCEL": ("ax", "ay", "az"),
+    "CSS_A": ("css_0", "css_1", "css_2", "css_3"), "CSS_B": ("css_4", "css_5"),
+}
 
 
 @dataclass
@@ -61,9 +70,26 @@ class Sample:
 class FlightSoftware:
     """One instance is one flight computer running: build once, `cycle()` every tick."""
 
-    def __init__(self, cfg: FswConfig, codec: CanCodec | None = None):
+    def __init__(self, cfg: FswConfig, codec: CanCodec | None = None, *,
+                 reference_window_s: float = onboard_refs.REFERENCE_WINDOW_S):
         self.codec = codec or CanCodec()
+        # the window over which the attitude references' slow terms are held
+        # (onboard.references; 0 evaluates them every cycle)
+        self.reference_window_s = float(reference_window_s)
+        self._slow: onboard_refs.SlowTerms | None = None
+        self._refs_memo = None
         self.assemblers = {g.name: GroupAssembler(g) for g in (GPS_GROUP, IMU_GROUP, CSS_GROUP)}
+        # message name -> the assemblers that take it (SYNC closes every group)
+        self._route: dict[str, tuple[GroupAssembler, ...]] = {"SYNC": tuple(self.assemblers.values())}
+        for asm in self.assemblers.values():
+            for name in (asm.spec.opener, *asm.spec.members):
+                self._route[name] = self._route.get(name, ()) + (asm,)
+        self._drivers = {"MAG": self._mag, "FSS": self._fss, "TACH_0": self._tach, "TACH_1": self._tach}
+        # (signal, factor, offset) of the signals used, from the DBC through the codec
+        self._conv = {}
+        for name, keys in _SIGNALS_USED.items():
+            spec = {sig.name: sig for sig in self.codec.messages[name].signals}
+            self._conv[name] = tuple((k, spec[k].factor, spec[k].offset) for k in keys)
         self.tick_us = 100_000
         self.epoch_jd_utc = None         # from BENCH_CONFIG / BENCH_EPOCH, else from GPS time
         self._epoch_parts = [None, None]
@@ -119,7 +145,8 @@ class FlightSoftware:
         self.w_body_radps = np.zeros(3)
         self.wheel_speed_radps = np.zeros(self.n_wheels)
         self.t_s = 0.0
-        self.telemetry: dict = {}
+        self._telemetry: dict = {}
+        self._telemetry_cycle = 0
 
     def _configure(self, cfg: FswConfig) -> None:
         """(Re)build everything derived from the configuration table (at start and on PARAM_SET)."""
@@ -134,6 +161,9 @@ class FlightSoftware:
         self.c_body_fss = mu.quat_to_dcm(np.asarray(cfg.fss_q_sensor_body, float)).T
         self.css_normals = np.asarray(cfg.css_normals_body, float)
         self.thrust_axis = mu.unit(np.asarray(cfg.thruster_axis_body, float))
+        # the nominal (velocity-aligned) target's axes, as configured
+        self.thrust_axis_cfg = np.asarray(cfg.thruster_axis_body, float)
+        self.secondary_axis = np.asarray(_secondary(cfg.thruster_axis_body), float)
         self.torque_axis, self.lever_m = mnv.torque_axis(cfg.thruster_position_body_m, cfg.com_body_m,
                                                          self.thrust_axis)
         self.force = ForceModelSpec(mass_kg=cfg.mass_kg, cd_area_m2=cfg.drag_cd * cfg.drag_area_m2)
@@ -182,68 +212,76 @@ class FlightSoftware:
         return (t_us - age_ticks * self.tick_us) * 1e-6
 
     def _ingest(self, t_us: int, tick_mod: int, frames: Sequence[DecodedFrame]) -> None:
-        phys = self.codec.to_physical
         now8 = tick_mod % 256
+        counters = self.counters
+        route = self._route
+        drivers = self._drivers
         for f in frames:
-            self.counters["frames"] += 1
-            name, raw = f.name, f.signals
+            counters["frames"] += 1
+            name = f.name
             if name in ("BENCH_CONFIG", "BENCH_EPOCH"):
-                self._set_epoch(name, raw)
+                self._set_epoch(name, f.signals)
                 continue
-            for asm in self.assemblers.values():
+            # a frame goes only to the assembler of its group (the others ignore it)
+            for asm in route.get(name, ()):
                 done = asm.push(f)
                 if done is not None:
                     self._group(done.group, done.frames, t_us, now8)
-            if name == "MAG":
-                p = phys(name, raw)
-                b = np.array([p["bx"], p["by"], p["bz"]])
-                ok = raw["valid"] == 1 and raw["saturated"] == 0 and raw["fault"] == 0
-                self._store("mag", self._epoch_of(t_us, now8, raw["epoch_mod"]), self.c_body_mag @ b * 1e-9, ok)
-            elif name == "FSS":
-                p = phys(name, raw)
-                ok = raw["valid"] == 1 and raw["in_fov"] == 1 and raw["eclipse"] == 0 and raw["fault"] == 0
-                s = np.array([math.tan(math.radians(p["alpha"])), math.tan(math.radians(p["beta"])), 1.0])
-                self._store("fss", self._epoch_of(t_us, now8, raw["epoch_mod"]),
-                            self.c_body_fss @ (s / np.linalg.norm(s)), ok)
-            elif name in ("TACH_0", "TACH_1"):
-                p = phys(name, raw)
-                base = 0 if name == "TACH_0" else 3
-                prev = self.samples.get("tach")
-                w = prev.value.copy() if prev is not None else np.zeros(self.n_wheels)
-                for k in range(3):
-                    if base + k < self.n_wheels:
-                        w[base + k] = p[f"w_{base + k}"]
-                self._store("tach", self._epoch_of(t_us, now8, raw["epoch_mod"]), w, raw["valid"] == 1)
+            driver = drivers.get(name)
+            if driver is not None:
+                driver(name, f.signals, t_us, now8)
+
+    def _physical(self, name: str, raw) -> list[float]:
+        """The physical values of the signals of `name` the drivers use, in the order of
+        _SIGNALS_USED: raw · factor + offset, the DBC conversion of
+        CanCodec.to_physical, bit for bit, without building a dict per message."""
+        return [float(raw[key]) * factor + offset for key, factor, offset in self._conv[name]]
+
+    def _mag(self, name: str, raw, t_us: int, now8: int) -> None:
+        b = np.array(self._physical(name, raw))
+        ok = raw["valid"] == 1 and raw["saturated"] == 0 and raw["fault"] == 0
+        self._store("mag", self._epoch_of(t_us, now8, raw["epoch_mod"]), self.c_body_mag @ b * 1e-9, ok)
+
+    def _fss(self, name: str, raw, t_us: int, now8: int) -> None:
+        alpha, beta = self._physical(name, raw)
+        ok = raw["valid"] == 1 and raw["in_fov"] == 1 and raw["eclipse"] == 0 and raw["fault"] == 0
+        s = np.array([math.tan(math.radians(alpha)), math.tan(math.radians(beta)), 1.0])
+        self._store("fss", self._epoch_of(t_us, now8, raw["epoch_mod"]), self.c_body_fss @ (s / mu.norm3(s)), ok)
+
+    def _tach(self, name: str, raw, t_us: int, now8: int) -> None:
+        base = 0 if name == "TACH_0" else 3
+        prev = self.samples.get("tach")
+        w = prev.value.copy() if prev is not None else np.zeros(self.n_wheels)
+        for k, value in enumerate(self._physical(name, raw)):
+            if base + k < self.n_wheels:
+                w[base + k] = value
+        self._store("tach", self._epoch_of(t_us, now8, raw["epoch_mod"]), w, raw["valid"] == 1)
 
     def _group(self, group: str, fr, t_us: int, now8: int) -> None:
-        phys = self.codec.to_physical
+        phys = self._physical
         if group == "GPS":
-            xy = phys("GPS_POS_XY", fr["GPS_POS_XY"].signals)
-            zv = phys("GPS_POS_Z_VX", fr["GPS_POS_Z_VX"].signals)
-            vv = phys("GPS_VEL_YZ", fr["GPS_VEL_YZ"].signals)
             raw_t = fr["GPS_TIME"].signals
             ok = raw_t["valid"] == 1 and raw_t["fix"] == 2 and raw_t["fault"] == 0
             gps_s = onboard_time.gps_seconds(int(raw_t["week"]), int(raw_t["tow_ms"]) * 1e-3)
-            rv = np.array([xy["x"], xy["y"], zv["z"], zv["vx"], vv["vy"], vv["vz"], gps_s])
+            rv = np.array([*phys("GPS_POS_XY", fr["GPS_POS_XY"].signals),
+                           *phys("GPS_POS_Z_VX", fr["GPS_POS_Z_VX"].signals),
+                           *phys("GPS_VEL_YZ", fr["GPS_VEL_YZ"].signals), gps_s])
             self._store("gps", self._epoch_of(t_us, now8, raw_t["epoch_mod"]), rv, ok)
             if ok:
                 self.counters["gps_fixes"] += 1
         elif group == "IMU":
             g = fr["GYRO"].signals
-            pg = phys("GYRO", g)
-            pa = phys("ACCEL", fr["ACCEL"].signals)
             ok = g["valid"] == 1 and g["saturated"] == 0 and g["fault"] == 0
             te = self._epoch_of(t_us, now8, g["epoch_mod"])
-            self._store("gyro", te, self.c_body_gyro @ np.array([pg["wx"], pg["wy"], pg["wz"]]), ok)
-            self._store("accel", te, self.c_body_gyro @ np.array([pa["ax"], pa["ay"], pa["az"]]), ok)
+            self._store("gyro", te, self.c_body_gyro @ np.array(phys("GYRO", g)), ok)
+            self._store("accel", te, self.c_body_gyro @ np.array(phys("ACCEL", fr["ACCEL"].signals)), ok)
         elif group == "CSS":
             a = fr["CSS_A"].signals
             b = fr["CSS_B"].signals
-            pa, pb = phys("CSS_A", a), phys("CSS_B", b)
-            counts = np.array([pa["css_0"], pa["css_1"], pa["css_2"], pa["css_3"], pb["css_4"], pb["css_5"]])
+            counts = np.array([*phys("CSS_A", a), *phys("CSS_B", b)])
             ok = a["valid"] == 1 and a["eclipse"] == 0 and a["fault"] == 0 and b["fault"] == 0
             s = (counts[:, None] * self.css_normals).sum(axis=0) / self.cfg.css_full_scale_counts
-            n = float(np.linalg.norm(s))
+            n = mu.norm3(s)
             ok = ok and n > 0.3
             self._store("css", self._epoch_of(t_us, now8, a["epoch_mod"]), s / n if n > 0 else s, ok)
 
@@ -267,10 +305,6 @@ class FlightSoftware:
         return s
 
     # ------------------------------------------------------------------ estimation
-
-    def _ecef_to_eci(self, t_s: float) -> np.ndarray:
-        jd = self.jd_utc(t_s)
-        return onboard_frames.ecef_to_eci_matrix(jd, jd + TT_MINUS_UTC_S / 86400.0)
 
     def _estimate_orbit(self, t_s: float) -> bool:
         """Predict over the last tick with the thrust that was commanded for it, then take
@@ -301,8 +335,10 @@ class FlightSoftware:
             # no bench epoch on the bus: the receiver's clock is the time reference
             self.epoch_jd_utc = onboard_time.jd_utc_from_gps(gps_s) - gps.t_s / 86400.0
             self.events.append((t_s, "epoch set from GPS time"))
-        # the fix is rotated at its own GPS epoch (week, time of week), the receiver's time
-        r, v = onboard_frames.gps_fix_to_eci(gps_s, gps.value[:3], gps.value[3:6])
+        # the fix is rotated at its own GPS epoch (week, time of week), the receiver's time,
+        # with the precession-nutation of the window (onboard.references)
+        m_fix = onboard_refs.ecef_to_eci_matrix(self._slow_terms(t_s), onboard_time.jd_utc_from_gps(gps_s))
+        r, v = onboard_frames.ecef_to_eci(gps.value[:3], gps.value[3:6], m_fix)
         # a fix stamped before the cycle time is carried forward (latency)
         age = t_s - gps.t_s
         if age > 0:
@@ -319,18 +355,30 @@ class FlightSoftware:
         self.counters["gps_updates"] += 1
         return True
 
+    def _slow_terms(self, t_s: float) -> onboard_refs.SlowTerms:
+        """The reference model's slow terms for the window holding `t_s`, evaluated at
+        the window's centre once per window (every cycle with a window of 0): a pure
+        function of the time, whatever the cycles that asked before."""
+        w = self.reference_window_s
+        k = math.floor(t_s / w) if w > 0 else t_s
+        key = (self.epoch_jd_utc, k)
+        if self._slow is None or self._slow.key != key:
+            jd = self.jd_utc((k + 0.5) * w if w > 0 else t_s)
+            self._slow = onboard_refs.slow_terms(self.wmm, jd, jd + TT_MINUS_UTC_S / 86400.0, key)
+        return self._slow
+
     def _references(self, t_s: float):
-        """Onboard Sun and field directions in ECI at the estimated position."""
+        """Onboard Sun (None in the shadow) and field [T] directions in ECI at the
+        estimated position; computed once per cycle (attitude estimation and the
+        sun-pointing target ask for the same)."""
         if self.ekf is None or self.epoch_jd_utc is None:
             return None, None
-        jd = self.jd_utc(t_s)
-        r = self.ekf.x[:3]
-        r_sun = onboard_sun.sun_position_eci_m(jd + TT_MINUS_UTC_S / 86400.0)
-        s_eci = onboard_sun.sun_direction_from_sat(r, r_sun)
-        eclipse = onboard_sun.in_shadow(r, r_sun)
-        M = self._ecef_to_eci(t_s)
-        b_ecef = onboard_wmm.field_ecef_nT(self.wmm, M.T @ r, onboard_time.decimal_year(jd))
-        return (None if eclipse else s_eci), M @ b_ecef * 1e-9
+        memo = self._refs_memo
+        if memo is not None and memo[0] == t_s and memo[1] is self.ekf.x:
+            return memo[2]
+        refs = onboard_refs.references(self._slow_terms(t_s), self.jd_utc(t_s), self.ekf.x[:3])
+        self._refs_memo = (t_s, self.ekf.x, refs)
+        return refs
 
     def _estimate_attitude(self, t_s: float) -> None:
         c = self.cfg
@@ -347,7 +395,7 @@ class FlightSoftware:
         self.q_quest = None
         if b_ref is None or mag is None:
             return
-        b_norm = float(np.linalg.norm(mag.value))
+        b_norm = mu.norm3(mag.value)
         mag_sigma = c.mag_sigma_nT * 1e-9 / b_norm
         if s_ref is None or sun is None:
             # no Sun (eclipse, or no sun sensor): the field alone still fixes two axes
@@ -356,7 +404,7 @@ class FlightSoftware:
                 mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
             return
         b_body = np.array([sun.value, mag.value / b_norm])
-        r_ref = np.array([s_ref, b_ref / np.linalg.norm(b_ref)])
+        r_ref = np.array([s_ref, b_ref / mu.norm3(b_ref)])
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
         self.q_quest, self.quest_loss = res.q_ib, res.loss
         self.quest_sigma_rad = np.sqrt(np.maximum(np.diag(res.cov_rad2), 0.0))
@@ -414,7 +462,7 @@ class FlightSoftware:
                 self._enter(self.sequence[self.seq_index], t_s, "sensors back")
             return
         if name == "detumble":
-            rate = float(np.linalg.norm(gyro.value)) if gyro is not None else math.inf
+            rate = mu.norm3(gyro.value) if gyro is not None else math.inf
             if self._held(rate < c.detumble_exit_rate_radps, t_s):
                 self._advance(t_s, f"rate {math.degrees(rate):.2f} deg/s")
             return
@@ -487,7 +535,7 @@ class FlightSoftware:
         # roll about the thrust axis left free: the smallest rotation that puts the axis on
         # the burn direction (the shortest slew); ±T̂ turns at the orbit rate, ±ĥ is fixed
         tgt = control.target_sun(d, self.thrust_axis, self.att.q_ib)
-        w_t = np.cross(r, v) / (r @ r) if run.burn.direction in ("along", "anti") else np.zeros(3)
+        w_t = mu.cross3(r, v) / (r @ r) if run.burn.direction in ("along", "anti") else np.zeros(3)
         target = control.Target(tgt.q_ib, w_t)
         q_t = tgt.q_ib
         c_ib = mu.quat_to_dcm(self.att.q_ib)
@@ -621,8 +669,8 @@ class FlightSoftware:
                     elif self.q_target is not None:
                         target = control.target_inertial(self.q_target)
                 elif name == "nominal" and self.ekf is not None:
-                    target = control.target_velocity(self.ekf.x[:3], self.ekf.x[3:], c.thruster_axis_body, +1.0,
-                                                     _secondary(c.thruster_axis_body))
+                    target = control.target_velocity(self.ekf.x[:3], self.ekf.x[3:], self.thrust_axis_cfg, +1.0,
+                                                     self.secondary_axis)
                 if target is not None:
                     cmd = control.wheel_control(self.ctrl_spec, self.att.q_ib, w, h_w, target)
                     self.wheel_torque_cmd = cmd.wheel_torque_Nm
@@ -689,7 +737,6 @@ class FlightSoftware:
             self.w_body_radps = w
             self.wheel_speed_radps = h_w / self.cfg.wheel_rotor_inertia_kgm2
         self._burn_estimates(t_s, gps_updated, w, h_w)
-        self._record(t_s)
         return self._commands(tick_mod)
 
     def health(self, missed_ticks: int = 0) -> tuple[str, dict[str, int]]:
@@ -705,7 +752,6 @@ class FlightSoftware:
         self.ekf = orbit_ekf.OrbitEkfState.initial(0.0, r, v, 10.0, 0.1)
         orbit_ekf.predict(self.ekf_spec, self.ekf, 0.1, 1e-4)
         orbit_ekf.update_gps(self.ekf_spec, self.ekf, r, v)
-        onboard_frames.gps_fix_to_eci(1.4e9, r, v)
         res = quest(np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array([[0, 1.0, 0], [-1.0, 0, 0]]), np.array([1.0, 1.0]))
         self.att = mekf.MekfState.initial(0.0, res.q_ib, np.zeros(3), 0.1, 1e-3)
         mekf.propagate(self.mekf_spec, self.att, np.array([1e-3, 0, 0]), 0.1)
@@ -713,6 +759,7 @@ class FlightSoftware:
         mekf.update_vector(self.att, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), 0.01)
         self.epoch_jd_utc = 2461000.5
         self._references(0.0)
+        onboard_frames.ecef_to_eci(r, v, onboard_refs.ecef_to_eci_matrix(self._slow_terms(0.0), self.epoch_jd_utc))
         for tgt in (control.target_velocity(r, v, self.cfg.thruster_axis_body, 1.0, _secondary(self.cfg.thruster_axis_body)),
                     control.target_sun(np.array([1.0, 0, 0]), self.cfg.sun_axis_body, res.q_ib)):
             control.wheel_control(self.ctrl_spec, res.q_ib, np.zeros(3), np.zeros(self.n_wheels), tgt)
@@ -737,48 +784,61 @@ class FlightSoftware:
         mnv.burn_start_s(BurnConfig(duration_s=5.0, thrust_N=0.1, true_latitude_deg=90.0), 0.0, r, v, 100.0)
         self._commands(0)
 
-    def _record(self, t_s: float) -> None:
+    @property
+    def telemetry(self) -> dict:
+        """The last cycle's telemetry row: flat columns of plain Python values, built on
+        the first access after each cycle from the state the cycle left (nothing changes
+        that state between cycles), so a log that keeps one cycle in N builds one in N.
+        Empty before the first cycle."""
+        cycles = self.counters["cycles"]
+        if self._telemetry_cycle != cycles:
+            self._telemetry = self._record(self.t_s) if cycles else {}
+            self._telemetry_cycle = cycles
+        return self._telemetry
+
+    def _record(self, t_s: float) -> dict:
+        nan = math.nan
         tm = {"t_s": t_s, "mode": self.mode, "mode_name": MODES[self.mode], "degraded": self.degraded,
               "quest_loss": self.quest_loss, "energy_error_m2ps2": self.energy_error,
               "thrust_cmd_N": self.thrust_cmd_N if self.thrust_on else 0.0,
               "att_error_target_deg": math.degrees(self.att_error_rad)}
-        _put(tm, "q_quest", self.q_quest, "wxyz")
-        if self.att is not None:
-            _put(tm, "q_est", self.att.q_ib, "wxyz")
-            _put(tm, "att_sigma_rad", np.sqrt(np.diag(self.att.P)[:3]), "xyz")
-            _put(tm, "gyro_bias_radps", self.att.bias_radps, "xyz")
-        else:
-            _put(tm, "q_est", None, "wxyz")
-            _put(tm, "att_sigma_rad", None, "xyz")
-            _put(tm, "gyro_bias_radps", None, "xyz")
-        if self.ekf is not None:
-            _put(tm, "r_est_eci_m", self.ekf.x[:3], "xyz")
-            _put(tm, "v_est_eci_mps", self.ekf.x[3:], "xyz")
-            sd = np.sqrt(np.diag(self.ekf.P))
-            _put(tm, "pos_sigma_m", sd[:3], "xyz")
-            _put(tm, "vel_sigma_mps", sd[3:], "xyz")
+        _put(tm, "q_quest", self.q_quest)
+        att = self.att
+        _put(tm, "q_est", att.q_ib if att is not None else None)
+        _put(tm, "att_sigma_rad", np.sqrt(np.diag(att.P)[:3]) if att is not None else None)
+        _put(tm, "gyro_bias_radps", att.bias_radps if att is not None else None)
+        ekf = self.ekf
+        if ekf is not None:
+            _put(tm, "r_est_eci_m", ekf.x[:3])
+            _put(tm, "v_est_eci_mps", ekf.x[3:])
+            sd = np.sqrt(np.diag(ekf.P))
+            _put(tm, "pos_sigma_m", sd[:3])
+            _put(tm, "vel_sigma_mps", sd[3:])
         else:
             for k in ("r_est_eci_m", "v_est_eci_mps", "pos_sigma_m", "vel_sigma_mps"):
-                _put(tm, k, None, "xyz")
-        _put(tm, "q_target", self.q_target, "wxyz")
+                _put(tm, k, None)
+        _put(tm, "q_target", self.q_target)
         # manoeuvres: the burn in progress (or the last one) and its thrust estimates
         run = self.burn if self.burn is not None else self.last_burn
         tm["burn_active"] = self.burn is not None
         tm["burn_ticks_fired"] = run.ticks_fired if run is not None else 0
         tm["thrust_axis_error_deg"] = math.degrees(self.thrust_axis_error_rad)
-        for k in mnv.ESTIMATORS:
+        for k, (k_n, k_sigma, k_error) in _ESTIMATE_KEYS.items():
             est = run.estimates.get(k) if run is not None else None
-            tm[f"thrust_est_{k}_N"] = est.thrust_N if est is not None else math.nan
-            tm[f"thrust_est_{k}_sigma_N"] = est.sigma_N if est is not None else math.nan
-            tm[f"thrust_est_{k}_error_N"] = est.error_N if est is not None and est.error_N is not None else math.nan
+            if est is None:
+                tm[k_n] = tm[k_sigma] = tm[k_error] = nan
+            else:
+                tm[k_n] = est.thrust_N
+                tm[k_sigma] = est.sigma_N
+                tm[k_error] = est.error_N if est.error_N is not None else nan
         tm["propellant_used_kg"] = self.propellant_used_kg
         tm["mass_est_kg"] = self.mass_kg()
         tm["stale_sensor_mask"] = self.stale_mask
-        tm["gps_nis"] = self.last_gps_update.nis if self.last_gps_update is not None else math.nan
-        _put(tm, "mtq_dipole_cmd_Am2", self.dipole_cmd, "xyz")
-        for k in range(self.n_wheels):
-            tm[f"wheel_torque_cmd_Nm_{k}"] = float(self.wheel_torque_cmd[k])
-        self.telemetry = tm
+        tm["gps_nis"] = self.last_gps_update.nis if self.last_gps_update is not None else nan
+        _put(tm, "mtq_dipole_cmd_Am2", self.dipole_cmd)
+        for k, x in enumerate(self.wheel_torque_cmd.tolist()):
+            tm[f"wheel_torque_cmd_Nm_{k}"] = float(x)
+        return tm
 
 
 def _secondary(axis) -> tuple:
@@ -786,9 +846,24 @@ def _secondary(axis) -> tuple:
     return (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
 
 
-def _put(tm: dict, name: str, v, axes: str) -> None:
-    for i, a in enumerate(axes):
-        tm[f"{name}_{a}"] = float(v[i]) if v is not None else math.nan
+# telemetry column names: vector name -> its component columns
+_COLUMNS = {name: tuple(f"{name}_{a}" for a in axes) for name, axes in (
+    ("q_quest", "wxyz"), ("q_est", "wxyz"), ("q_target", "wxyz"), ("att_sigma_rad", "xyz"),
+    ("gyro_bias_radps", "xyz"), ("r_est_eci_m", "xyz"), ("v_est_eci_mps", "xyz"), ("pos_sigma_m", "xyz"),
+    ("vel_sigma_mps", "xyz"), ("mtq_dipole_cmd_Am2", "xyz"))}
+_ESTIMATE_KEYS = {k: (f"thrust_est_{k}_N", f"thrust_est_{k}_sigma_N", f"thrust_est_{k}_error_N")
+                  for k in mnv.ESTIMATORS}
+
+
+def _put(tm: dict, name: str, v) -> None:
+    """The components of vector `name` as float columns (NaN when there is none)."""
+    keys = _COLUMNS[name]
+    if v is None:
+        for k in keys:
+            tm[k] = math.nan
+    else:
+        for k, x in zip(keys, v.tolist()):
+            tm[k] = float(x)
 
 
 _SYNC = DecodedFrame("SYNC", {}, 0x010, 0.0)

@@ -26,6 +26,9 @@ class RowLog:
         self._schema = None
         self._sink = None
         self.rows_written = 0
+        # pyarrow loads its pandas shim on the first conversion from Python objects
+        # (≈ 0.2 s): pay for it here, before a run's first tick, not at its first batch
+        pa.array([0.0])
 
     def append(self, row: dict) -> None:
         self._rows.append(row)

@@ -12,6 +12,8 @@ per-tick loop; none keeps state.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -131,6 +133,20 @@ def quat_error_body_rad(q_est, q_true):
     """Body-frame attitude error δθ with q_true = q_est ⊗ δq(δθ), in rad."""
     return quat_to_rotvec(quat_mul(quat_conj(np.asarray(q_est, float)),
                                    np.asarray(q_true, float)))
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b of two 3-vectors, the products and differences of numpy.cross in its
+    order (bit for bit), without its per-call overhead (≈ 10 µs in numpy 2)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
+def norm3(v) -> float:
+    """|v| as numpy.linalg.norm computes it for a float vector, √(v·v), without its
+    per-call overhead."""
+    return math.sqrt(v.dot(v))
 
 
 def unit(v):

@@ -65,18 +65,31 @@ class FswRunner:
         self._events_sent = 0
         self._next_tm_us = 0
         self._next_health_us = 0
+        self._unfinished_t_us: int | None = None   # a cycle answered, not yet logged
         self.last_cycle_wall = -math.inf
 
     def on_tick(self, tick) -> list:
-        """LockstepClient callback: one cycle, its command frames."""
+        """LockstepClient callback: one cycle, its command frames.  The cycle's log row
+        and MAVLink traffic (`finish_cycle`) wait until the answer is on the bus, so the
+        plant steps meanwhile instead of waiting for them; they run at the latest at
+        the start of the next cycle, from the state this cycle left (nothing changes
+        it in between: ground commands are only queued)."""
+        self.finish_cycle()
         cmds = self.fsw.cycle(tick.t_us, tick.tick_mod, tick.frames)
-        self.after_cycle(tick.t_us)
+        self._unfinished_t_us = tick.t_us
         if self.health_pipe is not None and tick.t_us >= self._next_health_us:
             self._next_health_us = tick.t_us - tick.t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
             self.health_pipe.send([self.codec.encode(*self.fsw.health(self.missed_ticks()))])
         return [self.codec.encode(name, raw) for name, raw in cmds]
 
+    def finish_cycle(self) -> None:
+        """Log the last cycle answered and serve MAVLink for it, if not done yet."""
+        if self._unfinished_t_us is not None:
+            t_us, self._unfinished_t_us = self._unfinished_t_us, None
+            self.after_cycle(t_us)
+
     def after_cycle(self, t_us: int) -> None:
+        """Log the cycle just run (one in log_every) and serve MAVLink for it."""
         fsw = self.fsw
         tick = t_us // fsw.tick_us
         if self.log is not None and tick % self.log_every == 0:
@@ -172,6 +185,7 @@ class FswRunner:
                                                        "malformed": min(int(malformed), 65535)})])
 
     def close(self) -> None:
+        self.finish_cycle()
         if self.log is not None:
             self.log.close()
         if self.mav is not None:
@@ -276,6 +290,7 @@ def main(argv=None) -> int:
                 next_hb = now + 1.0
             # short waits while a ground station is attached, so it is served between ticks
             client.poll(timeout_s=0.2 if mav is None else 0.05)
+            runner.finish_cycle()   # the answer is out: log and serve MAVLink while the plant steps
             runner.poll_idle()
     finally:
         runner.close()

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from firmware_sim.attitude.triad import triad, triad_kernel
-from firmware_sim.mathutil import (lvlh_dcm_kernel, ntw_dcm_kernel, quat_conj,
+from firmware_sim.mathutil import (cross3, lvlh_dcm_kernel, norm3, ntw_dcm_kernel, quat_conj,
                                    quat_from_rotvec, quat_mul, quat_to_dcm, unit)
 
 
@@ -163,8 +163,8 @@ def target_sun(s_eci, sun_axis_body, q_current_ib=None, secondary_axis_body=None
         return Target(triad(sun_axis_body, s, secondary_axis_body, secondary_eci), np.zeros(3))
     q = _f(q_current_ib)
     a = quat_to_dcm(q) @ unit(sun_axis_body)
-    axis = np.cross(a, s)
-    sn, c = np.linalg.norm(axis), float(a @ s)
+    axis = cross3(a, s)
+    sn, c = norm3(axis), float(a @ s)
     if sn > 1e-12:
         rot = quat_from_rotvec(axis / sn * np.arctan2(sn, c))
     elif c > 0.0:
@@ -180,7 +180,7 @@ def target_sun(s_eci, sun_axis_body, q_current_ib=None, secondary_axis_body=None
 
 def _saturate(m, m_max):
     """Scale the dipole vector so no axis exceeds m_max (direction kept)."""
-    peak = np.max(np.abs(m))
+    peak = max(abs(float(m[0])), abs(float(m[1])), abs(float(m[2])))
     return m * (m_max / peak) if peak > m_max else m
 
 
@@ -193,7 +193,7 @@ def momentum_dump_dipole(b_body_T, h_wheels_body_Nms, k_dump_per_s, m_max_Am2,
     torque, ḣ_w = m × B, so the excess decays at the rate k (except along B)."""
     B = np.asarray(b_body_T, float)
     dh = np.asarray(h_wheels_body_Nms, float) - np.asarray(h_target_body_Nms, float)
-    return _saturate(k_dump_per_s * np.cross(dh, B) / (B @ B), m_max_Am2)
+    return _saturate(k_dump_per_s * cross3(dh, B) / (B @ B), m_max_Am2)
 
 
 def bdot_dipole(b_prev_body_T, b_now_body_T, dt_s, k_bdot_Am2s_per_T, m_max_Am2):

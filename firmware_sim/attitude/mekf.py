@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from firmware_sim.mathutil import quat_conj, quat_mul, quat_normalize, quat_to_dcm, quat_to_rotvec, skew
+from firmware_sim.mathutil import norm3, quat_conj, quat_mul, quat_normalize, quat_to_dcm, quat_to_rotvec, skew
 
 
 @dataclass(frozen=True)
@@ -149,8 +149,8 @@ def update_vector(state: MekfState, b_meas_body, r_ref_eci, sigma_rad: float) ->
     bm = np.asarray(b_meas_body, float)
     rr = np.asarray(r_ref_eci, float)
     (state.q_ib, state.bias_radps, state.P, nu, S, nis) = _vector_update_kernel(
-        state.q_ib, state.bias_radps, state.P, bm / np.linalg.norm(bm),
-        rr / np.linalg.norm(rr), sigma_rad)
+        state.q_ib, state.bias_radps, state.P, bm / norm3(bm),
+        rr / norm3(rr), sigma_rad)
     return MekfUpdate(nu, S, float(nis))
 
 

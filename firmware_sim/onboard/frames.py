@@ -13,7 +13,9 @@ radius.  Velocities use v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
+from firmware_sim.mathutil import cross3
 from firmware_sim.onboard.time import jd_tt_from_gps, jd_utc_from_gps
 from firmware_sim.orbit.models import OMEGA_EARTH_RADPS
 
@@ -58,21 +60,49 @@ def _nutation(jd_tt):
     return dpsi, deps, eps
 
 
-def gast_rad(jd_ut1: float, jd_tt: float) -> float:
-    """Greenwich apparent sidereal time: GMST (IAU 1982) + Δψ cos ε̄."""
+def gmst_rad(jd_ut1: float) -> float:
+    """Greenwich mean sidereal time, IAU 1982 (Aoki et al. 1982), in [0, 2π)."""
     t = (jd_ut1 - 2451545.0) / 36525.0
     gmst_s = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
               + 0.093104 * t * t - 6.2e-6 * t ** 3)
+    return (gmst_s % 86400.0) / 86400.0 * 2.0 * np.pi
+
+
+def equation_of_equinoxes_rad(jd_tt: float) -> float:
+    """Δψ cos ε̄, the apparent minus the mean sidereal time."""
     dpsi, _, eps = _nutation(jd_tt)
-    return (gmst_s % 86400.0) / 86400.0 * 2.0 * np.pi + dpsi * np.cos(eps)
+    return dpsi * np.cos(eps)
+
+
+def gast_rad(jd_ut1: float, jd_tt: float) -> float:
+    """Greenwich apparent sidereal time: GMST (IAU 1982) + Δψ cos ε̄."""
+    return gmst_rad(jd_ut1) + equation_of_equinoxes_rad(jd_tt)
+
+
+def precession_nutation_matrix(jd_tt: float) -> np.ndarray:
+    """Pᵀ Nᵀ: true equator and equinox of date → GCRF (the slowly varying part of
+    the rotation; Earth rotation is the fast part, R₃(−GAST))."""
+    dpsi, deps, eps = _nutation(jd_tt)
+    N = _r1(-(eps + deps)) @ _r3(-dpsi) @ _r1(eps)     # mean of date → true of date
+    return precession_matrix(jd_tt).T @ N.T
 
 
 def ecef_to_eci_matrix(jd_utc: float, jd_tt: float, dut1_s: float = 0.0) -> np.ndarray:
     """M with r_ECI = M r_ECEF (GCRF ← ITRF, approximate; see module doc)."""
-    dpsi, deps, eps = _nutation(jd_tt)
-    N = _r1(-(eps + deps)) @ _r3(-dpsi) @ _r1(eps)     # mean of date → true of date
-    P = precession_matrix(jd_tt)
-    return P.T @ N.T @ _r3(-gast_rad(jd_utc + dut1_s / 86400.0, jd_tt))
+    return precession_nutation_matrix(jd_tt) @ _r3(-gast_rad(jd_utc + dut1_s / 86400.0, jd_tt))
+
+
+@njit(cache=True)
+def earth_rotation_kernel(c_gcrf_tod, gast):
+    """M = (Pᵀ Nᵀ) R₃(−GAST) from the precession–nutation matrix and GAST [rad]."""
+    c, s = np.cos(gast), np.sin(gast)
+    M = np.empty((3, 3))
+    for i in range(3):
+        # R₃(−θ) = [[c, −s, 0], [s, c, 0], [0, 0, 1]]
+        M[i, 0] = c_gcrf_tod[i, 0] * c + c_gcrf_tod[i, 1] * s
+        M[i, 1] = c_gcrf_tod[i, 1] * c - c_gcrf_tod[i, 0] * s
+        M[i, 2] = c_gcrf_tod[i, 2]
+    return M
 
 
 def ecef_to_eci(r_ecef_m, v_ecef_mps, M):
@@ -80,14 +110,14 @@ def ecef_to_eci(r_ecef_m, v_ecef_mps, M):
     r = np.asarray(r_ecef_m, float)
     v = np.asarray(v_ecef_mps, float)
     w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
-    return M @ r, M @ (v + np.cross(w, r))
+    return M @ r, M @ (v + cross3(w, r))
 
 
 def eci_to_ecef(r_eci_m, v_eci_mps, M):
     """ECI state → ECEF state (inverse of :func:`ecef_to_eci`)."""
     r = M.T @ np.asarray(r_eci_m, float)
     w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
-    return r, M.T @ np.asarray(v_eci_mps, float) - np.cross(w, r)
+    return r, M.T @ np.asarray(v_eci_mps, float) - cross3(w, r)
 
 
 def gps_fix_to_eci(gps_s: float, r_ecef_m, v_ecef_mps, dut1_s: float = 0.0):

@@ -9,6 +9,7 @@ cylindrical shadow test of seed thesis 000 Eqs. 27–29.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from firmware_sim.onboard.frames import precession_matrix
 from firmware_sim.orbit.models import R_EARTH_M
@@ -30,18 +31,26 @@ def sun_position_eci_m(jd_tt: float) -> np.ndarray:
     return precession_matrix(jd_tt).T @ (dist_au * AU_M * e_mod)
 
 
+@njit(cache=True)
+def sun_kernel(r_eci_m, r_sun_eci_m, r_earth_m):
+    """Unit vector satellite → Sun (seed thesis 001 Eqs. 2.34–2.35) and the
+    cylindrical shadow flag (seed thesis 000 Eqs. 27–29) in one pass."""
+    d = r_sun_eci_m - r_eci_m
+    d = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    s = r_sun_eci_m / np.sqrt(r_sun_eci_m[0] * r_sun_eci_m[0] + r_sun_eci_m[1] * r_sun_eci_m[1]
+                              + r_sun_eci_m[2] * r_sun_eci_m[2])
+    along = r_eci_m[0] * s[0] + r_eci_m[1] * s[1] + r_eci_m[2] * s[2]
+    perp = r_eci_m - along * s
+    shadow = along < 0.0 and perp[0] * perp[0] + perp[1] * perp[1] + perp[2] * perp[2] < r_earth_m * r_earth_m
+    return d, shadow
+
+
 def sun_direction_from_sat(r_eci_m, r_sun_eci_m) -> np.ndarray:
     """Unit vector satellite → Sun (seed thesis 001 Eqs. 2.34–2.35)."""
-    d = np.asarray(r_sun_eci_m, float) - np.asarray(r_eci_m, float)
-    return d / np.linalg.norm(d)
+    return sun_kernel(np.asarray(r_eci_m, float), np.asarray(r_sun_eci_m, float), R_EARTH_M)[0]
 
 
 def in_shadow(r_eci_m, r_sun_eci_m, r_earth_m: float = R_EARTH_M) -> bool:
     """Cylindrical shadow: behind the Earth (cos θ < 0) and within R_E of the
     Earth–Sun line (seed thesis 000 Eqs. 27–29)."""
-    r = np.asarray(r_eci_m, float)
-    s = np.asarray(r_sun_eci_m, float)
-    s = s / np.linalg.norm(s)
-    along = r @ s
-    perp = r - along * s
-    return bool(along < 0.0 and np.linalg.norm(perp) < r_earth_m)
+    return bool(sun_kernel(np.asarray(r_eci_m, float), np.asarray(r_sun_eci_m, float), float(r_earth_m))[1])

@@ -56,7 +56,9 @@ def load_wmm(filename: str = "WMM_2025.COF", n_max: int = N_MAX) -> WmmModel:
 
 
 @njit(cache=True)
-def _field_kernel(r_ecef, g, h, n_max, a_ref):
+def field_kernel(r_ecef, g, h, n_max, a_ref):
+    """B [nT] in ECEF at ``r_ecef`` [m] from coefficients g, h [nT] already at the
+    epoch of interest (:func:`coefficients_at`)."""
     x, y, z = r_ecef[0], r_ecef[1], r_ecef[2]
     r = np.sqrt(x * x + y * y + z * z)
     rho = np.sqrt(x * x + y * y)
@@ -83,13 +85,19 @@ def _field_kernel(r_ecef, g, h, n_max, a_ref):
     br = 0.0
     bt = 0.0
     bp = 0.0
+    # cos mλ, sin mλ once per order m (not per degree n)
+    cos_ml = np.empty(n_max + 1)
+    sin_ml = np.empty(n_max + 1)
+    for m in range(0, n_max + 1):
+        cos_ml[m] = np.cos(m * lon)
+        sin_ml[m] = np.sin(m * lon)
     ar = a_ref / r
     arn = ar * ar
     for n in range(1, n_max + 1):
         arn *= ar                                    # (a/r)^{n+2}
         for m in range(0, n + 1):
-            cm = np.cos(m * lon)
-            sm = np.sin(m * lon)
+            cm = cos_ml[m]
+            sm = sin_ml[m]
             gh = g[n, m] * cm + h[n, m] * sm
             br += (n + 1.0) * arn * gh * P[n, m]
             bt -= arn * gh * dP[n, m]
@@ -102,12 +110,17 @@ def _field_kernel(r_ecef, g, h, n_max, a_ref):
                      br * ct - bt * st))
 
 
-def field_ecef_nT(model: WmmModel, r_ecef_m, year: float) -> np.ndarray:
-    """Main field B [nT] in ECEF at ``r_ecef_m`` and decimal ``year``
-    (secular variation linear from the model epoch, seed thesis 001 App. A step 2)."""
+def coefficients_at(model: WmmModel, year: float) -> tuple[np.ndarray, np.ndarray]:
+    """g, h [nT] at decimal ``year``: secular variation linear from the model epoch
+    (seed thesis 001 App. A step 2)."""
     dt = year - model.epoch_yr
-    return _field_kernel(np.asarray(r_ecef_m, float), model.g + dt * model.g_dot,
-                         model.h + dt * model.h_dot, N_MAX, WMM_REFERENCE_RADIUS_M)
+    return model.g + dt * model.g_dot, model.h + dt * model.h_dot
+
+
+def field_ecef_nT(model: WmmModel, r_ecef_m, year: float) -> np.ndarray:
+    """Main field B [nT] in ECEF at ``r_ecef_m`` and decimal ``year``."""
+    g, h = coefficients_at(model, year)
+    return field_kernel(np.asarray(r_ecef_m, float), g, h, N_MAX, WMM_REFERENCE_RADIUS_M)
 
 
 def ecef_to_ned_matrix(r_ecef_m) -> np.ndarray:
