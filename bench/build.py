@@ -206,6 +206,8 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
         updates["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
         updates["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
+    if "off_when_surplus" in energy_g:
+        updates["energy_off_when_surplus"] = bool(energy_g["off_when_surplus"])
     for key, value in {"kp_Nm": att_g.get("kp"), "kd_Nms": att_g.get("kd"),
                        "energy_gain": energy_g.get("c"), "ekf_q_sqrt_m_s1p5": ekf_g.get("q_sqrt")}.items():
         if value is not None:

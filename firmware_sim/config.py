@@ -89,6 +89,9 @@ class FswConfig:
     dump_gain_per_s: float = 2.0e-3
     energy_gain: float = 8.0e5
     energy_gain_form: str = "normalised"
+    # above the target energy the law asks for less than T_min: switch the thruster off
+    # (False: hold T_min, as seed thesis 000 flies it: "clamped to T_min..T_max")
+    energy_off_when_surplus: bool = True
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s

@@ -136,6 +136,7 @@ class FlightSoftware:
         self.dipole_cmd = np.zeros(3)
         self.thrust_cmd_N = 0.0
         self.thrust_on = False
+        self._energy_wants_thrust = True
         self.q_quest = None
         self.quest_loss = math.nan
         self.quest_sigma_rad = np.full(3, math.nan)
@@ -690,7 +691,9 @@ class FlightSoftware:
                     e = energy_thrust(self.energy_spec, self.ekf.x[:3], self.ekf.x[3:])
                     self.energy_error = e.e_minus_et_m2ps2
                     self.thrust_cmd_N = e.thrust_t_N
-                self.thrust_on = bool(self.att_error_rad < c.pointing_ok_rad)
+                    self._energy_wants_thrust = not (c.energy_off_when_surplus
+                                                     and e.thrust_unclamped_N < c.thrust_min_N)
+                self.thrust_on = bool(self.att_error_rad < c.pointing_ok_rad) and self._energy_wants_thrust
         if b_body is not None:
             self.b_prev_body_T = b_body
         return w, h_w
