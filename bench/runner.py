@@ -134,9 +134,12 @@ class TickProfile:
 
 
 def _jitter_figures(late_s: list[float]) -> dict:
+    """Tick-deadline jitter: each SYNC's send time against the absolute schedule
+    t0 + k dt / f, with t0 the schedule's earliest-aligned tick (so the figures are
+    lateness >= 0, whichever clock read started the schedule)."""
     if not late_s:
         return {}
-    ms = np.asarray(late_s) * 1e3
+    ms = (np.asarray(late_s) - min(late_s)) * 1e3
     return {"tick_jitter_p50_ms": float(np.percentile(ms, 50)), "tick_jitter_p99_ms": float(np.percentile(ms, 99)),
             "tick_jitter_max_ms": float(ms.max())}
 
