@@ -29,8 +29,8 @@ MU = 3.986004418e14
 
 @pytest.fixture
 def quickstart(tmp_path: Path) -> Path:
-    """The quickstart beside its own spacecraft file, so the test does not depend on the
-    spacecraft spec another engineer is writing (resolution beside the scenario wins)."""
+    """The quickstart beside its own spacecraft file, so the test checks the scenario
+    schema alone, not the shipped spacecraft spec (resolution beside the scenario wins)."""
     (tmp_path / "spacecraft").mkdir()
     (tmp_path / "spacecraft" / "3u.toml").write_text('name = "test 3U"\n')
     target = tmp_path / "quickstart.toml"
