@@ -8,7 +8,6 @@ shadow, and the GCRF/ITRF frames at an instant.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
