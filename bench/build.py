@@ -50,13 +50,16 @@ def initial_state(scn: Scenario) -> tuple[np.ndarray, np.ndarray]:
 def spacecraft_of(scn: Scenario) -> SpacecraftSpec:
     spec = load_spacecraft(scn.spacecraft.file, scn.spacecraft.overrides or None)
     th = scn.actuators.thruster
-    if spec.thrusters and (th.thrust_noise_frac is not None or th.misalignment_deg is not None):
+    if spec.thrusters and (th.thrust_noise_frac is not None or th.misalignment_deg is not None
+                           or th.position_m is not None):
         data = spec.model_dump()
         for t in data["thrusters"]:
             if th.thrust_noise_frac is not None:
                 t["noise_frac"] = th.thrust_noise_frac
             if th.misalignment_deg is not None:
                 t["misalignment_deg"] = th.misalignment_deg
+            if th.position_m is not None:
+                t["position_m"] = list(th.position_m)
         spec = type(spec).model_validate(data)
     return spec
 
@@ -172,6 +175,7 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         com_body_m=tuple(float(x) for x in com),
         sensors_fitted=_sensors_fitted(scn),
         mode_sequence=tuple(scn.fsw.mode_sequence),
+        adcs=scn.fsw.adcs,
         burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
     )
     # data-sheet noise of the fitted parts (what the flight team would enter)
@@ -206,15 +210,23 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
         updates["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
         updates["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
+    if "zonal_degree" in ekf_g:
+        updates["orbit_zonal_degree"] = int(ekf_g["zonal_degree"])
+    if "burn_q_frac" in ekf_g:
+        updates["burn_q_frac"] = float(ekf_g["burn_q_frac"])
     if "off_when_surplus" in energy_g:
         updates["energy_off_when_surplus"] = bool(energy_g["off_when_surplus"])
+    if "direction" in energy_g:
+        updates["energy_direction"] = 1 if float(energy_g["direction"]) > 0 else -1
     for key, value in {"kp_Nm": att_g.get("kp"), "kd_Nms": att_g.get("kd"),
                        "energy_gain": energy_g.get("c"), "ekf_q_sqrt_m_s1p5": ekf_g.get("q_sqrt")}.items():
         if value is not None:
             updates[key] = float(value)
     if scn.fsw.target is not None:
         t = scn.fsw.target
-        r_t, v_t = elements_to_rv(t.a_m, 0.0, math.radians(scn.orbit.inclination_deg or 0.0), 0.0, 0.0, 0.0)
+        inc = t.inclination_deg if t.inclination_deg is not None else (scn.orbit.inclination_deg or 0.0)
+        r_t, v_t = elements_to_rv(t.a_m, t.e, math.radians(inc), math.radians(t.raan_deg), math.radians(t.argp_deg),
+                                  math.radians(t.true_anomaly_deg))
         updates["target_r_eci_m"], updates["target_v_eci_mps"] = tuple(r_t), tuple(v_t)
     else:
         r0, v0 = initial_state(scn)

@@ -28,7 +28,7 @@ def _run(args) -> int:
         summary = run_scenario(scn, RunOptions(out_dir=out, mode=args.mode, transport=args.transport,
                                                realtime=args.realtime, duration_s=args.duration,
                                                quiet=args.quiet, fsw_command=args.fsw,
-                                               server_impl=args.relay))
+                                               server_impl=args.relay, express=not args.no_express))
     except (SpecError, RunOptionsError) as err:
         print(err, file=sys.stderr)
         return 2
@@ -124,6 +124,9 @@ def add_parsers(sub) -> None:
                    help="python-can-remote relay the bench starts when it serves the bus: protocols.can_hub "
                         "(default, faster) or python-can-remote's own server")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--no-express", action="store_true",
+                   help="direct mode: run every tick through the Python path (no compiled express ticks; "
+                        "same results, slower)")
     r.set_defaults(func=_run)
     d = sub.add_parser("doctor", help="what transports exist here and what `make run` would use")
     d.set_defaults(func=_doctor)

@@ -44,6 +44,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from bench import express as express_mod
 from bench.build import build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
 from bench.progress import Progress
 from bench.scenario import Scenario
@@ -52,7 +53,8 @@ from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
 from firmware_sim.process import FswRunner, warm_up
 from plant import forces as plant_forces
-from plant.environment.gravity import specific_energy_zonal
+from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
+from plant.environment.gravity import specific_energy_zonal, specific_energy_zonal_kernel
 from protocols.can_codec import DBC_PATH, CanCodec
 from protocols.lockstep import DirectLink, LockstepClient, LockstepServer
 from protocols.transport import FramePipe, RemoteServer, best_transport, die_with_parent, open_bus
@@ -107,11 +109,17 @@ class CanLog:
         self.bits = 0
 
     def write(self, t_s: float, msg: can.Message) -> None:
-        self.frames += 1
-        n = len(msg.data)
-        self.bits += 8 * n + 44 + (34 + 8 * n - 1) // 4  # worst-case stuffed classic frame
+        self.write_all(t_s, (msg,))
+
+    def write_all(self, t_s: float, msgs) -> None:
+        """Frames sharing one time stamp (a tick's burst), with one write to the file."""
+        self.frames += len(msgs)
+        for msg in msgs:
+            n = len(msg.data)
+            self.bits += 8 * n + 44 + (34 + 8 * n - 1) // 4  # worst-case stuffed classic frame
         if self.f is not None:
-            self.f.write(f"({t_s:.6f}) can0 {msg.arbitration_id:03X}#{bytes(msg.data).hex().upper()}\n")
+            stamp = f"({t_s:.6f}) can0 "
+            self.f.write("".join([f"{stamp}{m.arbitration_id:03X}#{m.data.hex().upper()}\n" for m in msgs]))
 
     def close(self) -> None:
         if self.f is not None:
@@ -126,7 +134,8 @@ class TickProfile:
 
     def __init__(self):
         self.total_s = dict.fromkeys(self.PHASES, 0.0)
-        self.ticks = 0
+        self.ticks = 0          # ticks through the Python path
+        self.express_s = 0.0    # wall time in express ticks (bench.express)
 
     def means_us(self) -> dict:
         n = max(self.ticks, 1)
@@ -220,8 +229,7 @@ class LoggingPipe:
         if first:
             self.sync_sent_at = time.monotonic()
         self.pipe.send(frames)
-        for m in frames:
-            self.can_log.write(self.t_s, m)
+        self.can_log.write_all(self.t_s, frames)
         if first and self.while_waiting is not None:
             # the flight software is computing its answer now: the plant's bookkeeping
             # (truth log) runs in that time instead of before the SYNC
@@ -364,6 +372,9 @@ class RunOptions:
     fd_pack: bool | None = None
     hang_s: float = 3.0
     startup_timeout_s: float = 120.0
+    # direct mode: quiet ticks of an orbit-only mission in one compiled loop
+    # (bench.express; bit-identical to the Python path)
+    express: bool = True
 
 
 def check_options(scn: Scenario, opts: RunOptions) -> None:
@@ -574,6 +585,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
                "mode": mode, "fidelity": scn.run.fidelity, "versions": _versions(), "end_reason": "running"}
     procs: list[subprocess.Popen] = []
+    express = None
+    stop_energy = _target_energy(cfg) if scn.run.stop_on_target_energy else None
     server = None
     fsw_thread = None
     stop_thread = threading.Event()
@@ -596,6 +609,15 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 link = DirectPlantLink(in_fsw, codec, plant, can_log)
                 summary["transport"] = "none (direct)"
                 warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
+                why_not = express_mod.eligible(plant, suite, in_fsw.fsw) if opts.express else "switched off"
+                if why_not is None and scn.output.can_log:
+                    why_not = "can.log requested (every frame is written from the Python path)"
+                if why_not is None:
+                    express = express_mod.ExpressTicks(plant, suite, in_fsw.fsw, link,
+                                                       stop_alt_km=scn.run.stop_on_reentry_altitude_km,
+                                                       stop_on_propellant=scn.run.stop_on_propellant_exhausted,
+                                                       stop_energy_m2ps2=stop_energy)
+                summary["express"] = "on" if why_not is None else f"off: {why_not}"
             else:
                 tspec, why, serve = _resolve_transport(scn, opts, mode)
                 if serve:
@@ -633,9 +655,35 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
             t_loop0 = perf()
             in_loop.append(True)
-            for tick in range(n_ticks):
+            tick = -1
+            while tick + 1 < n_ticks:
+                tick += 1
                 if signals:
                     raise KeyboardInterrupt(signals[-1])
+                if express is not None and express.ready():
+                    # express ticks: a tick that logs or starts a 10 s period runs alone (its
+                    # truth row before it, its flight-software row after it), the quiet
+                    # ticks up to the next such tick in one call
+                    t0 = perf()
+                    if tick % truth_every == 0:
+                        truth_log.append(truth_row(plant.truth(), plant))
+                    span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
+                    n_done, code = express.run(tick, span, len(link.link._config.due(plant.t_us)), delta_v)
+                    tick += n_done - 1
+                    in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
+                    delta_v = float(express.F[express_mod.F_DELTA_V])
+                    profile.express_s += perf() - t0
+                    if code == express_mod.STOP_REENTRY:
+                        end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
+                        break
+                    if code == express_mod.STOP_PROPELLANT:
+                        end_reason = "propellant_exhausted"
+                        break
+                    if code == express_mod.STOP_TARGET_ENERGY:
+                        end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                        break
+                    progress.update(plant.t_us * 1e-6)
+                    continue
                 t0 = perf()
                 try:
                     t_us = plant.t_us
@@ -672,6 +720,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     break
                 if scn.run.stop_on_propellant_exhausted and spec.thrusters and plant.propellant_kg() <= 0.0:
                     end_reason = "propellant_exhausted"
+                    break
+                if stop_energy is not None and _orbit_energy(plant) <= stop_energy:
+                    end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
                     break
                 if tick == n_ticks - 1 and isinstance(link, BusLink):
                     link.finish_pacing(n_ticks)
@@ -780,6 +831,10 @@ def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0
         "mavlink_messages": _count_tlog(out / "mavlink.tlog"),
         "tick_profile_us": profile.means_us(),
     }
+    express_ticks = int(plant.tick) - profile.ticks
+    if profile.express_s > 0 and express_ticks > 0:
+        fig["express_ticks"] = express_ticks
+        fig["tick_profile_us"]["express_tick_us"] = profile.express_s / express_ticks * 1e6
     if isinstance(link, DirectPlantLink):  # the flight software's share of link_us
         fig["tick_profile_us"]["fsw_cycle_us"] = link.cycle_s / max(profile.ticks, 1) * 1e6
     if realtime:
@@ -787,6 +842,33 @@ def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0
                            "overruns": int(stats.get("overruns", 0)),
                            **_jitter_figures(link.late_s if isinstance(link, BusLink) else [])}
     return fig
+
+
+def _target_energy(cfg) -> float:
+    """J2-J6 energy of the flight software's target orbit (plant's zonal model)."""
+    x = np.concatenate([np.asarray(cfg.target_r_eci_m, float), np.asarray(cfg.target_v_eci_mps, float)])
+    return float(specific_energy_zonal_kernel(x, GM_EARTH_M3PS2, R_EQ_EGM96_M, J_ZONAL_EGM96))
+
+
+def _orbit_energy(plant) -> float:
+    """J2-J6 energy of the truth now (the same kernel the express ticks call)."""
+    r, v = plant.com_state()
+    return float(specific_energy_zonal_kernel(np.concatenate([r, v]), GM_EARTH_M3PS2, R_EQ_EGM96_M,
+                                              J_ZONAL_EGM96))
+
+
+def _quiet_span(tick: int, n_ticks: int, truth_every: int, fsw_every: int, tick_us: int) -> int:
+    """How many ticks from `tick` on may run as express ticks: up to the next tick that
+    logs a row or starts a 10 s period (BENCH_CONFIG / BENCH_EPOCH, the onboard
+    reference window), which the Python path runs (0 if `tick` is one)."""
+    per = express_mod.CONFIG_PERIOD_US
+    if tick == 0:
+        return 0
+    # first tick of the next period: the first k > tick - 1 with k·tick_us in a later period
+    boundary_us = (((tick - 1) * tick_us) // per + 1) * per
+    next_cfg = -(-boundary_us // tick_us)
+    nxt = min(n_ticks, next_cfg, -(-tick // truth_every) * truth_every, -(-tick // fsw_every) * fsw_every)
+    return max(0, nxt - tick)
 
 
 def _json_default(o):

@@ -150,6 +150,9 @@ class RunSection(_Spec):
     realtime_factor: Annotated[float | None, Field(gt=0.0, description="sim s per wall s")] = None
     stop_on_reentry_altitude_km: Annotated[float | None, Field(gt=0.0, le=1000.0)] = 120.0
     stop_on_propellant_exhausted: bool = True
+    # end the run ("target_energy") once the orbit's J2-J6 energy is down to the flight
+    # software's target orbit (seed 000 Phase I: the deorbit ends at the Phase II energy)
+    stop_on_target_energy: bool = False
 
     @field_validator("transport")
     @classmethod
@@ -369,7 +372,7 @@ class EnvironmentSection(_Spec):
     f107_sfu: Annotated[float, Field(ge=50.0, le=400.0)] = 150.0
     f107a_sfu: Annotated[float, Field(ge=50.0, le=400.0)] = 150.0
     ap: Annotated[float, Field(ge=0.0, le=400.0)] = 15.0
-    magnetic_model: Literal["WMM2025", "WMMHR2025"] = "WMM2025"
+    magnetic_model: Literal["WMM2025", "WMMHR2025", "none"] = "WMM2025"   # none: no field (no magnetometer)
     srp: bool = True
     eclipse: Literal["conical", "cylindrical", "none"] = "conical"
     lift: bool = False
@@ -449,6 +452,8 @@ class ThrusterSet(ActuatorSet):
     thrust_noise: Literal["uniform", "gaussian"] = "uniform"
     thrust_bias_frac: Annotated[float | None, Field(ge=-1.0, le=1.0)] = None
     misalignment_deg: Annotated[float | None, Field(ge=0.0, le=90.0)] = None
+    # where the thrust acts (body, m), e.g. seed thesis 001's spin-up offsets (§6.2)
+    position_m: Vec3 | None = None
 
 
 class ActuatorsSection(_Spec):
@@ -481,6 +486,13 @@ class Burn(_Spec):
 class TargetOrbit(_Spec):
     perigee_altitude_km: Annotated[float, Field(gt=0.0, le=1.0e5)]
     apogee_altitude_km: Annotated[float | None, Field(gt=0.0, le=1.0e6)] = None
+    # the point of the target orbit whose energy the controller holds (with zonal
+    # gravity the energy depends on where on the orbit: up to ~3e4 m^2/s^2 in LEO);
+    # inclination None: the initial orbit's
+    inclination_deg: Annotated[float | None, Field(ge=0.0, le=180.0)] = None
+    raan_deg: float = 0.0
+    argp_deg: float = 0.0
+    true_anomaly_deg: float = 0.0
 
     @model_validator(mode="after")
     def _ordered(self) -> TargetOrbit:
@@ -493,6 +505,11 @@ class TargetOrbit(_Spec):
         apogee = self.apogee_altitude_km if self.apogee_altitude_km is not None else self.perigee_altitude_km
         return (R_EARTH_EQ_KM + 0.5 * (self.perigee_altitude_km + apogee)) * 1e3
 
+    @property
+    def e(self) -> float:
+        apogee = self.apogee_altitude_km if self.apogee_altitude_km is not None else self.perigee_altitude_km
+        return (apogee - self.perigee_altitude_km) * 1e3 / (2.0 * self.a_m)
+
 
 
 _MAVLINK_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "/dev/", "COM")
@@ -501,6 +518,9 @@ _MAVLINK_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", 
 class FswSection(_Spec):
     command: Annotated[str | None, Field(min_length=1)] = None  # None = bundled flight software
     mode_sequence: Annotated[list[ModeName], Field(min_length=1)] = ["detumble", "sun_point", "nominal"]
+    # "external": a separate attitude unit holds the commanded pointing; the flight
+    # software runs orbit determination and the energy controller only
+    adcs: Literal["onboard", "external"] = "onboard"
     gains: dict[str, dict[str, float]] = {}  # free-form: read by the flight software
     burns: list[Burn] = []
     target: TargetOrbit | None = None
@@ -574,6 +594,11 @@ class Scenario(_Spec):
             if burn.start_s is not None and burn.start_s >= self.run.duration_s:
                 raise _rule(f"burn starts at {burn.start_s} s, after the run ends "
                             f"(run.duration_s = {self.run.duration_s} s)", f"fsw.burns.{n}.start_s")
+        if self.environment.magnetic_model == "none":
+            if self.sensors.devices()["mag"].enabled:
+                raise _rule("a magnetometer needs a field — set environment.magnetic_model = \"WMM2025\" "
+                            "or [sensors.mag] enabled = false", "environment.magnetic_model")
+            return self
         start, end = _MAGNETIC_MODEL_VALIDITY[self.environment.magnetic_model]
         t0 = self.epoch.datetime_utc
         t1 = t0 + timedelta(seconds=self.run.duration_s)

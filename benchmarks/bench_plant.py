@@ -1,40 +1,47 @@
-"""Speed of the truth plant: one tick of each fidelity, the environment evaluator, and
-a side-by-side Basilisk run of a comparable scenario when Basilisk is installed.
+"""Speed of the truth plant, side by side with Basilisk in one run: one tick of each
+fidelity with the full environment, the same with Basilisk's environment, and a
+Basilisk run of a comparable scenario when Basilisk is installed.
 
-Figures (best of a few repeats, after numba warm-up; time.perf_counter):
-``plant_6dof_step_us`` / ``plant_6dof_rtf``: one `Plant.step()` plus `Plant.truth()` in
-the 6dof fidelity with the full environment (NRLMSIS 2.1 on its 10 s cadence, WMM2025
-every tick, Sun and conical shadow, the 3U's 8 plates with Sentman drag/lift and SRP,
-gravity-gradient and magnetic torques, zonal J2..J6, three wheels commanded), at a
-0.1 s tick; rtf = simulated seconds per wall second. ``plant_6dof_attitude_loop_step_us``:
-the same plus the bench's own attitude loop in-process at 10 Hz (every tick): the
-flight software's quaternion-feedback wheel law (`firmware_sim.attitude.control.
-wheel_control`, inertial hold) fed from the truth's attitude, rate and wheel momenta,
-its wheel torques commanded back (`Plant.command_wheels`), no bus, no estimator: the
-same work as Basilisk's in-process loop. ``plant_orbit_*``: the orbit
-fidelity through `Plant.step_many` (the compiled multi-tick loop), per tick, with
-the same environment; ``plant_orbit_step_loop_us`` is one `step()` + `truth()` from
-Python. ``env_eval_us``: one full environment + plate-force evaluation of one state
-(`Plant.evaluate_states` with one state); ``env_batch_eval_us``: per state in a batch
-of 1000. ``plant_6dof_matched_*``: the 6dof plant with the Basilisk scenario's environment
-(J2, exponential atmosphere, gravity gradient; no SRP, shadow or magnetic torque; the
-field, Sun and shadow are still computed for the truth).
+The plant measured is the plant alone (no sensors, bus or flight software), at a 0.1 s
+tick, with the full environment: NRLMSIS 2.1 on its 10 s density cadence, WMM2025
+every tick, the Almanac Sun with conical shadow and SRP, zonal J2..J6 about the CIP,
+gravity-gradient and magnetic torques, and a 3U with three wheels and 12 plates
+(`spacecraft_12_plates`: the 3u.toml bus with its six faces and two rear panels plus
+four more two-sided panels; Sentman drag and lift on every face). Figures:
 
-Side by side, when the ``bsk`` package (the ``peers`` extra) imports (else
-``basilisk_note`` says why): ``basilisk_6dof_step_us`` / ``basilisk_6dof_rtf``, one
-0.1 s tick of Basilisk's comparable scenario (3U hub, three balanced wheels, point mass
-+ J2, exponential atmosphere with six-facet drag, gravity gradient, RK4, and its MRP
-attitude loop in-process at 10 Hz: simpleNav -> inertial3D -> attTrackingError ->
-mrpFeedback -> rwMotorTorque); then ratios Basilisk time / our time (> 1: this plant
-is faster): ``plant_6dof_vs_basilisk`` (our full environment, plant only: step +
-truth, no flight loop, which in the bench runs in its own process),
-``plant_6dof_matched_vs_basilisk``
-(the matched environment, plant only), and ``plant_6dof_attitude_loop_vs_basilisk`` /
-``plant_6dof_matched_attitude_loop_vs_basilisk`` (plant + the attitude loop above: both
-sides do the same kind of work). All ratios come from alternating 100 s stretches of
-Basilisk and of each of our loops in the same run (best of nine each), so every side
-sees the same machine load; ``plant_6dof_side_by_side_step_us`` and
-``plant_6dof_attitude_loop_side_by_side_step_us`` are our per-tick times in them.
+``plant_6dof_step_us`` / ``plant_6dof_rtf``: one `Plant.step()` plus `Plant.truth()`
+in the 6dof fidelity (MuJoCo RK4, the force model at every stage); rtf = simulated
+seconds per wall second. ``plant_orbit_step_us`` / ``plant_orbit_rtf``: the orbit
+fidelity, `Plant.step_many(20000)` then one `truth()`, per tick (its own RK4, the
+same force model at every stage). ``plant_6dof_matched_*``: the 6dof plant with the
+Basilisk scenario's environment (J2, exponential atmosphere, gravity gradient; no
+SRP, shadow or magnetic torque; the field, Sun and shadow still computed for the
+truth). ``plant_6dof_attitude_loop_step_us``: the 6dof plant plus the bench's own
+attitude loop in-process at 10 Hz (`_attitude_loop`: the same kind of work as
+Basilisk's in-process loop). ``plant_orbit_step_loop_us``: one orbit `step()` +
+`truth()` from Python. ``plant_orbit_seed000_step_us``: `step_many(20000)` + `truth()`
+on seed 000 Phase II (scenarios/seed000_phase2.toml: one hyperthermal specular plate,
+the 1-D table atmosphere, no lift, SRP or magnetic torque), a much lighter force
+model than the full environment above. ``env_eval_us`` / ``env_batch_eval_us``: one
+full environment + plate-force evaluation of one state (`Plant.evaluate_states`), and
+per state in a batch of 1000.
+
+Basilisk (the ``bsk`` package; else ``basilisk_note`` says why):
+``basilisk_6dof_step_us`` / ``basilisk_6dof_rtf``, one 0.1 s tick of its comparable
+scenario (3U hub, three balanced wheels, point mass + J2, exponential atmosphere with
+six-facet drag, gravity gradient, RK4, its MRP attitude loop in-process at 10 Hz:
+simpleNav -> inertial3D -> attTrackingError -> mrpFeedback -> rwMotorTorque); then
+Basilisk time / our time (> 1: this plant is faster): ``plant_6dof_vs_basilisk`` (our
+full environment, plant only), ``plant_6dof_matched_vs_basilisk`` (Basilisk's
+environment, plant only), ``plant_6dof_attitude_loop_vs_basilisk`` /
+``plant_6dof_matched_attitude_loop_vs_basilisk`` (plant + attitude loop: both sides
+do the same kind of work).
+
+Method: every loop above runs in alternating stretches in the same process (Basilisk
+100 s, each 6dof loop 100 s, the orbit plant 2000 s of simulated time), ``ROUNDS``
+rounds after a warm-up, so that every side sees the same machine load; a ``*_step_us``
+is the median over the rounds of the stretch's time per tick, a ratio the median over
+the rounds of the two stretches' ratio (time.perf_counter).
 """
 
 from __future__ import annotations
@@ -48,6 +55,21 @@ ROOT = Path(__file__).resolve().parents[1]
 R0 = np.array([5356.261e3, 1948.983e3, 3310.326e3])       # seed 000 Phase II start (extract-000 §7)
 V0 = np.array([-4.476052e3, 4.317133e3, 4.680555e3])
 TICK_S = 0.1
+ROUNDS = 9
+SIM_6DOF_S = 100.0
+SIM_ORBIT_S = 2000.0
+
+
+def spacecraft_12_plates():
+    """The benchmark's vehicle: spacecraft/3u.toml (six bus faces, two rear panels,
+    three wheels) with four more two-sided 0.03 m^2 panels (two at the rear along +-y,
+    two mid-body along +-x): 12 plates, 18 faces."""
+    from plant.spacecraft import PlateSpec, load_spacecraft
+    spec = load_spacecraft(ROOT / "spacecraft" / "3u.toml")
+    extra = [PlateSpec(name=f"panel_{k}", area_m2=0.03, normal=n, cp_m=c, two_sided=True, mass_kg=0.05)
+             for k, (n, c) in enumerate((([1.0, 0.0, 0.0], [0.0, 0.1, -0.12]), ([1.0, 0.0, 0.0], [0.0, -0.1, -0.12]),
+                                         ([0.0, 1.0, 0.0], [0.1, 0.0, 0.05]), ([0.0, 1.0, 0.0], [-0.1, 0.0, 0.05])))]
+    return spec.model_copy(update={"plates": list(spec.plates) + extra})
 
 
 def _matched_env():
@@ -61,9 +83,7 @@ def _matched_env():
 def _plant(fidelity: str, env=None):
     from plant.environment.time import Epoch
     from plant.plant import EnvironmentConfig, Plant
-    from plant.spacecraft import load_spacecraft
-    spec = load_spacecraft(ROOT / "spacecraft" / "3u.toml")
-    p = Plant(spec, env or EnvironmentConfig(), Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
+    p = Plant(spacecraft_12_plates(), env or EnvironmentConfig(), Epoch.from_iso("2025-03-20T12:00:00Z"), R0, V0,
               q_ib=[0.9, 0.1, -0.3, 0.2], w_body_radps=[0.001, -0.002, 0.0005], fidelity=fidelity)
     p.command_wheels(np.zeros(3, dtype=np.int8), np.array([1e-5, -2e-5, 5e-6]))
     p.command_dipole([0.05, -0.02, 0.01])
@@ -96,6 +116,40 @@ def _attitude_loop(p):
     return tick
 
 
+def _ticks(tick, n: int):
+    """A stretch of n ticks of one per-tick callable: wall seconds."""
+    def run() -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            tick()
+        return time.perf_counter() - t0
+    return run
+
+
+def _stepped(p, n: int):
+    """A stretch of n ticks of `Plant.step()` + `Plant.truth()`."""
+    def tick() -> None:
+        p.step()
+        p.truth()
+    return _ticks(tick, n)
+
+
+def _many(p, n: int):
+    """A stretch of `Plant.step_many(n)` + one `Plant.truth()`: wall seconds."""
+    def run() -> float:
+        t0 = time.perf_counter()
+        p.step_many(n)
+        p.truth()
+        return time.perf_counter() - t0
+    return run
+
+
+def _seed000_orbit_plant():
+    from bench.build import build_plant
+    from bench.scenario import load_scenario
+    return build_plant(load_scenario(ROOT / "scenarios" / "seed000_phase2.toml"))
+
+
 def _best_per_call_us(fn, n: int, repeats: int = 5) -> float:
     best = np.inf
     for _ in range(repeats):
@@ -103,65 +157,6 @@ def _best_per_call_us(fn, n: int, repeats: int = 5) -> float:
         fn(n)
         best = min(best, (time.perf_counter() - t0) / n)
     return best * 1e6
-
-
-def _plant_figures() -> dict:
-    out = {}
-    p6 = _plant("6dof")
-
-    def loop6(n):
-        for _ in range(n):
-            p6.step()
-            p6.truth()
-    loop6(200)
-    us = _best_per_call_us(loop6, 2000)
-    out["plant_6dof_step_us"] = us
-    out["plant_6dof_rtf"] = TICK_S / (us * 1e-6)
-
-    pm = _plant("6dof", _matched_env())
-
-    def loopm(n):
-        for _ in range(n):
-            pm.step()
-            pm.truth()
-    loopm(200)
-    out["plant_6dof_matched_step_us"] = _best_per_call_us(loopm, 2000)
-    out["plant_6dof_matched_rtf"] = TICK_S / (out["plant_6dof_matched_step_us"] * 1e-6)
-
-    loop_tick = _attitude_loop(_plant("6dof"))
-
-    def loopa(n):
-        for _ in range(n):
-            loop_tick()
-    loopa(200)
-    out["plant_6dof_attitude_loop_step_us"] = _best_per_call_us(loopa, 2000)
-
-    po = _plant("orbit")
-    po.step_many(200)
-
-    def many(n):
-        po.step_many(n)
-        po.truth()
-    us = _best_per_call_us(many, 20000)
-    out["plant_orbit_step_us"] = us
-    out["plant_orbit_rtf"] = TICK_S / (us * 1e-6)
-
-    def loopo(n):
-        for _ in range(n):
-            po.step()
-            po.truth()
-    out["plant_orbit_step_loop_us"] = _best_per_call_us(loopo, 2000)
-
-    rng = np.random.default_rng(7)
-    n = 1000
-    r = R0 + rng.normal(0.0, 1e4, (n, 3))
-    v = V0 + rng.normal(0.0, 10.0, (n, 3))
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    p6.evaluate_states(r[:1], v[:1], q[:1])
-    out["env_eval_us"] = _best_per_call_us(lambda k: [p6.evaluate_states(r[:1], v[:1], q[:1]) for _ in range(k)], 2000)
-    out["env_batch_eval_us"] = _best_per_call_us(lambda k: [p6.evaluate_states(r, v, q) for _ in range(k)], 20) / n
-    return out
 
 
 def _basilisk_setup():
@@ -182,7 +177,7 @@ def _basilisk_setup():
 
     from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
     from plant.spacecraft import load_spacecraft
-    spec = load_spacecraft(ROOT / "spacecraft" / "3u.toml")
+    spec = load_spacecraft(ROOT / "spacecraft" / "3u.toml")   # its six facets: the bus box
     m, _, inertia = spec.mass_properties()
 
     sim = SimulationBaseClass.SimBaseClass()
@@ -300,50 +295,78 @@ def _basilisk_setup():
     return advance
 
 
-def _side_by_side(rounds: int = 9, sim_s: float = 100.0) -> dict:
-    """Basilisk and our 6dof plant (full and matched environment, each without and with
-    the attitude loop) in alternating stretches of sim_s simulated seconds, best of
-    each: the machine's load is shared."""
-    advance = _basilisk_setup()
-    n = int(round(sim_s / TICK_S))
-
-    def plant_only(p):
-        def tick() -> None:
-            p.step()
-            p.truth()
-        return tick
-    loops = {"f": plant_only(_plant("6dof")), "m": plant_only(_plant("6dof", _matched_env())),
-             "fa": _attitude_loop(_plant("6dof")), "ma": _attitude_loop(_plant("6dof", _matched_env()))}
-
-    def wall(tick) -> float:
-        t0 = time.perf_counter()
-        for _ in range(n):
-            tick()
-        return time.perf_counter() - t0
-    for tick in loops.values():
-        wall(tick)
-    best = {k: np.inf for k in ("b", *loops)}
-    for _ in range(rounds):
-        best["b"] = min(best["b"], advance(sim_s))
-        for k, tick in loops.items():
-            best[k] = min(best[k], wall(tick))
-    return {"basilisk_6dof_rtf": sim_s / best["b"], "basilisk_6dof_step_us": best["b"] / n * 1e6,
-            "plant_6dof_side_by_side_step_us": best["f"] / n * 1e6,
-            "plant_6dof_attitude_loop_side_by_side_step_us": best["fa"] / n * 1e6,
-            "plant_6dof_vs_basilisk": best["b"] / best["f"],
-            "plant_6dof_matched_vs_basilisk": best["b"] / best["m"],
-            "plant_6dof_attitude_loop_vs_basilisk": best["b"] / best["fa"],
-            "plant_6dof_matched_attitude_loop_vs_basilisk": best["b"] / best["ma"]}
-
-
-def run() -> dict:
-    out = _plant_figures()
+def _side_by_side() -> dict:
+    """Every loop in alternating stretches, ROUNDS rounds; medians (module docstring)."""
+    n6 = int(round(SIM_6DOF_S / TICK_S))
+    no = int(round(SIM_ORBIT_S / TICK_S))
+    stretches = {
+        "plant_6dof": (_stepped(_plant("6dof"), n6), n6),
+        "plant_6dof_matched": (_stepped(_plant("6dof", _matched_env()), n6), n6),
+        "plant_6dof_attitude_loop": (_ticks(_attitude_loop(_plant("6dof")), n6), n6),
+        "plant_6dof_matched_attitude_loop": (_ticks(_attitude_loop(_plant("6dof", _matched_env())), n6), n6),
+        "plant_orbit": (_many(_plant("orbit"), no), no),
+    }
+    out: dict = {}
     try:
-        out.update(_side_by_side())
+        stretches["plant_orbit_seed000"] = (_many(_seed000_orbit_plant(), no), no)
+    except Exception as err:  # noqa: BLE001 - a scenario problem must not hide the plant's figures
+        out["plant_orbit_seed000_note"] = f"seed 000 Phase II plant not built: {type(err).__name__}: {err}"
+    try:
+        advance = _basilisk_setup()
+        stretches["basilisk_6dof"] = (lambda: advance(SIM_6DOF_S), n6)
     except ImportError as err:
         out["basilisk_note"] = f"Basilisk not importable ({err}); install the 'peers' extra to compare"
     except Exception as err:  # noqa: BLE001 - the plant's figures stand without the peer
         out["basilisk_note"] = f"Basilisk run failed: {type(err).__name__}: {err}"
+    for run, _ in stretches.values():          # warm-up: numba caches, MuJoCo, first MSIS calls
+        run()
+    walls = {k: [] for k in stretches}
+    for _ in range(ROUNDS):
+        for k, (run, _) in stretches.items():
+            walls[k].append(run())
+    for k, (_, n) in stretches.items():
+        us = float(np.median(walls[k])) / n * 1e6
+        out[f"{k}_step_us"] = us
+        out[f"{k}_rtf"] = TICK_S / (us * 1e-6)
+    if "basilisk_6dof" in walls:
+        b = np.array(walls["basilisk_6dof"])
+        for k in ("plant_6dof", "plant_6dof_matched", "plant_6dof_attitude_loop",
+                  "plant_6dof_matched_attitude_loop"):
+            out[f"{k}_vs_basilisk"] = float(np.median(b / np.array(walls[k])))
+    return out
+
+
+def _single_figures(p6) -> dict:
+    """Figures that are not a plant-to-peer comparison: a Python-stepped orbit tick and
+    the environment evaluator (best of five)."""
+    out = {}
+    po = _plant("orbit")
+    po.step_many(200)
+
+    def loopo(n):
+        for _ in range(n):
+            po.step()
+            po.truth()
+    loopo(200)
+    out["plant_orbit_step_loop_us"] = _best_per_call_us(loopo, 2000)
+    rng = np.random.default_rng(7)
+    n = 1000
+    r = R0 + rng.normal(0.0, 1e4, (n, 3))
+    v = V0 + rng.normal(0.0, 10.0, (n, 3))
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    p6.evaluate_states(r[:1], v[:1], q[:1])
+    out["env_eval_us"] = _best_per_call_us(lambda k: [p6.evaluate_states(r[:1], v[:1], q[:1]) for _ in range(k)], 2000)
+    out["env_batch_eval_us"] = _best_per_call_us(lambda k: [p6.evaluate_states(r, v, q) for _ in range(k)], 20) / n
+    return out
+
+
+def run() -> dict:
+    out = _side_by_side()
+    p6 = _plant("6dof")
+    for _ in range(10):
+        p6.step()
+    out.update(_single_figures(p6))
     return out
 
 

@@ -1,6 +1,10 @@
-"""Speed figures of the wire contract: CAN frame throughput and lockstep tick rate per transport.
+"""Speed figures of the wire contract: codec cost per frame, CAN frame throughput and lockstep tick rate per transport.
 
 ``run()`` returns flat figures (unit in the name) for ``make bench-perf``:
+the cost of encoding (raw signals to a ``can.Message``) and decoding (a frame
+to a ``DecodedFrame``) one frame with the codec's compiled packers, and the same
+through cantools's own per-frame encode/decode (what the codec did before), over
+every message of the default traffic with random valid raw values;
 frames/s one way between two processes over python-can-remote's server
 ("remote"), over protocols.can_hub ("hub", same client protocol) and over
 SocketCAN vcan0 when present, and between two threads on python-can's
@@ -103,8 +107,49 @@ def _virtual_pair(fn_a, fn_b):
     return out["a"], out["b"]
 
 
+def _codec_us_per_frame(repeats: int = 5, n: int = 2000) -> dict:
+    """Best of ``repeats`` (other load on a shared machine only slows a loop down)."""
+    import timeit
+    from types import MappingProxyType
+
+    import can
+    import cantools
+    import numpy as np
+
+    from protocols.can_codec import DBC_PATH, CanCodec, DecodedFrame
+    from protocols.traffic import random_raw
+
+    codec = CanCodec()
+    db = cantools.database.load_file(str(DBC_PATH), strict=True)
+    rng = np.random.default_rng(1)
+    samples = [(name, random_raw(codec, name, rng)) for name in DEFAULT_TRAFFIC]
+    frames = [codec.encode(name, raw) for name, raw in samples]
+    by_name = {m.name: m for m in db.messages}
+    by_id = {m.frame_id: m for m in db.messages}
+
+    def cantools_encode():
+        for name, raw in samples:
+            m = by_name[name]
+            can.Message(arbitration_id=m.frame_id, data=m.encode(raw, scaling=False, strict=False),
+                        is_extended_id=False)
+
+    def cantools_decode():
+        for f in frames:
+            m = by_id[f.arbitration_id]
+            raw = m.decode(bytes(f.data), decode_choices=False, scaling=False)
+            DecodedFrame(m.name, MappingProxyType(dict(raw)), m.frame_id, 0.0)
+
+    def best(fn):
+        return min(timeit.repeat(fn, number=n, repeat=repeats)) / n / len(samples) * 1e6
+
+    return {"codec_encode_us_per_frame": best(lambda: [codec.encode(name, raw) for name, raw in samples]),
+            "codec_decode_us_per_frame": best(lambda: [codec.decode(f) for f in frames]),
+            "cantools_encode_us_per_frame": best(cantools_encode),
+            "cantools_decode_us_per_frame": best(cantools_decode)}
+
+
 def run() -> dict:
-    res = {}
+    res = _codec_us_per_frame()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         # python-can-remote's own server ("remote") and protocols.can_hub ("hub").

@@ -2,17 +2,18 @@
 tick's time goes, and the tick-deadline jitter of real-time pacing.
 
 `run()` flies the quickstart for 300 s of sim in hil (the default: python-can-remote
-protocol over loopback, protocols.can_hub relay, plant frames CAN FD packed), inprocess
-and direct; the real-time factor is the tick loop's (start-up excluded, as summary.json
-reports it). The per-tick split is the bench's own `tick_profile_us` (truth + truth log,
-sensors, link, commands + plant step); the flight-software cycle (with its log) is timed
-in the direct run, and the hil lockstep round trip is the hil link time minus that cycle
-and the encoding of the tick's frames (so it holds the relay, both processes' frame
-handling and context switches, and the candump log writes that do not overlap). Then hil at `--realtime 1`
-for 20 s at tick_hz 10 and 100: p99 of each tick's SYNC lateness against its absolute
-deadline t0 + k dt. Side by side: python-can-remote's own server with classic frames (what
-the bench used before), and the hub with classic frames. Figures are the best of two
-interleaved runs (other load on a shared machine only ever slows a run down).
+protocol over loopback, protocols.can_hub relay, plant frames CAN FD packed and the
+flight software's answers packed like them), inprocess and direct; the real-time factor
+is the tick loop's (start-up excluded, as summary.json reports it). The per-tick split
+is the bench's own `tick_profile_us` (truth + truth log, sensors, link, commands + plant
+step); the flight-software cycle (with its log) is timed in the direct run, and the hil
+lockstep round trip is the hil link time minus that cycle and the encoding of the tick's
+frames (so it holds the relay, both processes' frame handling and context switches, and
+the candump log writes that do not overlap). Then hil at `--realtime 1` for 20 s at
+tick_hz 10 and 100: p99 of each tick's SYNC lateness against its absolute deadline t0 +
+k dt. Side by side: python-can-remote's own server with classic frames (what the bench
+used before), and the hub with classic frames. Figures are the best of two interleaved
+runs (other load on a shared machine only ever slows a run down).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def _run(out: Path, mode: str, duration_s: float, *extra: str, **options) -> dic
 
 
 def _encode_us() -> float:
-    """cantools encoding of one tick's sample frames (the quickstart's 10 at a GPS tick)."""
+    """Codec encoding (compiled packers) of one tick's sample frames (the quickstart's 10 at a GPS tick)."""
     from bench.build import build_plant, build_sensors, spacecraft_of
     from bench.scenario import REPO_ROOT, load_scenario
     from protocols.can_codec import CanCodec

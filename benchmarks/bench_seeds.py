@@ -2,10 +2,11 @@
 
 ``run()`` measures, on short slices of the validation scenarios (after a warm-up
 run that compiles the kernels): seed 002's fall through `run_scenario` in
-direct/orbit mode without sensors (1 Hz tick), seed 000 Phase I's open-loop plant
-driver (1 Hz tick, thruster on), and seed 000 Phase II through `run_scenario` in
-direct/orbit mode with the GPS, attitude sensors, orbit EKF and energy controller
-(10 Hz tick), with what that tick cost means for the 57.83-day mission.
+direct/orbit mode without sensors (1 Hz tick); seed 000 Phase I's whole deorbit on
+the open-loop plant driver; seed 000 Phase II through `run_scenario` in direct/orbit
+mode (GPS, orbit EKF, energy controller at 10 Hz): a 600 s slice with express ticks
+(bench.express) off and on side by side, then the whole mission until the
+propellant is gone (`seed000_phase2_wall_s`, issue target <= 15 min).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 def run() -> dict:
     from bench.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validate import REPO, aoa_override, run_open_loop_burn
+    from bench.validate import REPO, aoa_override, run_open_loop_burn, seed000_phase2_energy_m2ps2
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -28,17 +29,26 @@ def run() -> dict:
         out["seed002_direct_orbit_tick_us"] = s["wall_time_s"] / s["ticks"] * 1e6
         out["seed002_fall_a25_wall_s"] = s["wall_time_s"]
 
-        p1 = load_scenario(REPO / "scenarios" / "seed000_phase1.toml",
-                           ["run.duration_s=20000.0", "fsw.burns.0.duration_s=20000.0"])
-        run_open_loop_burn(p1, tmp / "p1w")
-        s = run_open_loop_burn(p1, tmp / "p1")
+        # seed 000 Phase I: the whole deorbit (25 days), open loop on the plant
+        p1 = load_scenario(REPO / "scenarios" / "seed000_phase1.toml")
+        s = run_open_loop_burn(p1, tmp / "p1", stop_energy_m2ps2=seed000_phase2_energy_m2ps2())
+        out["seed000_phase1_wall_s"] = s["wall_time_s"]
+        out["seed000_phase1_sim_days"] = s["sim_time_s"] / 86400.0
         out["seed000_phase1_open_loop_tick_us"] = s["wall_per_tick_us"]
-        out["seed000_phase1_full_estimate_min"] = s["wall_per_tick_us"] * 1e-6 * 25.21 * 86400 / 60
 
+        # seed 000 Phase II: a slice with express ticks off and on, side by side, then the
+        # whole mission (until the propellant is gone) as `make validate` runs it
         p2 = load_scenario(REPO / "scenarios" / "seed000_phase2.toml")
         run_scenario(p2, RunOptions(out_dir=tmp / "p2w", duration_s=5.0, quiet=True, report=False))
-        s = run_scenario(p2, RunOptions(out_dir=tmp / "p2", duration_s=60.0, quiet=True, report=False))
-        us = s["wall_time_s"] / s["ticks"] * 1e6
-        out["seed000_phase2_direct_orbit_tick_us"] = us
-        out["seed000_phase2_full_estimate_h"] = us * 1e-6 * 57.83 * 864000 / 3600
+        slow = run_scenario(p2, RunOptions(out_dir=tmp / "p2s", duration_s=600.0, quiet=True, report=False,
+                                           express=False))
+        fast = run_scenario(p2, RunOptions(out_dir=tmp / "p2f", duration_s=600.0, quiet=True, report=False))
+        out["seed000_phase2_python_tick_us"] = slow["loop_wall_s"] / slow["ticks"] * 1e6
+        out["seed000_phase2_express_tick_us"] = fast["loop_wall_s"] / fast["ticks"] * 1e6
+        out["seed000_phase2_express_speedup"] = slow["loop_wall_s"] / fast["loop_wall_s"]
+        s = run_scenario(p2, RunOptions(out_dir=tmp / "p2", quiet=True, report=False))
+        out["seed000_phase2_wall_s"] = s["wall_time_s"]
+        out["seed000_phase2_sim_days"] = s["sim_time_s"] / 86400.0
+        out["seed000_phase2_rtf"] = s["sim_time_s"] / s["wall_time_s"]
+        out["seed000_phase2_end_reason_propellant"] = float(s["end_reason"] == "propellant_exhausted")
     return out

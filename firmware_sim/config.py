@@ -82,6 +82,8 @@ class FswConfig:
     sensors_fitted: tuple = ("gps", "mag", "css", "gyro", "accel", "tach")
     # estimation and control
     ekf_q_sqrt_m_s1p5: float = 2.5e-4
+    # zonal degree of the onboard gravity model (2 = J2 only, as the seed 001 world; 6 = J2-J6)
+    orbit_zonal_degree: int = 6
     kp_Nm: float = 2.0e-4
     kd_Nms: float = 4.0e-3
     slew_rate_max_radps: float = 0.02
@@ -92,6 +94,15 @@ class FswConfig:
     # above the target energy the law asks for less than T_min: switch the thruster off
     # (False: hold T_min, as seed thesis 000 flies it: "clamped to T_min..T_max")
     energy_off_when_surplus: bool = True
+    # +1: the nominal (velocity-aligned) attitude puts the thruster along +T̂ and the
+    # energy controller raises the energy to the target; −1: along −T̂ (retrograde)
+    # and it lowers the energy (seed 000 Phase I: deorbit at full thrust to the target)
+    energy_direction: int = 1
+    # who points the spacecraft: "onboard" (this computer's attitude estimation and
+    # control) or "external" (a separate attitude unit holds the commanded pointing,
+    # as seed thesis 000 assumes; this computer flies orbit determination and the
+    # energy controller only, and thrusts without an attitude gate)
+    adcs: str = "onboard"
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
@@ -110,6 +121,12 @@ class FswConfig:
     target_r_eci_m: tuple | None = None
     target_v_eci_mps: tuple | None = None
     burns: tuple = ()
+
+    def __post_init__(self):
+        if self.adcs not in ("onboard", "external"):
+            raise ValueError(f"adcs must be 'onboard' or 'external', not {self.adcs!r}")
+        if self.energy_direction not in (1, -1):
+            raise ValueError(f"energy_direction must be +1 or -1, not {self.energy_direction!r}")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=1)

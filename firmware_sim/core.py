@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
@@ -167,7 +168,8 @@ class FlightSoftware:
         self.secondary_axis = np.asarray(_secondary(cfg.thruster_axis_body), float)
         self.torque_axis, self.lever_m = mnv.torque_axis(cfg.thruster_position_body_m, cfg.com_body_m,
                                                          self.thrust_axis)
-        self.force = ForceModelSpec(mass_kg=cfg.mass_kg, cd_area_m2=cfg.drag_cd * cfg.drag_area_m2)
+        self.force = ForceModelSpec(mass_kg=cfg.mass_kg, cd_area_m2=cfg.drag_cd * cfg.drag_area_m2,
+                                    zonal_degree=int(cfg.orbit_zonal_degree))
         self.ekf_spec = orbit_ekf.OrbitEkfSpec(force=self.force, q_sqrt_m_s1p5=cfg.ekf_q_sqrt_m_s1p5,
                                                sigma_r_m=cfg.gps_sigma_r_m, sigma_v_mps=cfg.gps_sigma_v_mps)
         self.ekf_spec_burn = self.ekf_spec
@@ -204,7 +206,8 @@ class FlightSoftware:
         c = self.cfg
         self.energy_spec = EnergyControllerSpec(target_energy_m2ps2=e_t, gain=c.energy_gain,
                                                 gain_form=c.energy_gain_form, t_min_N=c.thrust_min_N,
-                                                t_max_N=c.thrust_max_N, force=self.force)
+                                                t_max_N=c.thrust_max_N, force=self.force,
+                                                direction=float(c.energy_direction))
 
     # ------------------------------------------------------------------ drivers
 
@@ -324,7 +327,8 @@ class FlightSoftware:
                 self.ekf.x[3:] += a * dt
                 self.ekf.x[:3] += 0.5 * a * dt * dt
             else:
-                thrust_t = self.thrust_cmd_N if self.thrust_on else 0.0
+                # the commanded thrust along T̂, signed: retrograde in a −T̂ attitude
+                thrust_t = self.thrust_cmd_N * self.cfg.energy_direction if self.thrust_on else 0.0
                 orbit_ekf.predict(self.ekf_spec, self.ekf, dt, thrust_t, mass)
             if self.burn is not None:
                 mnv.step_coast(self.burn, self.ekf_spec, self.ekf, dt, t_s, mass)
@@ -338,12 +342,8 @@ class FlightSoftware:
             self.events.append((t_s, "epoch set from GPS time"))
         # the fix is rotated at its own GPS epoch (week, time of week), the receiver's time,
         # with the precession-nutation of the window (onboard.references)
-        m_fix = onboard_refs.ecef_to_eci_matrix(self._slow_terms(t_s), onboard_time.jd_utc_from_gps(gps_s))
-        r, v = onboard_frames.ecef_to_eci(gps.value[:3], gps.value[3:6], m_fix)
-        # a fix stamped before the cycle time is carried forward (latency)
-        age = t_s - gps.t_s
-        if age > 0:
-            r = r + v * age
+        slow = self._slow_terms(t_s)
+        r, v = gps_fix_eci(gps.value, slow.c_gcrf_tod, slow.eqeq_rad, t_s - gps.t_s)
         self._gps_used_t_s = gps.t_s
         self.samples["gps"] = Sample(gps.t_s, gps.value, False)  # consumed
         if self.ekf is None:
@@ -365,7 +365,8 @@ class FlightSoftware:
         key = (self.epoch_jd_utc, k)
         if self._slow is None or self._slow.key != key:
             jd = self.jd_utc((k + 0.5) * w if w > 0 else t_s)
-            self._slow = onboard_refs.slow_terms(self.wmm, jd, jd + TT_MINUS_UTC_S / 86400.0, key)
+            self._slow = onboard_refs.slow_terms(self.wmm, jd, jd + TT_MINUS_UTC_S / 86400.0, key,
+                                                 with_attitude=self.cfg.adcs != "external")
         return self._slow
 
     def _references(self, t_s: float):
@@ -451,7 +452,8 @@ class FlightSoftware:
         name = MODES[self.mode]
         gyro = self.fresh("gyro", t_s, max_age_s=1.0)
         mag = self.fresh("mag", t_s, max_age_s=1.0)
-        self.degraded = gyro is None or mag is None or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0
+        self.degraded = ((c.adcs != "external" and (gyro is None or mag is None))
+                         or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0)
         silent = ("gyro" in c.sensors_fitted and self._silent("gyro", t_s)) or \
             ("mag" in c.sensors_fitted and self._silent("mag", t_s))
         if name != "safe" and silent:
@@ -527,7 +529,8 @@ class FlightSoftware:
 
     def _burn_control(self, t_s: float, w_body, h_w) -> bool:
         """Manoeuvre mode: thruster axis onto the burn direction; thrust on for n ticks.
-        Returns True when the wheels must hold (a spin-up burn while firing)."""
+        Returns True during a spin-up burn's firing (the wheels keep the spin on the
+        torque axis; no momentum dumping)."""
         run, c = self.burn, self.cfg
         if run is None or self.ekf is None or self.att is None:
             return False
@@ -559,7 +562,17 @@ class FlightSoftware:
             if run.fired:
                 run.t_off_s = t_s + self.tick_us * 1e-6
             hold = run.burn.kind == "spinup"
-        if not hold:
+        if hold:
+            # spin-up: the wheels keep the body turning about the torque axis only
+            # (manoeuvre.spinup_hold_torque), so the momentum about it changes by the
+            # thruster's torque alone (seed 001 Eq. 3.9)
+            u = mnv.spinup_hold_torque(w_body, self.wheel_axes.T @ h_w, self.inertia, self.torque_axis, c.kd_Nms)
+            tau_w = -(self.ctrl_spec.wheel_pinv @ u)
+            peak = float(np.max(np.abs(tau_w)))
+            if peak > c.wheel_max_torque_Nm:
+                tau_w = tau_w * (c.wheel_max_torque_Nm / peak)
+            self.wheel_torque_cmd = tau_w
+        else:
             cmd = control.wheel_control(self.ctrl_spec, self.att.q_ib, w_body, h_w, target)
             self.wheel_torque_cmd = cmd.wheel_torque_Nm
             self.att_error_rad = cmd.att_error_rad
@@ -587,10 +600,16 @@ class FlightSoftware:
             mnv.accel_estimate(run, self.thrust_axis, run.mass_on_kg,
                                mnv.drag_body(self.force, self.ekf.x, c_ib, self.mass_kg()),
                                c.accel_sigma_mps2, c.accel_bias_sigma_mps2, truth)
-        if run.fired and "spinup" not in run.estimates and t_s >= run.t_off_s - 1e-9 and w_body is not None:
+        if w_body is not None and self.fresh("gyro", t_s, max_age_s=1.0) is not None \
+                and t_s <= (run.t_off_s if run.t_off_s is not None else math.inf) + 1e-9:
+            # the momentum about the torque axis while the gyro measures: a rate beyond its
+            # range leaves Eq. 3.9 the unsaturated part of the burn (constant thrust)
+            run.h_axis_last, run.t_h_last_s = self._h_axis(w_body, h_w), t_s
+        if run.fired and "spinup" not in run.estimates and t_s >= run.t_off_s - 1e-9 \
+                and run.t_h_last_s > run.t_on_s:
             inertia_axis = float(self.torque_axis @ self.inertia @ self.torque_axis)
             sigma_w = c.gyro_arw_rad_sqrts / math.sqrt(self.tick_us * 1e-6)
-            mnv.spinup_estimate(run, self._h_axis(w_body, h_w), t_s, inertia_axis, self.lever_m, sigma_w, truth)
+            mnv.spinup_estimate(run, run.h_axis_last, run.t_h_last_s, inertia_axis, self.lever_m, sigma_w, truth)
         if gps_updated:
             mnv.orbit_estimates(run, self.ekf, t_s, self.force, truth)
 
@@ -693,7 +712,9 @@ class FlightSoftware:
                     self.thrust_cmd_N = e.thrust_t_N
                     self._energy_wants_thrust = not (c.energy_off_when_surplus
                                                      and e.thrust_unclamped_N < c.thrust_min_N)
-                self.thrust_on = bool(self.att_error_rad < c.pointing_ok_rad) and self._energy_wants_thrust
+                # with an external attitude unit the pointing is its business (no gate)
+                pointing_ok = c.adcs == "external" or self.att_error_rad < c.pointing_ok_rad
+                self.thrust_on = bool(pointing_ok) and self._energy_wants_thrust
         if b_body is not None:
             self.b_prev_body_T = b_body
         return w, h_w
@@ -732,7 +753,8 @@ class FlightSoftware:
         for asm in self.assemblers.values():
             asm.push(_SYNC)  # the tick is over: an unfinished group is incomplete
         gps_updated = self._estimate_orbit(t_s)
-        self._estimate_attitude(t_s)
+        if self.cfg.adcs != "external":
+            self._estimate_attitude(t_s)
         self._sensor_health(t_s)
         self._mode_logic(t_s)
         w, h_w = self._control(t_s, t_us)
@@ -761,8 +783,10 @@ class FlightSoftware:
         mekf.update_attitude(self.att, res.q_ib, res.cov_rad2)
         mekf.update_vector(self.att, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), 0.01)
         self.epoch_jd_utc = 2461000.5
-        self._references(0.0)
+        if self.cfg.adcs != "external":
+            self._references(0.0)
         onboard_frames.ecef_to_eci(r, v, onboard_refs.ecef_to_eci_matrix(self._slow_terms(0.0), self.epoch_jd_utc))
+        gps_fix_eci(np.array([*r, *v, 1.4e9]), self._slow_terms(0.0).c_gcrf_tod, 0.0, 0.05)
         for tgt in (control.target_velocity(r, v, self.cfg.thruster_axis_body, 1.0, _secondary(self.cfg.thruster_axis_body)),
                     control.target_sun(np.array([1.0, 0, 0]), self.cfg.sun_axis_body, res.q_ib)):
             control.wheel_control(self.ctrl_spec, res.q_ib, np.zeros(3), np.zeros(self.n_wheels), tgt)
@@ -842,6 +866,21 @@ class FlightSoftware:
         for k, x in enumerate(self.wheel_torque_cmd.tolist()):
             tm[f"wheel_torque_cmd_Nm_{k}"] = float(x)
         return tm
+
+
+@njit(cache=True)
+def gps_fix_eci(rv_ecef, c_gcrf_tod, eqeq_rad, age_s):
+    """A GPS fix (ECEF r, v; GPS seconds in rv_ecef[6]) as the ECI state at the cycle
+    time: rotated at its own GPS epoch with the window's precession-nutation
+    (onboard.references) and carried forward by its age (latency). Compiled: the
+    cycle and the compiled long-mission loop share it bit for bit."""
+    m_fix = onboard_frames.earth_rotation_kernel(
+        c_gcrf_tod, onboard_frames.gmst_rad(onboard_time.jd_utc_from_gps(rv_ecef[6])) + eqeq_rad)
+    r, v = onboard_frames.ecef_to_eci_kernel(rv_ecef[0:3], rv_ecef[3:6], m_fix)
+    if age_s > 0:
+        for i in range(3):
+            r[i] = r[i] + v[i] * age_s
+    return r, v
 
 
 def _secondary(axis) -> tuple:

@@ -10,8 +10,9 @@ During the burn and for `thrust_est_window_s` after it, the thrust is estimated 
 ways: from the RAAN change of the orbit EKF state (seed 001 Eq. 3.4, and referenced to
 a coasting copy of the onboard model started at thrust-on), from the energy change
 (along-track burns), from the accelerometer, and from the spin-up about the torque axis
-of an offset thruster (seed 001 Eq. 3.9 on the total angular momentum J ω + h_w, which
-is Eq. 3.9 itself when the wheels are held, as in a `spinup` burn). Everything here is
+of an offset thruster (seed 001 Eq. 3.9 on the total angular momentum J ω + h_w about
+the torque axis; during a `spinup` burn the wheels keep the rate on that axis, which
+makes the momentum about it change by the thruster's torque alone). Everything here is
 driven by the cycle's own estimates and times, never by a clock.
 """
 
@@ -87,6 +88,8 @@ class BurnRun:
     accel_body: list = field(default_factory=list)
     last_accel_t_s: float = -math.inf
     h_axis_on: float = math.nan                 # â·(Jω + h_w) at thrust-on
+    h_axis_last: float = math.nan               # â·(Jω + h_w) at the last valid gyro sample of the burn
+    t_h_last_s: float = math.nan                # and its cycle time (a saturated gyro ends the record early)
     estimates: dict = field(default_factory=dict)  # estimator -> ThrustEstimate
     finished: bool = False
 
@@ -211,6 +214,20 @@ def torque_axis(thruster_position_body_m, com_body_m, thrust_axis_body) -> tuple
     m = np.cross(np.asarray(thruster_position_body_m, float) - np.asarray(com_body_m, float), f)
     lever = float(np.linalg.norm(m))
     return (m / lever if lever > 0 else np.zeros(3)), lever
+
+
+def spinup_hold_torque(w_body_radps, h_wheels_body_Nms, inertia_kgm2, axis_body, kd_Nms) -> np.ndarray:
+    """Body torque [N m] the wheels apply during a spin-up burn: with P = I − â âᵀ,
+    u = P (ω × (J ω + h_w) − k_d ω). It cancels the gyroscopic torque across the torque
+    axis â and damps the rate across it, and has no component along â, so ω stays on
+    â. Then â is fixed in inertial space and, in body axes, d/dt(â·H) = â·τ − â·(ω × H)
+    = â·τ (Euler's equation, Markley & Crassidis 2014 eq. 3.147, with ω ∥ â): the
+    momentum about â changes by the thruster's torque ℓF alone, which Eq. 3.9 needs."""
+    a = np.asarray(axis_body, float)
+    w = np.asarray(w_body_radps, float)
+    h = np.asarray(inertia_kgm2, float) @ w + np.asarray(h_wheels_body_Nms, float)
+    u = np.cross(w, h) - kd_Nms * w
+    return u - a * float(a @ u)
 
 
 def spinup_estimate(run: BurnRun, h_axis_off: float, t_off_s: float, inertia_axis: float, lever_m: float,

@@ -1,23 +1,24 @@
 """The flight-software process: the bus loop around `FlightSoftware`, MAVLink, logs.
 
-This is what runs on the flight computer (`python -m firmware_sim`): it opens the
-CAN bus by configuration, answers the plant's lockstep (protocols.lockstep), runs
-one `FlightSoftware.cycle()` per tick, sends FSW_HEALTH once a second of sim time,
-and over MAVLink sends HEARTBEAT (custom_mode = mode), SYS_STATUS,
-ATTITUDE_QUATERNION and every message of the project dialect at 1 Hz of sim time,
-STATUSTEXT for every event, serves every float gain and limit of FswConfig as a
-parameter (firmware_sim.params) and takes signed commands: MAV_CMD_DO_SET_MODE and a
-burn (MAV_CMD_USER_1). Parameter sets and commands are queued into the flight
-software and take effect at the start of its next cycle, so a run depends on the
-cycles at which they arrived and on nothing else of the MAVLink traffic. Between
-ticks it keeps serving the ground station (and a wall-clock heartbeat while the plant
-is idle). It logs its state to `fsw.parquet` as it goes; on SIGTERM or SIGINT it
-finishes its logs, prints its counters and exits 0.
+This is what runs on the flight computer (`python -m firmware_sim`): it opens the CAN
+bus by configuration, answers the plant's lockstep (protocols.lockstep; in CAN FD
+packs when the plant's ticks come packed), runs one `FlightSoftware.cycle()` per tick,
+sends FSW_HEALTH once a second of sim time, and over MAVLink sends HEARTBEAT
+(custom_mode = mode), SYS_STATUS, ATTITUDE_QUATERNION and every message of the project
+dialect at 1 Hz of sim time, STATUSTEXT for every event, serves every float gain and
+limit of FswConfig as a parameter (firmware_sim.params) and takes signed commands:
+MAV_CMD_DO_SET_MODE and a burn (MAV_CMD_USER_1). Parameter sets and commands are
+queued into the flight software and take effect at the start of its next cycle, so a
+run depends on the cycles at which they arrived and on nothing else of the MAVLink
+traffic. Between ticks it keeps serving the ground station (and a wall-clock heartbeat
+while the plant is idle). It logs its state to `fsw.parquet` as it goes; on SIGTERM or
+SIGINT it finishes its logs, prints its counters and exits 0.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import signal
 import sys
@@ -66,6 +67,7 @@ class FswRunner:
         self._next_tm_us = 0
         self._next_health_us = 0
         self._unfinished_t_us: int | None = None   # a cycle answered, not yet logged
+        self._health_frame = None                  # FSW_HEALTH of that cycle, not yet sent
         self.last_cycle_wall = -math.inf
 
     def on_tick(self, tick) -> list:
@@ -73,17 +75,23 @@ class FswRunner:
         and MAVLink traffic (`finish_cycle`) wait until the answer is on the bus, so the
         plant steps meanwhile instead of waiting for them; they run at the latest at
         the start of the next cycle, from the state this cycle left (nothing changes
-        it in between: ground commands are only queued)."""
+        it in between: ground commands are only queued).  So does the cycle's
+        FSW_HEALTH frame (its values taken now): sent before the answer it would cost
+        the tick a bus write and a relay hop of its own."""
         self.finish_cycle()
         cmds = self.fsw.cycle(tick.t_us, tick.tick_mod, tick.frames)
         self._unfinished_t_us = tick.t_us
         if self.health_pipe is not None and tick.t_us >= self._next_health_us:
             self._next_health_us = tick.t_us - tick.t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
-            self.health_pipe.send([self.codec.encode(*self.fsw.health(self.missed_ticks()))])
+            self._health_frame = self.codec.encode(*self.fsw.health(self.missed_ticks()))
         return [self.codec.encode(name, raw) for name, raw in cmds]
 
     def finish_cycle(self) -> None:
-        """Log the last cycle answered and serve MAVLink for it, if not done yet."""
+        """Send the last cycle's FSW_HEALTH (when due), log the cycle and serve MAVLink
+        for it, if not done yet."""
+        if self._health_frame is not None:
+            frame, self._health_frame = self._health_frame, None
+            self.health_pipe.send([frame])
         if self._unfinished_t_us is not None:
             t_us, self._unfinished_t_us = self._unfinished_t_us, None
             self.after_cycle(t_us)
@@ -268,7 +276,10 @@ def main(argv=None) -> int:
     mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, args.signing_key) \
         if args.mavlink else None
     bus = open_bus(args.can)
-    pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("FSW"))
+    # answers go out CAN FD packed when the plant's ticks come packed (the bench does
+    # that for the bundled flight software on python-can-remote): one relayed frame
+    # per answer instead of one per command
+    pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("FSW"), fd_pack_like_peer=True)
     runner = FswRunner(fsw, log, args.log_every, mav, health_pipe=pipe)
     client = LockstepClient(pipe, codec, runner.on_tick, runner.status)
     runner.missed_ticks = lambda: client.stats["missed_ticks"]
@@ -280,6 +291,11 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
     warm_up(cfg, codec)
+    # everything built so far (the flight software, its compiled kernels and imports)
+    # lives for the whole run: keep it out of the collector's full scans, which
+    # otherwise walk all of it every few thousand allocations, inside some tick
+    gc.collect()
+    gc.freeze()
     t0 = time.monotonic()
     next_hb = t0
     try:
@@ -289,9 +305,10 @@ def main(argv=None) -> int:
                 runner.heartbeat(pipe, now - t0, client.stats["sample_frames_lost"] + client.stats["missed_ticks"])
                 next_hb = now + 1.0
             # short waits while a ground station is attached, so it is served between ticks
-            client.poll(timeout_s=0.2 if mav is None else 0.05)
+            answered = client.poll(timeout_s=0.2 if mav is None else 0.05)
             runner.finish_cycle()   # the answer is out: log and serve MAVLink while the plant steps
-            runner.poll_idle()
+            if not answered:        # finish_cycle has just served the ground station
+                runner.poll_idle()
     finally:
         runner.close()
         bus.shutdown()

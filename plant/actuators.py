@@ -8,7 +8,8 @@ its propellant consumed (dm = T dt / (Isp g0)); a dipole clamped to the rod's
 maximum. The dynamics (MuJoCo or the orbit integrator) then apply these values.
 The wheel and dipole laws are compiled kernels, called by the plant's per-tick kernel
 (`plant.forces.pre_6dof`) and by the Python wrappers here alike; the thrusters stay
-in Python (each draws from its own random stream) and are skipped while idle.
+in a compiled kernel too, reading each thruster's own random stream a block at a
+time, and are skipped while idle.
 """
 
 from __future__ import annotations
@@ -71,6 +72,9 @@ def wheel_torque(spec: SpacecraftSpec, cmd: WheelCommands, speed_radps: np.ndarr
     return tau
 
 
+NOISE_BLOCK = 4096   # thrust-noise draws taken from a thruster's stream at a time
+
+
 @dataclass
 class ThrusterState:
     thrust_N: np.ndarray                 # delivered thrust per thruster over the current tick
@@ -79,6 +83,12 @@ class ThrusterState:
     propellant_kg: np.ndarray            # left, per thruster
     impulse_Ns: np.ndarray = field(default=None)  # delivered so far
     rngs: list = field(default_factory=list)
+    # uniform draws of each thruster's noise, taken NOISE_BLOCK at a time from its own
+    # stream (the same numbers, in the same order, as one draw per tick) so the
+    # compiled tick loops read them without a call back into numpy
+    noise_u: np.ndarray = field(default=None)   # (k, NOISE_BLOCK)
+    noise_row: np.ndarray = field(default=None)  # (k,) next unused draw per thruster
+    table: np.ndarray = field(default=None)      # thruster_table of the spec
 
     @classmethod
     def initial(cls, spec: SpacecraftSpec, seed_seq: np.random.SeedSequence | None = None,
@@ -87,30 +97,58 @@ class ThrusterState:
         prop = np.array([t.propellant_kg for t in spec.thrusters]) if propellant_kg is None else propellant_kg
         seeds = seed_seq.spawn(k) if seed_seq is not None else [np.random.SeedSequence(0).spawn(k)[i] for i in range(k)]
         return cls(np.zeros(k), np.zeros(k), np.zeros(k, bool), prop.astype(float), np.zeros(k),
-                   [np.random.default_rng(s) for s in seeds])
+                   [np.random.default_rng(s) for s in seeds], np.zeros((k, NOISE_BLOCK)),
+                   np.full(k, NOISE_BLOCK, dtype=np.int64), thruster_table(spec))
+
+    def refill_noise(self) -> None:
+        """A fresh block of draws for each thruster that has used its block up."""
+        for i, rng in enumerate(self.rngs):
+            if self.noise_row[i] >= self.noise_u.shape[1]:
+                self.noise_u[i] = rng.random(self.noise_u.shape[1])
+                self.noise_row[i] = 0
+
+
+def thruster_table(spec: SpacecraftSpec) -> np.ndarray:
+    """(k, 6) per thruster: T_min, T_max, noise fraction, ramp-up, ramp-down time, Isp."""
+    return np.array([[t.thrust_min_N, t.thrust_max_N, t.noise_frac, t.ramp_up_s, t.ramp_down_s, t.isp_s]
+                     for t in spec.thrusters], dtype=float).reshape(-1, 6)
+
+
+@njit(cache=True)
+def thrust_kernel(table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row, dt_s, g0):
+    """Advance the thrusters one tick (the one implementation: `thrust_step` and the
+    compiled long-mission loop call it). Needs a draw left in each noisy thruster's
+    block (`ThrusterState.refill_noise`)."""
+    for i in range(table.shape[0]):
+        t_min, t_max, noise, ramp_up, ramp_down, isp = (table[i, 0], table[i, 1], table[i, 2], table[i, 3],
+                                                        table[i, 4], table[i, 5])
+        target = 0.0
+        if on[i] and propellant_kg[i] > 0:
+            target = min(max(command_N[i], t_min), t_max)
+            if noise > 0:
+                u = noise_u[i, noise_row[i]]
+                noise_row[i] += 1
+                target *= 1.0 + noise * (2.0 * u - 1.0)
+        prev = thrust_N[i]
+        # linear ramps at T_max / ramp time
+        if target > prev and ramp_up > 0:
+            target = min(target, prev + t_max * dt_s / ramp_up)
+        elif target < prev and ramp_down > 0:
+            target = max(target, prev - t_max * dt_s / ramp_down)
+        dm = target * dt_s / (isp * g0)
+        if dm > propellant_kg[i]:
+            target *= propellant_kg[i] / dm
+            dm = propellant_kg[i]
+        propellant_kg[i] -= dm
+        thrust_N[i] = target
+        impulse_Ns[i] += target * dt_s
 
 
 def thrust_step(spec: SpacecraftSpec, st: ThrusterState, dt_s: float) -> np.ndarray:
     """Advance the thrusters one tick: delivered thrust (N) over it; consumes propellant."""
-    for i, t in enumerate(spec.thrusters):
-        target = 0.0
-        if st.on[i] and st.propellant_kg[i] > 0:
-            target = float(np.clip(st.command_N[i], t.thrust_min_N, t.thrust_max_N))
-            if t.noise_frac > 0:
-                target *= 1.0 + t.noise_frac * (2.0 * st.rngs[i].random() - 1.0)
-        prev = st.thrust_N[i]
-        # linear ramps at T_max / ramp time
-        if target > prev and t.ramp_up_s > 0:
-            target = min(target, prev + t.thrust_max_N * dt_s / t.ramp_up_s)
-        elif target < prev and t.ramp_down_s > 0:
-            target = max(target, prev - t.thrust_max_N * dt_s / t.ramp_down_s)
-        dm = target * dt_s / (t.isp_s * G0_MPS2)
-        if dm > st.propellant_kg[i]:
-            target *= st.propellant_kg[i] / dm
-            dm = st.propellant_kg[i]
-        st.propellant_kg[i] -= dm
-        st.thrust_N[i] = target
-        st.impulse_Ns[i] += target * dt_s
+    st.refill_noise()
+    thrust_kernel(st.table if st.table is not None else thruster_table(spec), st.on, st.command_N, st.propellant_kg, st.thrust_N, st.impulse_Ns,
+                  st.noise_u, st.noise_row, float(dt_s), G0_MPS2)
     return st.thrust_N
 
 

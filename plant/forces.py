@@ -18,14 +18,23 @@ so that the stage density is rho0·exp(-(h-h0)/H), exact for an exponential
 atmosphere and second order otherwise, Sun direction, radiation pressure, shadow
 fraction, geomagnetic field, commanded dipole and thrust), the caches of the
 environment refresh (`env_update`: TAI - UTC of the day, the two precession-nutation
-grid matrices, the WMM year) and a scratch region. The kernels do no heap allocation
-per stage or per tick: plate columns are read as views of P and work vectors live in
+grid matrices, the WMM year, the density model's data: NRLMSIS's routine and
+activity or a 1-D table) and a scratch region. The kernels do no heap allocation
+per stage or per tick: the plate table is read in place and work vectors live in
 the scratch region, one slot range per caller level. The stage-dependent parts
 (position, velocity, attitude, the Earth's rotation within the step) are evaluated
-at every call, with one exact reuse: the truth (`truth_fill`) evaluates the surface
+at every call, with two reuses: the truth (`truth_fill`) evaluates the surface
 wrench (thrust, plates, SRP) at the state the next tick's first RK4 stage starts
 from, and that stage takes it over when its state and every block value the wrench
-reads are bit-for-bit those the truth used (`_surface_cache_hit`), else recomputes.
+reads are bit-for-bit those the truth used (`_surface_cache_hit`), else recomputes
+(exact); and the later RK4 stages take each plate's erf and exp by Taylor expansion
+about the first stage's values (`_surface_wrench`, plates.erf_exp_taylor; error
+< 5e-9 of the flux terms, measured in tests/unit/test_plant_stage_expansion.py).
+Per-call constants are hoisted: the thermal speed sqrt(2kT/m) changes only with the
+atmosphere refresh (`_thermal_speed`), the speed ratio's terms once per call, one
+erf and one exp per two-sided plate. The density refresh runs inside `env_update`
+for NRLMSIS 2.x and the 1-D models (`_refresh_density`), so a tick leaves compiled
+code only for the rare UTC-day, precession-nutation and year refreshes.
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ import numpy as np
 
 from plant import actuators
 from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
-from plant.environment import frames, geomagnetic, gravity, sun
+from plant.environment import atmosphere, frames, geomagnetic, gravity, sun
 from plant.environment import plates as plate_models
 
 # ---- parameter block layout (indices into P) ------------------------------------
@@ -137,6 +146,22 @@ DAY_LEN_S = 237       # its length in SI seconds (86401 on a leap-second day)
 NODE_WANT = 238       # grid node env_update asked for (with NEED_NODE)
 WMM_FROM = 239        # validity of the field model, decimal years [from, to)
 WMM_TO = 240
+THERMAL = 241         # sqrt(2 k T / m) of the held atmosphere (0: hyperthermal), derived from
+THERMAL_T = 242       # the T_ATM and
+THERMAL_M = 243       # M_MEAN it was computed for (plant.forces._thermal_speed)
+# -- the density refresh inside env_update (NRLMSIS 2.x through its compiled library)
+ATM_COMPILED = 244    # the density refresh env_update does itself: 0 none (it returns NEED_DENSITY),
+                      # 1 NRLMSIS 2.x, 2 piecewise exponential, 3 log-linear table (both at atm_offset)
+MSIS_FN = 245         # address of the model's routine (atmosphere.msis_pair_kernel), exact in a float64
+MSIS_F107 = 246       # F10.7, F10.7a and Ap of the scenario
+MSIS_F107A = 247
+MSIS_AP = 248
+DENSITY_CADENCE_US = 249
+ATM_N = 250           # rows of the 1-D model at atm_offset: h0, rho0, H (exponential) or h, ln rho (table)
+ATM_TEMP = 251        # its temperature (K) and mean molecular mass (kg); NaN: not modelled
+ATM_MASS = 252
+PLATE_REF = 253       # offset of the plates' first-stage values x0, erf(x0), exp(-x0^2) (3 a plate; 0 none)
+PLATE_TAYLOR = 254    # 1: later RK4 stages take erf/exp by Taylor from them (plates.erf_exp_taylor)
 SCRATCH = 256         # 256..415 work space of the kernels (no heap allocation per stage)
 # the truth's surface wrench, kept for the next tick's first RK4 stage (wrench_6dof_stage)
 SC_VALID = 416        # 1: the values below were written by truth_fill and not used yet
@@ -150,7 +175,6 @@ PLATE_STRIDE = 17    # area, n(3), cp(3) from the body origin, two_sided, accomm
 # scratch slots: each caller level has its own, so nested kernels never overwrite
 _S_G = SCRATCH             # gravity_eci output inside wrench_com (3)
 _S_AF = SCRATCH + 3        # zonal / SH acceleration (3)
-_S_FK = SCRATCH + 6        # one plate's force (3)
 _S_STAGE = SCRATCH + 16    # wrench_6dof_stage: R(9) rc(3) vc(3) F(3) T(3) fng(3)
 _S_ORBIT = SCRATCH + 48    # orbit_rk4_step: k(24) xs(6) F(3) T(3) fng(3) w0(3)
 _S_ENV = SCRATCH + 96      # env_update / truth: g(3) sun(3) b_ecef(3) R(9) r(3) v(3) F(3) T(3) fng(3) w(3) (to +36)
@@ -171,13 +195,20 @@ NEED_YEAR = 4         # a new calendar year for the WMM decimal year
 NEED_DENSITY = 8      # density refresh due (done after the call: the tick is complete)
 
 
-def block_size(n_plates: int, sh_degree: int) -> int:
-    return PARAM_HEADER + PLATE_STRIDE * n_plates + 2 * (sh_degree + 1) ** 2
+def block_size(n_plates: int, sh_degree: int, n_atmosphere: int = 0) -> int:
+    """Length of P: header, plate table, SH coefficients, 1-D atmosphere table, and the
+    plates' first-stage values (the last 3 n_plates, PLATE_REF)."""
+    return PARAM_HEADER + PLATE_STRIDE * n_plates + 2 * (sh_degree + 1) ** 2 + n_atmosphere + 3 * n_plates
 
 
 @numba.njit(cache=True)
 def sh_offset(P) -> int:
     return PARAM_HEADER + PLATE_STRIDE * int(P[N_PLATES])
+
+
+@numba.njit(cache=True)
+def atm_offset(P) -> int:
+    return sh_offset(P) + 2 * (int(P[SH_DEG]) + 1) ** 2
 
 
 @numba.njit(cache=True, inline="always")
@@ -224,61 +255,114 @@ def gravity_eci(P, t, r, out):
 
 
 @numba.njit(cache=True, inline="always")
-def _surface_wrench(P, r, v, R):
+def _thermal_speed(P):
+    """sqrt(2 k T / m) of the atmosphere held in P (0: hyperthermal), derived once per
+    change of T_ATM or M_MEAN (they change only at a density refresh), not per stage."""
+    if P[THERMAL_T] != P[T_ATM] or P[THERMAL_M] != P[M_MEAN]:
+        P[THERMAL] = plate_models.thermal_speed(P[T_ATM], P[M_MEAN])
+        P[THERMAL_T] = P[T_ATM]
+        P[THERMAL_M] = P[M_MEAN]
+    return P[THERMAL]
+
+
+# how _surface_wrench evaluates a plate's erf and exp
+STAGE_EXACT = 0       # exactly, nothing kept (truth, batch evaluator, wrench queries)
+STAGE_FIRST = 1       # exactly, kept as the step's expansion point (first RK4 stage, 6dof truth)
+STAGE_LATER = 2       # by Taylor from the kept values when close enough (later RK4 stages)
+
+
+@numba.njit(cache=True, inline="always")
+def _surface_wrench(P, r, v, R, stage):
     """Thrust, plate drag and lift, and SRP at one state: (force, torque about the CoM),
-    both body frame, as six scalars: the non-gravitational part of wrench_com."""
+    both body frame, as six scalars: the non-gravitational part of wrench_com.
+
+    The plates are read in place from the table in P, one erf and one exp per plate
+    (two-sided plates share them between their faces, one-sided faces turned away from
+    the flow are skipped: plates.SKIP_X), the speed-ratio constants once per call.
+    ``stage`` (STAGE_*): at a later RK4 stage, with PLATE_TAYLOR on, erf and exp come
+    from the first stage's values by plates.erf_exp_taylor where |x - x0| <=
+    plates.TAYLOR_D_MAX (error < 5e-9 of the flux terms), else exactly."""
     Fb0 = P[F_THR]; Fb1 = P[F_THR + 1]; Fb2 = P[F_THR + 2]
     Tb0 = P[TAU_THR]; Tb1 = P[TAU_THR + 1]; Tb2 = P[TAU_THR + 2]
     n_pl = int(P[N_PLATES])
-    if n_pl > 0 and (P[AERO_ON] > 0 or (P[SRP_ON] > 0 and P[SUN_FRAC] > 0)):
-        tab = P[PARAM_HEADER:PARAM_HEADER + PLATE_STRIDE * n_pl].reshape((n_pl, PLATE_STRIDE))
-        area = tab[:, 0]; nrm = tab[:, 1:4]; two = tab[:, 7]; acc = tab[:, 8]; tw = tab[:, 9]
-        ab = tab[:, 10]; sp = tab[:, 11]; di = tab[:, 12]; cpc = tab[:, 14:17]
-        fk = P[_S_FK:_S_FK + 3]
-        if P[AERO_ON] > 0:
-            # relative wind of the co-rotating atmosphere, in the body frame
-            we = P[OMEGA_E]
-            pole0 = P[NPB + 6]; pole1 = P[NPB + 7]; pole2 = P[NPB + 8]
-            vr0 = v[0] - we * (pole1 * r[2] - pole2 * r[1])
-            vr1 = v[1] - we * (pole2 * r[0] - pole0 * r[2])
-            vr2 = v[2] - we * (pole0 * r[1] - pole1 * r[0])
-            vb0 = R[0, 0] * vr0 + R[1, 0] * vr1 + R[2, 0] * vr2
-            vb1 = R[0, 1] * vr0 + R[1, 1] * vr1 + R[2, 1] * vr2
-            vb2 = R[0, 2] * vr0 + R[1, 2] * vr1 + R[2, 2] * vr2
-            v2 = vb0 * vb0 + vb1 * vb1 + vb2 * vb2
-            rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-            h = rn - P[R_ALT]
-            rho = P[RHO0] * math.exp(-(h - P[H0]) / P[HSCALE])
-            lift = P[LIFT_ON] > 0
-            if v2 > 0.0 and rho != 0.0:
-                vn = math.sqrt(v2)
-                ux = vb0 / vn; uy = vb1 / vn; uz = vb2 / vn
-                s = plate_models._speed_ratio(vn, P[T_ATM], P[M_MEAN])
-                # plate by plate: each has its own gas-surface model, and without lift only
-                # the component along the wind is kept (a drag-only model), torque included
-                for k in range(n_pl):
-                    model = plate_models.AERO_SPECULAR if tab[k, 13] > 0.5 else plate_models.AERO_SENTMAN
-                    plate_models._plate_aero(k, area, nrm, two, acc, tw, ux, uy, uz, v2, rho * v2, s,
-                                             P[M_MEAN], model, fk)
-                    f0 = fk[0]; f1 = fk[1]; f2 = fk[2]
-                    if not lift:
-                        d = (f0 * vb0 + f1 * vb1 + f2 * vb2) / v2
-                        f0 = d * vb0; f1 = d * vb1; f2 = d * vb2
-                    Fb0 += f0; Fb1 += f1; Fb2 += f2
-                    Tb0 += cpc[k, 1] * f2 - cpc[k, 2] * f1
-                    Tb1 += cpc[k, 2] * f0 - cpc[k, 0] * f2
-                    Tb2 += cpc[k, 0] * f1 - cpc[k, 1] * f0
-        if P[SRP_ON] > 0 and P[SUN_FRAC] > 0:
-            sb0 = R[0, 0] * P[SUN] + R[1, 0] * P[SUN + 1] + R[2, 0] * P[SUN + 2]
-            sb1 = R[0, 1] * P[SUN] + R[1, 1] * P[SUN + 1] + R[2, 1] * P[SUN + 2]
-            sb2 = R[0, 2] * P[SUN] + R[1, 2] * P[SUN + 1] + R[2, 2] * P[SUN + 2]
-            p_srp = P[FLUX] / plate_models.C_LIGHT_MPS * P[SUN_FRAC]
+    if n_pl > 0 and P[AERO_ON] > 0:
+        # relative wind of the co-rotating atmosphere, in the body frame
+        we = P[OMEGA_E]
+        pole0 = P[NPB + 6]; pole1 = P[NPB + 7]; pole2 = P[NPB + 8]
+        vr0 = v[0] - we * (pole1 * r[2] - pole2 * r[1])
+        vr1 = v[1] - we * (pole2 * r[0] - pole0 * r[2])
+        vr2 = v[2] - we * (pole0 * r[1] - pole1 * r[0])
+        vb0 = R[0, 0] * vr0 + R[1, 0] * vr1 + R[2, 0] * vr2
+        vb1 = R[0, 1] * vr0 + R[1, 1] * vr1 + R[2, 1] * vr2
+        vb2 = R[0, 2] * vr0 + R[1, 2] * vr1 + R[2, 2] * vr2
+        v2 = vb0 * vb0 + vb1 * vb1 + vb2 * vb2
+        rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        h = rn - P[R_ALT]
+        rho = P[RHO0] * math.exp(-(h - P[H0]) / P[HSCALE])
+        lift = P[LIFT_ON] > 0
+        if v2 > 0.0 and rho != 0.0:
+            vn = math.sqrt(v2)
+            ux = vb0 / vn; uy = vb1 / vn; uz = vb2 / vn
+            s, hyper, e_den, inv_2s2 = plate_models.aero_stage_constants(vn, _thermal_speed(P))
+            m_mol = P[M_MEAN]
+            rho_v2 = rho * v2
+            mv2 = m_mol * v2
+            ref = int(P[PLATE_REF])
+            keep = stage == STAGE_FIRST and ref > 0
+            expand = stage == STAGE_LATER and ref > 0 and P[PLATE_TAYLOR] > 0
+            # plate by plate: each has its own gas-surface model, and without lift only
+            # the component along the wind is kept (a drag-only model), torque included
             for k in range(n_pl):
-                plate_models._plate_srp(k, area, nrm, two, ab, sp, di, sb0, sb1, sb2, p_srp, fk)
-                Fb0 += fk[0]; Fb1 += fk[1]; Fb2 += fk[2]
-                Tb0 += cpc[k, 1] * fk[2] - cpc[k, 2] * fk[1]
-                Tb1 += cpc[k, 2] * fk[0] - cpc[k, 0] * fk[2]
-                Tb2 += cpc[k, 0] * fk[1] - cpc[k, 1] * fk[0]
+                o = PARAM_HEADER + PLATE_STRIDE * k
+                nx = P[o + 1]; ny = P[o + 2]; nz = P[o + 3]
+                two = P[o + 7] > 0.5
+                gamma = ux * nx + uy * ny + uz * nz
+                x = s * gamma
+                if x <= plate_models.SKIP_X and not two:
+                    if keep:
+                        P[ref + 3 * k] = math.nan
+                    continue
+                erf_x = 0.0
+                e_raw = 0.0
+                if hyper:
+                    if keep:
+                        P[ref + 3 * k] = math.nan        # nothing to expand about
+                else:
+                    if expand and abs(x - P[ref + 3 * k]) <= plate_models.TAYLOR_D_MAX:
+                        erf_x, e_raw = plate_models.erf_exp_taylor(x, P[ref + 3 * k], P[ref + 3 * k + 1],
+                                                                   P[ref + 3 * k + 2])
+                    else:
+                        erf_x = math.erf(x)
+                        e_raw = math.exp(-x ** 2)
+                    if keep:
+                        P[ref + 3 * k] = x; P[ref + 3 * k + 1] = erf_x; P[ref + 3 * k + 2] = e_raw
+                specular = P[o + 13] > 0.5
+                vwr = 0.0
+                if not specular and m_mol > 0.0:
+                    vwr = plate_models.wall_ratio_numerator(P[o + 9]) / mv2
+                f0, f1, f2 = plate_models.plate_aero_force_given(
+                    P[o], nx, ny, nz, two, P[o + 8], vwr, specular, ux, uy, uz, rho_v2, gamma, hyper,
+                    erf_x, e_raw, e_den, inv_2s2)
+                if not lift:
+                    d = (f0 * vb0 + f1 * vb1 + f2 * vb2) / v2
+                    f0 = d * vb0; f1 = d * vb1; f2 = d * vb2
+                Fb0 += f0; Fb1 += f1; Fb2 += f2
+                Tb0 += P[o + 15] * f2 - P[o + 16] * f1
+                Tb1 += P[o + 16] * f0 - P[o + 14] * f2
+                Tb2 += P[o + 14] * f1 - P[o + 15] * f0
+    if n_pl > 0 and P[SRP_ON] > 0 and P[SUN_FRAC] > 0:
+        sb0 = R[0, 0] * P[SUN] + R[1, 0] * P[SUN + 1] + R[2, 0] * P[SUN + 2]
+        sb1 = R[0, 1] * P[SUN] + R[1, 1] * P[SUN + 1] + R[2, 1] * P[SUN + 2]
+        sb2 = R[0, 2] * P[SUN] + R[1, 2] * P[SUN + 1] + R[2, 2] * P[SUN + 2]
+        p_srp = P[FLUX] / plate_models.C_LIGHT_MPS * P[SUN_FRAC]
+        for k in range(n_pl):
+            o = PARAM_HEADER + PLATE_STRIDE * k
+            f0, f1, f2 = plate_models._plate_srp_force(P[o], P[o + 1], P[o + 2], P[o + 3], P[o + 7] > 0.5,
+                                                       P[o + 11], P[o + 12], sb0, sb1, sb2, p_srp)
+            Fb0 += f0; Fb1 += f1; Fb2 += f2
+            Tb0 += P[o + 15] * f2 - P[o + 16] * f1
+            Tb1 += P[o + 16] * f0 - P[o + 14] * f2
+            Tb2 += P[o + 14] * f1 - P[o + 15] * f0
     return Fb0, Fb1, Fb2, Tb0, Tb1, Tb2
 
 
@@ -291,7 +375,13 @@ def wrench_com(P, t, r, v, R, w_body, F_eci, tau_body, f_ng_body):
     accelerometer at the CoM measures. No heap allocation: the plate table is read
     in place from P and the work vectors live in P's scratch region.
     """
-    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
+    _wrench_com_stage(P, t, r, v, R, STAGE_EXACT, F_eci, tau_body, f_ng_body)
+
+
+@numba.njit(cache=True, inline="always")
+def _wrench_com_stage(P, t, r, v, R, stage, F_eci, tau_body, f_ng_body):
+    """wrench_com at one integrator stage (``stage``: STAGE_*, see _surface_wrench)."""
+    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R, stage)
     _wrench_with_surface(P, t, r, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F_eci, tau_body, f_ng_body)
 
 
@@ -402,7 +492,7 @@ def wrench_6dof_stage(P, t, qpos, qvel, qfrc):
         Fb0 = P[SC_VAL]; Fb1 = P[SC_VAL + 1]; Fb2 = P[SC_VAL + 2]
         Tb0 = P[SC_VAL + 3]; Tb1 = P[SC_VAL + 4]; Tb2 = P[SC_VAL + 5]
     else:
-        Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, rc, vc, R)
+        Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, rc, vc, R, STAGE_FIRST if tau == 0.0 else STAGE_LATER)
     P[SC_VALID] = 0.0
     _wrench_with_surface(P, t, rc, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F, T, fng)
     m = P[MASS]
@@ -421,8 +511,11 @@ def wrench_6dof_stage(P, t, qpos, qvel, qfrc):
         wk = qvel[6 + k]
         tc = P[WHEEL_FRICTION + 2 * k]
         cv = P[WHEEL_FRICTION + 2 * k + 1]
-        # Coulomb friction smoothed over 0.01 rad/s so that the ODE stays Lipschitz
-        qfrc[6 + k] += -cv * wk - tc * math.tanh(wk / 0.01)
+        # the motor torque of the tick (pre_6dof: clamped to the motor's range, so
+        # MuJoCo's own actuation stage, disabled in the plant's model, would add the
+        # same), then Coulomb friction smoothed over 0.01 rad/s so that the ODE stays
+        # Lipschitz
+        qfrc[6 + k] += P[WHEEL_TORQUE + k] - cv * wk - tc * math.tanh(wk / 0.01)
 
 
 @numba.njit(cache=True)
@@ -449,7 +542,7 @@ def orbit_rk4_step(P, t, h, x, R_ib):
             for i in range(6):
                 xs[i] = x[i] + c * h * k[s - 1, i]
             ts = t + c * h
-        wrench_com(P, ts, xs[0:3], xs[3:6], R_ib, w0, F, T, fng)
+        _wrench_com_stage(P, ts, xs[0:3], xs[3:6], R_ib, STAGE_FIRST if s == 0 else STAGE_LATER, F, T, fng)
         for i in range(3):
             k[s, i] = xs[3 + i]
             k[s, 3 + i] = F[i] / m
@@ -630,7 +723,50 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
                 P[B_ECI_NT + i] = bi
                 P[B_ECI + i] = bi * 1e-9
         P[NEXT_FIELD_US] = t_us + P[FIELD_CADENCE_US]
+    if density_due and P[ATM_COMPILED] > 0:
+        _refresh_density(P, t_us, rn)
+        return 0
     return NEED_DENSITY if density_due else 0
+
+
+_AMU_16_KG = 16.0 * 1.66053906660e-27
+_DEG_PER_RAD = 180.0 / math.pi      # as Python's math.degrees
+
+
+@numba.njit(cache=True)
+def _refresh_density(P, t_us, rn):
+    """Plant._refresh_density compiled, for the models env_update refreshes itself
+    (ATM_COMPILED): the density at the tick's altitude and 1 km above, the local scale
+    height, T and the mean molecular mass (1000 K and 16 amu where the model gives
+    none). NRLMSIS 2.x at the geodetic position through its compiled routine, the 1-D
+    models through their kernels on the table held in P: the values of
+    atmosphere.evaluate."""
+    alt = P[ALT]
+    kind = int(P[ATM_COMPILED])
+    if kind == 1:
+        rho0, rho1, temp, _, mmass, _ = atmosphere.msis_pair_kernel(
+            np.int64(P[MSIS_FN]), P[JD_UTC], P[LLH] * _DEG_PER_RAD, P[LLH + 1] * _DEG_PER_RAD, alt, 1000.0,
+            P[MSIS_F107], P[MSIS_F107A], P[MSIS_AP])
+    else:
+        o = atm_offset(P)
+        n = int(P[ATM_N])
+        if kind == 2:
+            h0 = P[o:o + n]; r0 = P[o + n:o + 2 * n]; hs = P[o + 2 * n:o + 3 * n]
+            rho0 = atmosphere.rho_exponential_kgpm3(alt, h0, r0, hs)
+            rho1 = atmosphere.rho_exponential_kgpm3(alt + 1000.0, h0, r0, hs)
+        else:
+            h = P[o:o + n]; ln_rho = P[o + n:o + 2 * n]
+            rho0 = atmosphere.rho_table_kgpm3(alt, h, ln_rho)
+            rho1 = atmosphere.rho_table_kgpm3(alt + 1000.0, h, ln_rho)
+        temp = P[ATM_TEMP]
+        mmass = P[ATM_MASS]
+    P[RHO0] = rho0
+    P[H0] = alt
+    P[HSCALE] = 1000.0 / math.log(rho0 / rho1) if 0 < rho1 < rho0 else 1e4
+    P[T_ATM] = temp if math.isfinite(temp) else 1000.0
+    P[M_MEAN] = mmass if math.isfinite(mmass) else _AMU_16_KG
+    P[R_ALT] = rn - alt
+    P[NEXT_DENSITY_US] = t_us + P[DENSITY_CADENCE_US]
 
 
 @numba.njit(cache=True)
@@ -741,8 +877,9 @@ def truth_fill(P, qpos, qvel, out):
         out[16 + i] = R[0, i] * P[SUN] + R[1, i] * P[SUN + 1] + R[2, i] * P[SUN + 2]
     # f_ng: the surface forces only (what wrench_com adds to gravity, same arithmetic);
     # in 6dof kept for the next tick's first RK4 stage, which starts from this state
-    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R)
-    if P[FIDELITY] == 0:
+    six_dof = P[FIDELITY] == 0
+    Fb0, Fb1, Fb2, Tb0, Tb1, Tb2 = _surface_wrench(P, r, v, R, STAGE_FIRST if six_dof else STAGE_EXACT)
+    if six_dof:
         _surface_cache_store(P, r, v, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2)
     m = P[MASS]
     out[19] = Fb0 / m; out[20] = Fb1 / m; out[21] = Fb2 / m

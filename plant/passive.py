@@ -4,10 +4,11 @@ MuJoCo's `xfrc_applied` would hold a force constant across the four stages of an
 step, which degrades the orbit integration to first order in the force's state
 dependence. Instead the plant installs `mjcb_passive`, which MuJoCo calls at every
 stage with the stage's state and time. A Python callback costs about 60 µs a step;
-this one is a numba `cfunc` (a native function pointer): about 1.2 µs a stage with
-the full environment (8 plates with Sentman drag and lift, SRP, zonal gravity, GG
-and magnetic torques), so an RK4 step of the 3U costs ~13 µs against MuJoCo's ~8.5 µs
-without forces (benchmarks/bench_plant.py).
+this one is a numba `cfunc` (a native function pointer): about 0.5 µs a stage with
+the full environment (12 plates with Sentman drag and lift, SRP, zonal gravity, GG
+and magnetic torques), against MuJoCo's own ~1.9 µs a stage (benchmarks/bench_plant.py).
+The callback also applies the wheel motors' torques (MuJoCo's actuation stage is off
+in the plant's model: see plant.plant).
 
 The callback receives only `(const mjModel*, mjData*)`. It finds the stage's `time`,
 `qpos`, `qvel`, `qfrc_passive` and `userdata` through their byte offsets inside

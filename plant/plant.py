@@ -13,14 +13,19 @@ one call (`passive.tick_kernel`): the wheel law, dipole clamp and floating-origi
 anchor (`pre_6dof`), MuJoCo's C `mj_step` (called from compiled code, not through the
 bindings), then `post_6dof_env`, which moves the origin on and refreshes the
 environment held in the parameter block P: UTC, GCRF -> ITRF, the CoM's ITRF state
-and geodetic position, Sun, shadow and the geomagnetic field. MuJoCo steps the
-spacecraft's model without its visual geoms, sites and light (`spacecraft_mjcf(...,
-visual=False)`: the same bodies, joints, inertias and actuators, so the same
-dynamics; the exported and rendered models keep them). `truth()` is one compiled
-fill of a fresh buffer and an immutable `TruthSample` of views into it. Python runs
-only the rare cache refreshes env_update asks for, the thrusters while one is active, and
-MSIS. The shortcuts and their measured errors (tests/unit/test_plant_cadence.py,
-test_env_time_frames.py):
+and geodetic position, Sun, shadow, the geomagnetic field and, on its cadence, the
+density (NRLMSIS 2.x through its compiled routine, the 1-D models through their
+kernels: `forces._refresh_density`). MuJoCo steps the spacecraft's model without its
+visual geoms, sites and light (`spacecraft_mjcf(..., visual=False)`: the same
+bodies, joints, inertias and actuators, so the same dynamics; the exported and
+rendered models keep them), and with its actuation stage off: the wheel motors'
+torques, already clamped to the motors' range by the wheel law, reach the hinges
+through the passive callback. `truth()` is one compiled fill of a fresh buffer and an
+immutable `TruthSample` of views into it. Python runs only the rare cache refreshes
+env_update asks for (UTC day, precession-nutation node, year) and the thrusters
+while one is active. The shortcuts and their measured errors
+(tests/unit/test_plant_cadence.py, test_plant_stage_expansion.py,
+test_env_time_frames.py, test_env_plates.py):
 
 - UTC: TAI - UTC of the current UTC day (SOFA's day of 86400 or 86401 s), refreshed
   at each UTC midnight: < 1 ns from erfa's utctai/taiutc, across a leap second too.
@@ -32,12 +37,18 @@ test_env_time_frames.py):
 - field: every tick by default (`field_cadence_s` = 0, exact); with a cadence it is
   held between refreshes (lags by |dB/dt| * cadence, ~10 nT/s in LEO).
 - Sun (Almanac formula), shadow and flux: every tick, no cadence.
+- plates: a one-sided face turned away from the flow (s u.n <= -6) is skipped: its
+  force is below 1.3e-16 rho V^2 A / s (round-off). With `plate_stage_expansion`
+  (default) the later RK4 stages take each face's erf and exp by a third-order Taylor
+  expansion about the first stage's values when |x - x0| <= 0.01 (x = s u.n):
+  < 5e-9 of the flux terms, 8e-13 of the surface force on a 3U tumbling at 3 deg/s.
 - thrusters: skipped while every thruster is off and idle (exactly a no-op then).
 - `step_many(n)` (orbit fidelity): n ticks in one compiled loop, truth-only values
   (geodetic position, the field when no torque needs it) at the last tick only:
   bit-identical to n `step()` calls (test_plant_orbit_fidelity.py).
-Speed: benchmarks/bench_plant.py (about 20 us a 6dof tick with truth and the full
-environment, 4-5 us an orbit tick through step_many, on a 2-core machine).
+Speed: benchmarks/bench_plant.py (a 12-plate 3U with the full environment: about
+16-17 us a 6dof tick with truth, 2 us an orbit tick through step_many, on a 2-core
+machine shared with other work).
 """
 
 from __future__ import annotations
@@ -81,6 +92,7 @@ class EnvironmentConfig:
     density_cadence_s: float = 10.0    # density + scale height refresh; between refreshes rho(h) is extrapolated
     field_cadence_s: float = 0.0       # 0: every tick
     frames_cadence_s: float = 60.0     # precession-nutation grid
+    plate_stage_expansion: bool = True  # later RK4 stages: plate erf/exp by Taylor from the first (< 1e-8)
 
 
 _GRAVITY_MODELS = {"pointmass": 0, "zonal": 1, "sh": 2}
@@ -101,6 +113,15 @@ def _atmosphere_spec(env: EnvironmentConfig):
         return None
     raise ValueError(f"environment.atmosphere: unknown model {env.atmosphere!r} "
                      "(expected msis, exponential, table, seed002 or none)")
+
+
+def _atmosphere_values(spec) -> int:
+    """Block values the compiled density refresh needs for a 1-D model's table."""
+    if isinstance(spec, atmosphere.ExponentialAtmosphere):
+        return 3 * len(spec.h0_m)
+    if isinstance(spec, atmosphere.TableAtmosphere):
+        return 2 * len(spec.h_m)
+    return 0
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -159,9 +180,9 @@ class Plant:
 
         self.plates = spacecraft.all_plates()
         sh_deg = env.sh_degree if env.gravity == "sh" else 0
-        n_user = forces.block_size(len(self.plates), sh_deg)
         self._atm = _atmosphere_spec(env)
-        self._msis_args = None
+        n_user = forces.block_size(len(self.plates), sh_deg, _atmosphere_values(self._atm))
+        self._msis = None                      # atmosphere.MsisPointEvaluator (NRLMSIS 2.x)
         # planes: g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field
         # refresh; the field kernel's work rows (6) and its recursion tables (7..9), so
         # that the tick allocates nothing. A model of degree below WORK_ROWS - 1 is
@@ -190,6 +211,10 @@ class Plant:
             xml = spacecraft_mjcf(spacecraft, timestep_s=self.dt_s / substeps, visual=False)
             xml = xml.replace("<compiler", f'<size nuserdata="{n_user}"/>\n  <compiler', 1)
             self.model = mujoco.MjModel.from_xml_string(xml)
+            # the wheel motors' torques reach the hinges through the passive callback
+            # (forces.wrench_6dof_stage), so MuJoCo's actuation stage has nothing to add
+            # at its four RK4 stages (~0.4 us a step); ctrl still shows the torques
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
             self.data = mujoco.MjData(self.model)
             self.P = self.data.userdata
             passive.install()
@@ -244,6 +269,11 @@ class Plant:
         P[forces.OMEGA_E] = frames.OMEGA_ERA_RADPS
         P[forces.NPB:forces.NPB + 9] = np.eye(3).ravel()
         P[forces.HSCALE] = 1e4
+        P[forces.DENSITY_CADENCE_US] = int(env.density_cadence_s * 1e6)
+        n_pl = len(self.plates)
+        P[forces.PLATE_REF] = len(P) - 3 * n_pl if n_pl else 0.0
+        P[len(P) - 3 * n_pl:] = math.nan          # no expansion point before a first stage
+        P[forces.PLATE_TAYLOR] = 1.0 if env.plate_stage_expansion else 0.0
         # the environment refresh: configuration, empty caches (filled on first demand)
         P[forces.ALT_MODE] = 0.0 if env.altitude == "geodetic" else 1.0
         P[forces.ECLIPSE] = _ECLIPSE_MODELS[env.eclipse]
@@ -303,13 +333,57 @@ class Plant:
             P[o + nc:o + 2 * nc] = field.s.ravel()
             P[forces.MU] = field.mu
             P[forces.R_EQ] = field.r_eq
+        self._load_atmosphere()
+
+    @property
+    def _atm(self):
+        """The atmosphere spec (None: no atmosphere); assigning one reloads its values
+        into the block (the 1-D table, T and mass) for the compiled density refresh."""
+        return self._atm_spec
+
+    @_atm.setter
+    def _atm(self, spec) -> None:
+        self._atm_spec = spec
+        if getattr(self, "P", None) is not None:
+            self._load_atmosphere()
+
+    def _load_atmosphere(self) -> None:
+        """Which density refresh env_update runs itself (forces._refresh_density), with
+        its data in the block; any other model is refreshed in Python (NEED_DENSITY)."""
+        P, spec = self.P, self._atm_spec
+        P[forces.ATM_COMPILED] = 0.0
+        self._msis = None
+        o = int(forces.atm_offset(P))
+        room = (int(P[forces.PLATE_REF]) or len(P)) - o
+        if atmosphere.MsisPointEvaluator.supports(spec):
+            self._msis = atmosphere.MsisPointEvaluator(spec)
+            P[forces.MSIS_FN] = self._msis.fn_address
+            if int(P[forces.MSIS_FN]) != self._msis.fn_address:       # user-space addresses < 2^53
+                raise RuntimeError("the NRLMSIS routine's address does not fit a float64")
+            P[forces.MSIS_F107] = spec.f107_sfu
+            P[forces.MSIS_F107A] = spec.f107a_sfu
+            P[forces.MSIS_AP] = spec.ap
+            P[forces.ATM_COMPILED] = 1.0
+        elif isinstance(spec, (atmosphere.ExponentialAtmosphere, atmosphere.TableAtmosphere)):
+            cols = ((spec.h0_m, spec.rho0_kgpm3, spec.scale_height_m)
+                    if isinstance(spec, atmosphere.ExponentialAtmosphere) else (spec.h_m, spec.ln_rho))
+            n = len(cols[0])
+            if room >= len(cols) * n:
+                for k, c in enumerate(cols):
+                    P[o + k * n:o + (k + 1) * n] = c
+                P[forces.ATM_N] = n
+                P[forces.ATM_TEMP] = spec.temp_K
+                P[forces.ATM_MASS] = spec.mean_mass_kg
+                P[forces.ATM_COMPILED] = 2.0 if len(cols) == 3 else 3.0
 
     def propellant_kg(self) -> float:
         return float(self.thrusters.propellant_kg.sum())
 
-    def _update_mass_properties(self) -> None:
-        """Mass, CoM and inertia for the propellant left; MuJoCo's body follows."""
-        prop = self.propellant_kg()
+    def _update_mass_properties(self, prop: float | None = None) -> None:
+        """Mass, CoM and inertia for the propellant left (or `prop`, the value a compiled
+        tick loop last updated them for); MuJoCo's body follows."""
+        if prop is None:
+            prop = self.propellant_kg()
         if self._mass_prop is not None and abs(self._mass_prop - prop) < 1e-6:
             return
         self._mass_prop = prop
@@ -500,11 +574,12 @@ class Plant:
         P[forces.YEAR_DAYS] = (j1a + j1b) - (j0a + j0b)
 
     def _refresh_density(self) -> None:
-        """Density and its local scale height at the tick's position (cadence)."""
+        """Density and its local scale height at the tick's position (cadence), for the
+        models env_update does not refresh itself (forces._refresh_density_msis)."""
         P, env = self.P, self.env
         alt = float(P[forces.ALT])
         lat, lon = math.degrees(P[forces.LLH]), math.degrees(P[forces.LLH + 1])
-        a = self._atmosphere_at(alt, lat, lon, float(P[forces.JD_UTC]))
+        a = atmosphere.evaluate(self._atm, np.array([alt, alt + 1000.0]), lat, lon, float(P[forces.JD_UTC]))
         rho0, rho1 = float(a.rho_kgpm3[0]), float(a.rho_kgpm3[1])
         P[forces.RHO0] = rho0
         P[forces.H0] = alt
@@ -513,31 +588,11 @@ class Plant:
         # 1000 K and 16 amu (atomic oxygen dominated, ~200-500 km)
         temp = float(a.temp_K[0])
         mmass = float(a.mean_mass_kg[0])
-        P[forces.T_ATM] = temp if np.isfinite(temp) else 1000.0
-        P[forces.M_MEAN] = mmass if np.isfinite(mmass) else 16.0 * 1.66053906660e-27
-        rn = float(np.linalg.norm(P[forces.R_ECI:forces.R_ECI + 3]))
-        P[forces.R_ALT] = rn - alt
+        P[forces.T_ATM] = temp if math.isfinite(temp) else 1000.0
+        P[forces.M_MEAN] = mmass if math.isfinite(mmass) else 16.0 * 1.66053906660e-27
+        r0, r1, r2 = P[forces.R_ECI:forces.R_ECI + 3].tolist()
+        P[forces.R_ALT] = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2) - alt    # |r| as the kernels take it
         P[forces.NEXT_DENSITY_US] = self.t_us + int(env.density_cadence_s * 1e6)
-
-    def _atmosphere_at(self, alt: float, lat: float, lon: float, jd_utc: float) -> atmosphere.AtmosphereSample:
-        """The atmosphere at alt and alt + 1 km (same values as atmosphere.evaluate).
-
-        NRLMSIS is called through pymsis directly with the two points already laid
-        out: atmosphere.evaluate's broadcasting costs twice the model itself here."""
-        spec = self._atm
-        if not isinstance(spec, atmosphere.MsisAtmosphere):
-            return atmosphere.evaluate(spec, np.array([alt, alt + 1000.0]), lat, lon, jd_utc)
-        import pymsis
-        if self._msis_args is None:
-            kwargs = {} if spec.options is None else {"options": list(spec.options)}
-            self._msis_args = (np.full(2, spec.f107_sfu), np.full(2, spec.f107a_sfu),
-                               np.full((2, 7), spec.ap), kwargs)
-        f107, f107a, ap, kwargs = self._msis_args
-        raw = pymsis.calculate(atmosphere.datetime64_from_jd_utc(np.array([jd_utc, jd_utc])),
-                               np.array([lon, lon]), np.array([lat, lat]),
-                               np.array([alt, alt + 1000.0]) / 1e3, f107, f107a, ap,
-                               version=spec.version, **kwargs)
-        return atmosphere._sample_from_msis(raw)
 
     # ---- actuators ------------------------------------------------------------------
 
@@ -570,6 +625,9 @@ class Plant:
     def step(self) -> None:
         """Advance one tick with the commands now held."""
         P = self.P
+        msis = self._msis
+        if msis is not None and msis._lib._last_used_options is not msis._options:
+            msis.prepare()            # another pymsis user changed the model's switches
         thrusting = self._thrust_active
         if thrusting:
             self._thrust_tick()
@@ -602,6 +660,8 @@ class Plant:
                 self.step()
             return
         P = self.P
+        if self._msis is not None:
+            self._msis.prepare()
         t_end = P[forces.T_US] + n * self.tick_us
         left = n
         while left > 0:

@@ -3,7 +3,10 @@
 It owns the loaded CAN database (``protocols/cubesat.dbc``, through cantools) and
 everything built directly on it: encoding raw integer signals into ``can.Message``
 frames, decoding frames back into raw integers without ever raising (bad frames
-are counted by reason and dropped), the raw <-> physical conversion used by the
+are counted by reason and dropped), both through per-message packers compiled
+once from the database (each signal's bit position, byte order, width and
+signedness as a shift and a mask on the payload read as one integer: no
+per-frame work in cantools), the raw <-> physical conversion used by the
 flight software, the assemblers that join the multi-frame samples (GPS group,
 IMU pair, CSS pair), the optional CAN FD packing of several classic payloads
 into one 64-byte FD frame, and the worst-case bus-load figure.
@@ -17,11 +20,12 @@ from __future__ import annotations
 
 import math
 import operator
+import struct
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Mapping, NamedTuple, Sequence
 
 import can
 import cantools
@@ -41,11 +45,18 @@ FD_RECORD_BYTES = 2 + CLASSIC_DLC
 FD_MAX_RECORDS = 6
 FD_END_ID = 0xFFFF
 _FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+_FD_RECORD = struct.Struct("<H8s")
+_FD_END = FD_END_ID.to_bytes(2, "little")
+# bytes of n records -> the FD frame length that holds them
+_FD_SIZE = {FD_RECORD_BYTES * k: next(n for n in _FD_LENGTHS if n >= FD_RECORD_BYTES * k)
+            for k in range(1, FD_MAX_RECORDS + 1)}
 
 
-@dataclass(frozen=True, slots=True)
-class DecodedFrame:
-    """One decoded classic frame: raw integer signals as they were on the wire."""
+class DecodedFrame(NamedTuple):
+    """One decoded classic frame: raw integer signals as they were on the wire.
+
+    An immutable record like the frozen dataclasses here, but a named tuple: every
+    received frame makes one, and a tuple is built several times faster."""
 
     name: str
     signals: Mapping[str, int]
@@ -96,6 +107,126 @@ def _raw_limits(sig) -> tuple[int, int]:
     return lo, hi
 
 
+@dataclass(frozen=True, slots=True)
+class _Field:
+    """Where one DBC signal sits in its message's payload read as one integer.
+
+    A little-endian (Intel) signal of ``length`` bits starting at DBC bit ``start``
+    is ``(int.from_bytes(payload, "little") >> start) & mask``.  A big-endian
+    (Motorola) signal's DBC start bit is its most significant bit in the DBC's
+    sawtooth numbering; in network order (bit 0 = MSB of byte 0) that is bit
+    m = 8 (start // 8) + 7 - start % 8, so in ``int.from_bytes(payload, "big")``
+    its least significant bit is bit 8 n_bytes - m - length (the DBC format's
+    numbering, as cantools implements it).  Signed signals are two's complement: a
+    field above ``mask >> 1`` stands for ``field - (mask + 1)``.
+    """
+
+    name: str
+    shift: int
+    mask: int
+    big_endian: bool
+    signed: bool
+    raw_min: int
+    raw_max: int
+
+    @property
+    def narrower_than_field(self) -> bool:
+        """True when the DBC's [min|max] excludes some values the bits can hold
+        (e.g. GPS_TIME.fix 0..2 in 2 bits): only those need a check on decode."""
+        field_lo = -((self.mask + 1) >> 1) if self.signed else 0
+        field_hi = self.mask >> 1 if self.signed else self.mask
+        return self.raw_min > field_lo or self.raw_max < field_hi
+
+
+class _Packer:
+    """One message's encoder and decoder, compiled once from the database.
+
+    ``decode_word(data)`` returns the raw signals of a payload of the right
+    length as a dict in the DBC's signal order (cantools's order), or None when a
+    value is outside the DBC limits.  ``pack(raw)`` returns the payload of a
+    complete mapping of plain ``int`` values inside their limits and None for
+    anything else, which ``CanCodec`` then runs through its checking encoder for
+    the exact error.  Both are straight-line Python generated from the fields
+    (``source`` holds the text), as ``collections.namedtuple`` and ``dataclasses``
+    build their methods: one shift and mask per signal, no loop, no lookup.
+    """
+
+    __slots__ = ("name", "frame_id", "length", "fields", "by_name", "source", "decode_word", "pack")
+
+    def __init__(self, msg):
+        if msg.is_multiplexed():
+            raise ValueError(f"{msg.name}: multiplexed messages are not part of the wire contract")
+        self.name, self.frame_id, self.length = msg.name, msg.frame_id, msg.length
+        n_bits = 8 * msg.length
+        fields = []
+        for sig in msg.signals:
+            if sig.is_float:
+                raise ValueError(f"{msg.name}.{sig.name}: float signals are not part of the wire "
+                                 f"contract (raw integers are)")
+            big = sig.byte_order == "big_endian"
+            if big:
+                shift = n_bits - (8 * (sig.start // 8) + 7 - sig.start % 8) - sig.length
+            else:
+                shift = sig.start
+            if shift < 0 or shift + sig.length > n_bits:
+                raise ValueError(f"{msg.name}.{sig.name}: signal does not fit in {msg.length} bytes")
+            lo, hi = _raw_limits(sig)
+            fields.append(_Field(sig.name, shift, (1 << sig.length) - 1, big, bool(sig.is_signed), lo, hi))
+        self.fields = tuple(fields)
+        self.by_name = MappingProxyType({f.name: f for f in fields})
+        self.source = self._decoder_source() + "\n" + self._packer_source()
+        namespace: dict = {}
+        exec(compile(self.source, f"<can_codec {msg.name}>", "exec"), namespace)
+        self.decode_word, self.pack = namespace["decode_word"], namespace["pack"]
+
+    def _decoder_source(self) -> str:
+        lines = ["def decode_word(data):",
+                 "    le = int.from_bytes(data, 'little')"]
+        if any(f.big_endian for f in self.fields):
+            lines.append("    be = int.from_bytes(data, 'big')")
+        for i, f in enumerate(self.fields):
+            word = "be" if f.big_endian else "le"
+            lines.append(f"    v{i} = ({word} >> {f.shift}) & {f.mask:#x}" if f.shift else
+                         f"    v{i} = {word} & {f.mask:#x}")
+            if f.signed:
+                lines.append(f"    if v{i} > {f.mask >> 1:#x}:")
+                lines.append(f"        v{i} -= {f.mask + 1:#x}")
+            if f.narrower_than_field:
+                lines.append(f"    if v{i} < {f.raw_min} or v{i} > {f.raw_max}:")
+                lines.append("        return None")
+        lines.append("    return {" + ", ".join(f"{f.name!r}: v{i}" for i, f in enumerate(self.fields)) + "}")
+        return "\n".join(lines) + "\n"
+
+    def _packer_source(self) -> str:
+        fs = self.fields
+        v = [f"v{i}" for i in range(len(fs))]
+        lines = ["def pack(raw):",
+                 f"    if len(raw) != {len(fs)}:",
+                 "        return None",
+                 "    try:"]
+        lines += [f"        {v[i]} = raw[{f.name!r}]" for i, f in enumerate(fs)]
+        lines += ["    except KeyError:",
+                  "        return None"]
+        # plain ints only: numpy integers and bools take the checking path (a numpy
+        # int16 shifted left would wrap silently)
+        lines.append("    if not (" + " and ".join(f"type({x}) is int" for x in v) + "):")
+        lines.append("        return None")
+        lines.append("    if not (" + " and ".join(f"{f.raw_min} <= {v[i]} <= {f.raw_max}"
+                                               for i, f in enumerate(fs)) + "):")
+        lines.append("        return None")
+
+        def word(big: bool) -> str:
+            terms = [(f"({v[i]} & {f.mask:#x}) << {f.shift}" if f.shift else f"({v[i]} & {f.mask:#x})")
+                     for i, f in enumerate(fs) if f.big_endian == big]
+            return " | ".join(terms) if terms else "0"
+
+        lines.append(f"    le = {word(False)}")
+        if any(f.big_endian for f in fs):
+            lines.append(f"    le |= int.from_bytes(({word(True)}).to_bytes({self.length}, 'big'), 'little')")
+        lines.append(f"    return le.to_bytes({self.length}, 'little')")
+        return "\n".join(lines) + "\n"
+
+
 def _round_half_away(x: float) -> int:
     # Round to nearest, ties away from zero (what a C flight computer's
     # lround() does), so both ends of a foreign link quantise alike.
@@ -113,9 +244,8 @@ class CanCodec:
 
     def __init__(self, dbc_path: str | Path = DBC_PATH):
         db = cantools.database.load_file(str(dbc_path), strict=True)
-        self._db = db
-        self._by_name = {m.name: m for m in db.messages}
-        self._by_id = {m.frame_id: m for m in db.messages}
+        self._packers = {m.name: _Packer(m) for m in db.messages}
+        self._packers_by_id = {p.frame_id: p for p in self._packers.values()}
         specs = {}
         for m in db.messages:
             sigs = []
@@ -157,30 +287,41 @@ class CanCodec:
         ``ValueError`` for a missing, extra or out-of-range signal: encoding is
         the producer's side and a bad value there is a programming error.
         """
-        msg = self._by_name[name]
-        limits = self._limits[name]
-        data = {}
-        for key, value in raw_signals.items():
-            if key in limits:
-                lo, hi = limits[key]
-                try:
-                    value = operator.index(value)  # ints and numpy ints; never floats
-                except TypeError:
-                    raise ValueError(f"{name}.{key}: raw value must be an integer, "
-                                     f"got {value!r}") from None
-                if not lo <= value <= hi:
-                    raise ValueError(f"{name}.{key}={value} outside raw range [{lo}, {hi}]")
-                data[key] = value
-            elif key.startswith("spare") and raw_signals[key] == 0:
-                continue
-            else:
-                raise ValueError(f"{name} has no signal {key!r}")
-        if len(data) != len(limits):
-            missing = sorted(set(limits) - set(data))
-            raise ValueError(f"{name}: missing signals {missing}")
-        payload = msg.encode(data, scaling=False, strict=False)
-        return can.Message(arbitration_id=msg.frame_id, data=payload,
+        p = self._packers[name]
+        return can.Message(arbitration_id=p.frame_id, data=self._payload(p, raw_signals),
                            is_extended_id=False, timestamp=timestamp)
+
+    def encode_payload(self, name: str, raw_signals: Mapping[str, int]) -> bytes:
+        """The payload bytes ``encode`` would put in the frame (same checks, same errors)."""
+        return self._payload(self._packers[name], raw_signals)
+
+    @staticmethod
+    def _payload(p: _Packer, raw_signals: Mapping[str, int]) -> bytes:
+        payload = p.pack(raw_signals)
+        if payload is not None:
+            return payload
+        # Not a complete mapping of plain ints inside the limits: check each value
+        # (numpy ints and bools are integers; spare keys must be 0) and say what is wrong.
+        fields = p.by_name
+        exact = {}
+        for key, value in raw_signals.items():
+            f = fields.get(key)
+            if f is None:
+                if key.startswith("spare") and value == 0:
+                    continue
+                raise ValueError(f"{p.name} has no signal {key!r}")
+            try:
+                value = operator.index(value)  # ints and numpy ints; never floats
+            except TypeError:
+                raise ValueError(f"{p.name}.{key}: raw value must be an integer, "
+                                 f"got {value!r}") from None
+            if not f.raw_min <= value <= f.raw_max:
+                raise ValueError(f"{p.name}.{key}={value} outside raw range [{f.raw_min}, {f.raw_max}]")
+            exact[key] = value
+        if len(exact) != len(fields):
+            missing = sorted(set(fields) - set(exact))
+            raise ValueError(f"{p.name}: missing signals {missing}")
+        return p.pack(exact)
 
     # ------------------------------------------------------------------ decode
     def decode(self, frame: can.Message) -> DecodedFrame | None:
@@ -188,30 +329,34 @@ class CanCodec:
 
         Returns None (and counts the reason in ``stats``) for extended or
         remote frames, unknown ids, wrong lengths, raw values outside the DBC
-        limits, or anything cantools cannot decode.
+        limits, or anything else that is not a frame of the database.
         """
         try:
             if frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame:
                 self.stats["extended_or_remote"] += 1
                 return None
-            msg = self._by_id.get(frame.arbitration_id)
-            if msg is None:
+            return self.decode_payload(frame.arbitration_id, frame.data, frame.timestamp)
+        except Exception:  # the contract: a receiver never dies on a bad frame
+            self.stats["undecodable"] += 1
+            return None
+
+    def decode_payload(self, arbitration_id: int, data: bytes,
+                       timestamp: float | None = 0.0) -> DecodedFrame | None:
+        """``decode`` of a classic 11-bit data frame given as id and payload bytes."""
+        try:
+            p = self._packers_by_id.get(arbitration_id)
+            if p is None:
                 self.stats["unknown_id"] += 1
                 return None
-            data = bytes(frame.data)
-            if len(data) != msg.length:
+            if len(data) != p.length:
                 self.stats["wrong_length"] += 1
                 return None
-            raw = msg.decode(data, decode_choices=False, scaling=False)
-            limits = self._limits[msg.name]
-            for key, value in raw.items():
-                lo, hi = limits[key]
-                if not lo <= value <= hi:
-                    self.stats["out_of_range"] += 1
-                    return None
+            raw = p.decode_word(data)
+            if raw is None:
+                self.stats["out_of_range"] += 1
+                return None
             self.stats["decoded"] += 1
-            return DecodedFrame(msg.name, MappingProxyType(dict(raw)),
-                                msg.frame_id, float(frame.timestamp or 0.0))
+            return DecodedFrame(p.name, MappingProxyType(raw), p.frame_id, float(timestamp or 0.0))
         except Exception:  # the contract: a receiver never dies on a bad frame
             self.stats["undecodable"] += 1
             return None
@@ -341,19 +486,22 @@ class GroupAssembler:
 def fd_pack(frames: Sequence[can.Message]) -> list[can.Message]:
     """Pack classic 8-byte frames, in order, into as few FD frames as possible."""
     out = []
+    record = _FD_RECORD.pack
     for i in range(0, len(frames), FD_MAX_RECORDS):
         chunk = frames[i:i + FD_MAX_RECORDS]
-        buf = bytearray()
+        records = []
         for f in chunk:
-            data = bytes(f.data)
+            data = f.data
             if len(data) != CLASSIC_DLC or f.is_extended_id or f.arbitration_id > 0x7FF:
                 raise ValueError("only classic 11-bit, 8-byte frames can be FD-packed")
-            buf += f.arbitration_id.to_bytes(2, "little") + data
-        size = next(n for n in _FD_LENGTHS if n >= len(buf))
-        if size - len(buf) >= FD_RECORD_BYTES:
-            buf += FD_END_ID.to_bytes(2, "little")
-        buf += b"\xff" * (size - len(buf))
-        out.append(can.Message(arbitration_id=FD_PACK_ID, data=bytes(buf), is_fd=True,
+            records.append(record(f.arbitration_id, data))
+        n = FD_RECORD_BYTES * len(records)
+        size = _FD_SIZE[n]
+        if size - n >= FD_RECORD_BYTES:
+            records.append(_FD_END)
+            n += 2
+        records.append(b"\xff" * (size - n))
+        out.append(can.Message(arbitration_id=FD_PACK_ID, data=b"".join(records), is_fd=True,
                                is_extended_id=False, timestamp=chunk[0].timestamp))
     return out
 
@@ -363,13 +511,14 @@ def fd_unpack(frame: can.Message) -> list[can.Message]:
     if frame.arbitration_id != FD_PACK_ID or frame.is_extended_id:
         return [frame]
     data = bytes(frame.data)
+    ts = frame.timestamp
     out = []
     for i in range(0, len(data) - FD_RECORD_BYTES + 1, FD_RECORD_BYTES):
-        arb = int.from_bytes(data[i:i + 2], "little")
+        arb = data[i] | data[i + 1] << 8   # u16 little-endian
         if arb > 0x7FF:
             break
         out.append(can.Message(arbitration_id=arb, data=data[i + 2:i + FD_RECORD_BYTES],
-                               is_extended_id=False, timestamp=frame.timestamp))
+                               is_extended_id=False, timestamp=ts))
     return out
 
 

@@ -41,7 +41,7 @@ def _frame_header(opcode: int, n: int) -> bytes:
 
 
 class _Client:
-    __slots__ = ("sock", "inbuf", "outbuf", "upgraded", "ready", "closing")
+    __slots__ = ("sock", "inbuf", "outbuf", "upgraded", "ready", "closing", "writing")
 
     def __init__(self, sock):
         self.sock = sock
@@ -50,6 +50,7 @@ class _Client:
         self.upgraded = False
         self.ready = False
         self.closing = False
+        self.writing = False   # registered for EVENT_WRITE (the kernel buffer was full)
 
 
 class CanHub:
@@ -63,21 +64,31 @@ class CanHub:
         self.sel = selectors.DefaultSelector()
         self.sel.register(self.listener, selectors.EVENT_READ, None)
         self.clients: dict[socket.socket, _Client] = {}
+        self._dirty: dict[_Client, None] = {}   # clients with output or closing, in order
         self.frames_relayed = 0
 
     # ------------------------------------------------------------ loop
     def serve_forever(self, stop=lambda: False) -> None:
+        # One loop turn per burst: read every ready client (relaying appends to the
+        # others' output), then one send per client that got something.  Only the
+        # clients written to are visited, and the selector is touched only when a
+        # client's write interest changes: the relay sits between the two lockstep
+        # ends twice per tick, so its turn is the latency it adds.
+        select, read_event, write_event = self.sel.select, selectors.EVENT_READ, selectors.EVENT_WRITE
         while not stop():
-            for key, mask in self.sel.select(0.5):
-                if key.data is None:
+            for key, mask in select(0.5):
+                c = key.data
+                if c is None:
                     self._accept()
                     continue
-                c = key.data
-                if mask & selectors.EVENT_READ:
+                if mask & read_event:
                     self._read(c)
-                if mask & selectors.EVENT_WRITE:
-                    self._flush(c)
-            for c in list(self.clients.values()):
+                if mask & write_event:
+                    self._dirty[c] = None
+            dirty, self._dirty = self._dirty, {}
+            for c in dirty:
+                if c.sock not in self.clients:   # dropped meanwhile
+                    continue
                 if c.outbuf:
                     self._flush(c)
                 if c.closing and not c.outbuf:
@@ -118,9 +129,10 @@ class CanHub:
             self._drop(c)
             return
         del c.outbuf[:n]
-        events = selectors.EVENT_READ | (selectors.EVENT_WRITE if c.outbuf else 0)
-        if c.sock in self.clients:
-            self.sel.modify(c.sock, events, c)
+        writing = bool(c.outbuf)
+        if writing != c.writing and c.sock in self.clients:
+            c.writing = writing
+            self.sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if writing else 0), c)
 
     # ------------------------------------------------------------ input
     def _read(self, c: _Client) -> None:
@@ -153,6 +165,7 @@ class CanHub:
         if headers.get("upgrade", "").lower() != "websocket" or "sec-websocket-key" not in headers:
             c.outbuf += b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n"
             c.closing = True
+            self._dirty[c] = None
             return False
         accept = base64.b64encode(hashlib.sha1(headers["sec-websocket-key"].encode() + _WS_GUID).digest())
         offered = [p.strip() for p in headers.get("sec-websocket-protocol", "").split(",")]
@@ -160,6 +173,7 @@ class CanHub:
         c.outbuf += (b"HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
                      b"Sec-WebSocket-Accept: " + accept + b"\r\nSec-WebSocket-Protocol: "
                      + proto.encode() + b"\r\n\r\n")
+        self._dirty[c] = None
         c.upgraded = True
         return True
 
@@ -220,12 +234,15 @@ class CanHub:
 
     def _send(self, c: _Client, opcode: int, payload: bytes) -> None:
         c.outbuf += _frame_header(opcode, len(payload)) + payload
+        self._dirty[c] = None
 
     def _relay(self, sender: _Client, opcode: int, payload: bytes) -> None:
         framed = _frame_header(opcode, len(payload)) + payload
+        dirty = self._dirty
         for c in self.clients.values():
             if c is not sender and c.ready and not c.closing:
                 c.outbuf += framed
+                dirty[c] = None
         self.frames_relayed += 1
 
 

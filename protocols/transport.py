@@ -5,8 +5,9 @@ It owns the mapping from a transport spec ("virtual:NAME", "remote:HOST:PORT",
 config dict) to a ``can.BusABC``; the python-can-remote server lifecycle
 (``RemoteServer``, a subprocess on 127.0.0.1 serving a ``virtual`` bus); the
 choice of the best transport on this machine; and ``FramePipe``, the one way
-the lockstep ends send and receive frames: batched writes where the bus allows
-it, optional CAN FD packing, and dropping of the node's own echoed frames.
+the lockstep ends send and receive frames: batched writes and burst reads where
+the bus allows it, optional CAN FD packing (always, or answering in the framing
+the peer uses), and dropping of the node's own echoed frames.
 
 Measured python-can-remote behaviour (tests/integration/test_bus_remote.py; the
 same holds for ``protocols.can_hub``, the faster relay speaking its protocol):
@@ -36,16 +37,19 @@ DEFAULT_REMOTE_PORT = 54701  # python-can-remote's default
 
 
 # --------------------------------------------------------------- remote bus
-def _ws_frame(payload: bytes, mask: bool = True, opcode: int = 0x2) -> bytes:
+def _ws_frame(payload: bytes, mask: bool = True, opcode: int = 0x2, key: bytes | None = None) -> bytes:
     # RFC 6455 section 5.2 frame with FIN set (0x2 binary, 0xA pong); payloads
     # here are < 126 bytes (one CAN or CAN FD frame in python-can-remote's
-    # binary encoding: type byte, >dIBB header, data).
+    # binary encoding: type byte, >dIBB header, data).  A client masks (section
+    # 5.3) with ``key`` (4 bytes; fresh random ones when not given); the XOR runs
+    # on the payload as one integer, not byte by byte.
     n = len(payload)
     if n > 125:
         raise ValueError("websocket payload too long for a one-byte length")
     if not mask:
         return bytes((0x80 | opcode, n)) + payload
-    key = os.urandom(4)
+    if key is None:
+        key = os.urandom(4)
     stream = int.from_bytes((key * ((n + 3) // 4))[:n], "big")
     return bytes((0x80 | opcode, 0x80 | n)) + key + (int.from_bytes(payload, "big") ^ stream).to_bytes(n, "big")
 
@@ -55,108 +59,143 @@ class FastRemoteBus(can.BusABC):
 
     Same server and wire protocol as ``can_remote.RemoteBus`` (which opens the
     connection and does the bus request), but: ``send_batch`` writes a whole
-    tick's frames with one ``sendall`` instead of one per frame; reads take
-    everything the socket holds in one ``recv`` and parse websocket frames
-    from a buffer (one syscall per burst instead of three per frame);
-    Nagle's algorithm is off so a short batch is never held back.
+    tick's frames with one ``sendall`` instead of one per frame (the masking
+    keys of the batch drawn with one ``os.urandom``); ``recv_batch`` takes
+    everything the socket holds with one ``recv`` and returns every frame
+    complete in it (one syscall per burst instead of three per frame, parsed
+    from a buffer in one pass); Nagle's algorithm is off so a short batch is
+    never held back.
     """
 
     def __init__(self, channel: str, **config):
+        from can_remote import protocol as P
         from can_remote.client import RemoteBus
-        from can_remote.protocol import BINARY_MSG_STRUCT, BINARY_MESSAGE_TYPE
 
         self._inner = RemoteBus(channel, **config)
         self._sock = self._inner.socket
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._ws = self._inner.remote_protocol._ws
-        self._struct = BINARY_MSG_STRUCT
-        self._type = BINARY_MESSAGE_TYPE
+        self._head = P.BINARY_MSG_STRUCT           # >dIBB: timestamp, id, dlc, flags
+        self._type = P.BINARY_MESSAGE_TYPE
+        self._flag = (P.IS_EXTENDED_ID, P.IS_REMOTE_FRAME, P.IS_ERROR_FRAME, P.IS_FD, P.IS_BRS, P.IS_ESI)
+        self._remote_error = P.RemoteError
         self._buf = bytearray()
+        self._rx: collections.deque[can.Message] = collections.deque()
         self.channel_info = self._inner.channel_info
         super().__init__(channel)
 
     def fileno(self):
         return self._sock.fileno()
 
-    def _encode(self, msg: can.Message) -> bytes:
-        from can_remote.protocol import IS_EXTENDED_ID, IS_FD, IS_BRS, IS_REMOTE_FRAME
-        flags = ((IS_EXTENDED_ID if msg.is_extended_id else 0) | (IS_FD if msg.is_fd else 0)
-                 | (IS_BRS if msg.bitrate_switch else 0) | (IS_REMOTE_FRAME if msg.is_remote_frame else 0))
-        head = self._struct.pack(msg.timestamp or 0.0, msg.arbitration_id, len(msg.data), flags)
-        return _ws_frame(bytes((self._type,)) + head + bytes(msg.data), mask=True)
+    def _encode(self, msg: can.Message, key: bytes) -> bytes:
+        ext, rtr, err, fd, brs, esi = self._flag
+        flags = ((ext if msg.is_extended_id else 0) | (rtr if msg.is_remote_frame else 0)
+                 | (err if msg.is_error_frame else 0) | (fd if msg.is_fd else 0)
+                 | (brs if msg.bitrate_switch else 0) | (esi if msg.error_state_indicator else 0))
+        data = bytes(msg.data)
+        head = self._head.pack(msg.timestamp or 0.0, msg.arbitration_id, len(data), flags)
+        return _ws_frame(bytes((self._type,)) + head + data, mask=True, key=key)
 
     def send(self, msg: can.Message, timeout=None) -> None:
         self.send_batch((msg,))
 
     def send_batch(self, msgs: Sequence[can.Message]) -> None:
-        blob = b"".join(self._encode(m) for m in msgs)
+        keys = os.urandom(4 * len(msgs))
+        blob = b"".join([self._encode(m, keys[4 * i:4 * i + 4]) for i, m in enumerate(msgs)])
         ws = self._ws
         with ws._send_lock:
             if ws.closed:
                 raise can.CanOperationError("python-can-remote connection is closed")
             self._sock.sendall(blob)
 
-    def _parse_one(self) -> can.Message | None:
-        from can_remote.protocol import IS_EXTENDED_ID, IS_FD, IS_BRS, IS_REMOTE_FRAME, RemoteError
-        buf = self._buf
-        while len(buf) >= 2:
-            opcode, n = buf[0] & 0x0F, buf[1] & 0x7F
-            hdr = 2
+    def _parse(self) -> None:
+        """Move every complete websocket frame of the buffer into ``_rx`` (CAN frames)
+        or act on it (error event, ping, close)."""
+        buf, rx = self._buf, self._rx
+        ext, rtr, err, fd, brs, esi = self._flag
+        unpack_head, binary = self._head.unpack_from, self._type
+        at, end = 0, len(buf)
+        while end - at >= 2:
+            b0, b1 = buf[at], buf[at + 1]
+            opcode, n, hdr = b0 & 0x0F, b1 & 0x7F, 2
             if n == 126:
-                if len(buf) < 4:
-                    return None
-                n, hdr = int.from_bytes(buf[2:4], "big"), 4
+                if end - at < 4:
+                    break
+                n, hdr = int.from_bytes(buf[at + 2:at + 4], "big"), 4
             elif n == 127:
-                if len(buf) < 10:
-                    return None
-                n, hdr = int.from_bytes(buf[2:10], "big"), 10
-            if buf[1] & 0x80:
+                if end - at < 10:
+                    break
+                n, hdr = int.from_bytes(buf[at + 2:at + 10], "big"), 10
+            if b1 & 0x80:
                 hdr += 4  # the server does not mask; tolerate it anyway below
-            if len(buf) < hdr + n:
-                return None
-            payload = bytes(buf[hdr:hdr + n])
-            if buf[1] & 0x80:
-                key = buf[hdr - 4:hdr]
+            if end - at < hdr + n:
+                break
+            payload = bytes(buf[at + hdr:at + hdr + n])
+            if b1 & 0x80:
+                key = buf[at + hdr - 4:at + hdr]
                 payload = bytes(b ^ key[i % 4] for i, b in enumerate(payload))
-            del buf[:hdr + n]
-            if opcode == 0x2 and payload and payload[0] == self._type:
-                ts, arb, dlc, flags = self._struct.unpack_from(payload, 1)
-                return can.Message(timestamp=ts, arbitration_id=arb, dlc=dlc,
-                                   is_extended_id=bool(flags & IS_EXTENDED_ID),
-                                   is_remote_frame=bool(flags & IS_REMOTE_FRAME),
-                                   is_fd=bool(flags & IS_FD), bitrate_switch=bool(flags & IS_BRS),
-                                   data=payload[15:], is_rx=True)
-            if opcode == 0x1:
+            at += hdr + n
+            if opcode == 0x2 and payload and payload[0] == binary:
+                ts, arb, dlc, flags = unpack_head(payload, 1)
+                rx.append(can.Message(timestamp=ts, arbitration_id=arb, dlc=dlc,
+                                      is_extended_id=bool(flags & ext), is_remote_frame=bool(flags & rtr),
+                                      is_error_frame=bool(flags & err), is_fd=bool(flags & fd),
+                                      bitrate_switch=bool(flags & brs), error_state_indicator=bool(flags & esi),
+                                      data=payload[15:], is_rx=True))
+            elif opcode == 0x1:
                 import json
                 event = json.loads(payload.decode("utf-8"))
                 if isinstance(event, dict) and event.get("type") == "error":
-                    raise RemoteError(event.get("payload"))
+                    del buf[:at]
+                    raise self._remote_error(event.get("payload"))
             elif opcode == 0x9:  # ping
                 with self._ws._send_lock:
                     self._sock.sendall(_ws_frame(payload, True, opcode=0xA))
             elif opcode == 0x8:
+                del buf[:at]
                 raise can.CanOperationError("python-can-remote server closed the connection")
-        return None
+        del buf[:at]
+
+    def recv_batch(self, timeout: float | None) -> list[can.Message]:
+        """Every frame already received, or, if there is none, those of the first burst
+        that arrives within ``timeout`` s (None: wait for one); [] on timeout."""
+        if not self._rx:
+            sock = self._sock
+            try:   # bytes already there (the answer came while we were busy): no select
+                chunk = sock.recv(65536, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                chunk = None
+            if chunk is not None:
+                if not chunk:
+                    raise can.CanOperationError("python-can-remote connection lost")
+                self._buf += chunk
+                self._parse()
+            deadline = None if timeout is None else time.monotonic() + timeout
+            while not self._rx:
+                remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+                ready, _, _ = select.select([sock], [], [], remaining)
+                if not ready:
+                    return []
+                chunk = sock.recv(65536)
+                if not chunk:
+                    raise can.CanOperationError("python-can-remote connection lost")
+                self._buf += chunk
+                self._parse()
+                if deadline is not None and time.monotonic() >= deadline:
+                    break
+        out = list(self._rx)
+        self._rx.clear()
+        if self._filters is not None:
+            out = [m for m in out if self._matches_filters(m)]
+        return out
 
     def _recv_internal(self, timeout):
-        msg = self._parse_one()
-        if msg is not None:
-            return msg, False
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            ready, _, _ = select.select([self._sock], [], [], remaining)
-            if not ready:
+        if not self._rx:
+            got = self.recv_batch(timeout)
+            if not got:
                 return None, False
-            chunk = self._sock.recv(65536)
-            if not chunk:
-                raise can.CanOperationError("python-can-remote connection lost")
-            self._buf += chunk
-            msg = self._parse_one()
-            if msg is not None:
-                return msg, False
-            if deadline is not None and time.monotonic() >= deadline:
-                return None, False
+            self._rx.extend(got)
+        return self._rx.popleft(), True   # filtered in recv_batch already
 
     def shutdown(self) -> None:
         if self._is_shutdown:
@@ -167,7 +206,6 @@ class FastRemoteBus(can.BusABC):
             pass
         finally:
             super().shutdown()
-
 
 # --------------------------------------------------------------- open a bus
 def parse_spec(spec: str | Mapping) -> dict:
@@ -372,48 +410,73 @@ class FramePipe:
     node's own echo on transports that reflect it and are dropped (counted in
     ``stats['own_echo']``).  With ``fd_pack=True`` a batch goes out as CAN FD
     frames packing up to six classic frames each; packed frames are unpacked on
-    receive whatever the local setting, so the two ends may differ.
+    receive whatever the local setting, so the two ends may differ.  With
+    ``fd_pack_like_peer=True`` a batch of several frames goes out packed once the
+    peer has been seen sending packed frames (``peer_packs``): an answer takes the
+    framing its question came in, so a peer that never packs never gets a packed
+    frame.  Buses with ``send_batch`` / ``recv_batch`` (``FastRemoteBus``) are
+    written and read a burst at a time.
     """
 
-    def __init__(self, bus: can.BusABC, ignore_ids: Iterable[int] = (), fd_pack: bool = False):
+    def __init__(self, bus: can.BusABC, ignore_ids: Iterable[int] = (), fd_pack: bool = False,
+                 fd_pack_like_peer: bool = False):
         self.bus = bus
         self.ignore_ids = frozenset(ignore_ids)
         self.fd_pack = fd_pack
+        self.fd_pack_like_peer = fd_pack_like_peer
+        self.peer_packs = False
         self._pending: collections.deque[can.Message] = collections.deque()
         self._batch = getattr(bus, "send_batch", None)
+        self._recv_batch = getattr(bus, "recv_batch", None)
         self.stats = collections.Counter()
 
     def send(self, frames: Sequence[can.Message]) -> None:
         if not frames:
             return
-        out = fd_pack(frames) if self.fd_pack else frames
+        pack = self.fd_pack or (self.fd_pack_like_peer and self.peer_packs and len(frames) > 1)
+        out = fd_pack(frames) if pack else frames
         if self._batch is not None:
             self._batch(out)
         else:
             for f in out:
                 self.bus.send(f)
-        self.stats["sent"] += len(frames)
-        self.stats["bus_writes"] += len(out)
+        st = self.stats
+        st["sent"] += len(frames)
+        st["bus_writes"] += len(out)
 
     def recv(self, timeout: float | None = 0.0) -> can.Message | None:
         """Next received frame, or None when none arrives within ``timeout`` s."""
-        if self._pending:
-            self.stats["received"] += 1
-            return self._pending.popleft()
+        pending = self._pending
+        if not pending:
+            self._fill(timeout)
+            if not pending:
+                return None
+        self.stats["received"] += 1
+        return pending.popleft()
+
+    def _fill(self, timeout: float | None) -> None:
+        """Read from the bus until a frame for this node is pending or ``timeout`` ends."""
+        pending, ignore = self._pending, self.ignore_ids
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            msg = self.bus.recv(remaining)
-            if msg is None:
-                return None
-            frames = fd_unpack(msg) if msg.arbitration_id == FD_PACK_ID else (msg,)
-            for f in frames:
-                if f.arbitration_id in self.ignore_ids:
-                    self.stats["own_echo"] += 1
-                    continue
-                self._pending.append(f)
-            if self._pending:
-                self.stats["received"] += 1
-                return self._pending.popleft()
-            if deadline is not None and time.monotonic() >= deadline:
-                return None
+            if self._recv_batch is not None:
+                msgs = self._recv_batch(remaining)
+            else:
+                msg = self.bus.recv(remaining)
+                msgs = () if msg is None else (msg,)
+            if not msgs:
+                return
+            for msg in msgs:
+                if msg.arbitration_id == FD_PACK_ID:
+                    frames = fd_unpack(msg)
+                    self.peer_packs = self.peer_packs or (msg.is_fd and not msg.is_extended_id)
+                else:
+                    frames = (msg,)
+                for f in frames:
+                    if f.arbitration_id in ignore:
+                        self.stats["own_echo"] += 1
+                        continue
+                    pending.append(f)
+            if pending or (deadline is not None and time.monotonic() >= deadline):
+                return

@@ -174,10 +174,16 @@ def draw_errors(spec: ChannelErrorSpec, st: ChannelErrorState, n_samples: int) -
     return out
 
 
-def measure(spec: ChannelErrorSpec, st: ChannelErrorState, x: np.ndarray) -> np.ndarray:
-    """Reported physical value of the next sample for truth x: gain·x + errors."""
+def ensure_block(spec: ChannelErrorSpec, st: ChannelErrorState) -> None:
+    """Draw the next block if the current one is used up (compiled tick loops read
+    `block_total` rows themselves; drawing early gives the same numbers)."""
     if st.row >= st.block_total.shape[0]:
         _refill(spec, st)
+
+
+def measure(spec: ChannelErrorSpec, st: ChannelErrorState, x: np.ndarray) -> np.ndarray:
+    """Reported physical value of the next sample for truth x: gain·x + errors."""
+    ensure_block(spec, st)
     k = st.row
     st.row = k + 1
     return spec.gain @ x + st.block_total[k]

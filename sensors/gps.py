@@ -12,11 +12,14 @@ vx, vy, vz in m/s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import erfa
 import numpy as np
+from numba import njit
 
-from plant.environment.time import gps_week_tow
+from plant.constants import JD_GPS_EPOCH, TAI_MINUS_GPS_S
 from plant.truth import TruthSample
 
 from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
@@ -27,6 +30,31 @@ VEL_FIELD = CountField(lsb=0.001, bits=32, signed=True)   # GPS vx, vy, vz: i32,
 
 FIX_NONE, FIX_2D, FIX_3D = 0, 1, 2
 MS_PER_WEEK = 604_800_000
+
+
+@njit(cache=True)
+def gps_week_tow_ms(jd_utc, tai_minus_utc_s):
+    """GPS week and time of week [ms, rounded half to even] of a UTC instant, with the
+    day's TAI − UTC (GPS = TAI − 19 s, IS-GPS-200). Compiled: the receiver emulator
+    and the compiled long-mission loop share it bit for bit."""
+    s_gps = (jd_utc - JD_GPS_EPOCH) * 86400.0 + (tai_minus_utc_s - TAI_MINUS_GPS_S)
+    week = math.floor(s_gps / 604800.0)
+    tow_ms = np.rint((s_gps - week * 604800.0) * 1000.0)
+    if tow_ms >= MS_PER_WEEK:  # rounding up into the next week
+        week += 1
+        tow_ms -= MS_PER_WEEK
+    return int(week), int(tow_ms)
+
+
+def utc_day_key(jd_utc: float) -> int:
+    """The UTC day holding a Julian date (days start at JD x.5)."""
+    return math.floor(jd_utc - 0.5)
+
+
+def tai_minus_utc_s(jd_utc: float) -> float:
+    """TAI − UTC [s] on the UTC day of ``jd_utc`` (ERFA's leap-second table)."""
+    y, m, d, _ = erfa.jd2cal(utc_day_key(jd_utc) + 0.5, 0.0)
+    return float(erfa.dat(int(y), int(m), int(d), 0.0))
 
 _PARAMS = ("pos_noise_m", "vel_noise_mps", "pos_bias_m", "vel_bias_mps", "pos_gm_sigma_m", "pos_gm_tau_s",
            "vel_gm_sigma_mps", "vel_gm_tau_s", "ttff_s")
@@ -47,6 +75,14 @@ class GpsReceiver(Sensor):
     def __init__(self, spec: GpsSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
+        self.dat_day, self.dat_s = None, 0.0   # TAI − UTC of the UTC day last asked for
+
+    def tai_minus_utc_s(self, jd_utc: float) -> float:
+        """TAI − UTC [s] on the day of ``jd_utc``, looked up once per UTC day."""
+        day = utc_day_key(jd_utc)
+        if day != self.dat_day:
+            self.dat_day, self.dat_s = day, tai_minus_utc_s(jd_utc)
+        return self.dat_s
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> GpsReceiver:
@@ -72,10 +108,7 @@ class GpsReceiver(Sensor):
 
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
         pv = measure(self.spec.errors, self.err, np.concatenate([truth.r_ecef_m, truth.v_ecef_mps]))
-        week, tow_s = gps_week_tow(truth.jd_utc)
-        tow_ms = int(round(tow_s * 1000.0))
-        if tow_ms >= MS_PER_WEEK:  # rounding up into the next week
-            week, tow_ms = week + 1, tow_ms - MS_PER_WEEK
+        week, tow_ms = gps_week_tow_ms(truth.jd_utc, self.tai_minus_utc_s(truth.jd_utc))
         fix = FIX_3D if available and truth.t_us >= self.spec.ttff_us else FIX_NONE
         if fix == FIX_NONE:
             x = y = z = vx = vy = vz = 0

@@ -1,17 +1,22 @@
-"""Approximate ECI (GCRF) ↔ ECEF (ITRF) rotation for the flight code.
+"""ECI (GCRF) ↔ ECEF (ITRF) rotation for the flight code.
 
-Owns the onboard Earth orientation: r_GCRF = Pᵀ Nᵀ R₃(−GAST) r_ITRF with IAU 1976
-precession (Lieske et al. 1977), the four largest nutation terms (Meeus 1998,
-ch. 22: 0.5″ in Δψ, 0.1″ in Δε), GMST of IAU 1982 (Aoki et al. 1982) plus the
-equation of the equinoxes.  Against IAU 2006/2000A (SOFA c2t06a, same UT1, no
-polar motion) the rotation agrees within 0.1″ over 2015–2035 (≈ 3 m at orbit
-radius; the unit test bounds it by 0.5″).  Not modelled: polar motion (≲ 0.5″,
-≈ 15 m) and the frame bias (23 mas).  UT1 − UTC (``dut1_s``, |dut1| < 0.9 s)
-must be supplied by the ground, since 1 s of it is 480 m along track at orbit
-radius.  Velocities use v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
+Owns the onboard Earth orientation: r_GCRF = Pᵀ Nᵀ R₃(−GAST) r_ITRF, equinox based,
+with precession–nutation IAU 2006/2000A including the frame bias (SOFA/ERFA
+``pnm06a``, as flight software built on the SOFA C library computes it) and GAST =
+GMST of IAU 1982 (Aoki et al. 1982) plus the offset GAST(IAU 2006/2000A, ``gst06a``)
+− GMST(1982), which holds the equation of the equinoxes and the two GMST models'
+difference and changes by < 1e-9 rad a day. Against the plant's CIO-based
+IAU 2006/2000A rotation (same UT1, no polar motion) it agrees to microarcseconds;
+the 1976/Meeus model this replaced erred by 0.03–0.06″ (1–2 m at orbit radius, a
+bias the orbit EKF then carried). Not modelled: polar motion (≲ 0.5″, ≈ 15 m).
+UT1 − UTC (``dut1_s``, |dut1| < 0.9 s) must be supplied by the ground, since 1 s of
+it is 480 m along track at orbit radius. Velocities use v_ECI = M (v_ECEF + ω⊕ × r_ECEF).
+The slowly varying parts (precession–nutation, the sidereal offset) are evaluated
+once per reference window (onboard.references); the Earth rotation every fix.
 """
 from __future__ import annotations
 
+import erfa
 import numpy as np
 from numba import njit
 
@@ -20,11 +25,6 @@ from firmware_sim.onboard.time import jd_tt_from_gps, jd_utc_from_gps
 from firmware_sim.orbit.models import OMEGA_EARTH_RADPS
 
 _AS2R = np.pi / (180.0 * 3600.0)
-
-
-def _r1(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array(((1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c)))
 
 
 def _r2(a):
@@ -46,45 +46,33 @@ def precession_matrix(jd_tt: float) -> np.ndarray:
     return _r3(-z) @ _r2(theta) @ _r3(-zeta)
 
 
-def _nutation(jd_tt):
-    """Δψ, Δε, mean obliquity ε̄ [rad] (Meeus 1998, ch. 22, low-accuracy terms)."""
-    t = (jd_tt - 2451545.0) / 36525.0
-    om = np.radians(125.04452 - 1934.136261 * t)
-    ls = np.radians(280.4665 + 36000.7698 * t)
-    lm = np.radians(218.3165 + 481267.8813 * t)
-    dpsi = (-17.20 * np.sin(om) - 1.32 * np.sin(2 * ls) - 0.23 * np.sin(2 * lm)
-            + 0.21 * np.sin(2 * om)) * _AS2R
-    deps = (9.20 * np.cos(om) + 0.57 * np.cos(2 * ls) + 0.10 * np.cos(2 * lm)
-            - 0.09 * np.cos(2 * om)) * _AS2R
-    eps = (84381.448 - 46.8150 * t - 0.00059 * t * t + 0.001813 * t ** 3) * _AS2R
-    return dpsi, deps, eps
-
-
+@njit(cache=True)
 def gmst_rad(jd_ut1: float) -> float:
-    """Greenwich mean sidereal time, IAU 1982 (Aoki et al. 1982), in [0, 2π)."""
+    """Greenwich mean sidereal time, IAU 1982 (Aoki et al. 1982), in [0, 2π).
+    Compiled: the flight code and the compiled long-mission loop share it bit for bit."""
     t = (jd_ut1 - 2451545.0) / 36525.0
     gmst_s = (67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t
               + 0.093104 * t * t - 6.2e-6 * t ** 3)
     return (gmst_s % 86400.0) / 86400.0 * 2.0 * np.pi
 
 
-def equation_of_equinoxes_rad(jd_tt: float) -> float:
-    """Δψ cos ε̄, the apparent minus the mean sidereal time."""
-    dpsi, _, eps = _nutation(jd_tt)
-    return dpsi * np.cos(eps)
+def sidereal_offset_rad(jd_ut1: float, jd_tt: float) -> float:
+    """GAST (IAU 2006/2000A, ERFA gst06a) − GMST (IAU 1982, `gmst_rad`), in (−π, π]:
+    the equation of the equinoxes plus the difference of the two GMST models."""
+    d = erfa.gst06a(jd_ut1, 0.0, jd_tt, 0.0) - gmst_rad(jd_ut1)
+    return float((d + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 def gast_rad(jd_ut1: float, jd_tt: float) -> float:
-    """Greenwich apparent sidereal time: GMST (IAU 1982) + Δψ cos ε̄."""
-    return gmst_rad(jd_ut1) + equation_of_equinoxes_rad(jd_tt)
+    """Greenwich apparent sidereal time (IAU 2006/2000A) as GMST (1982) + the offset."""
+    return gmst_rad(jd_ut1) + sidereal_offset_rad(jd_ut1, jd_tt)
 
 
 def precession_nutation_matrix(jd_tt: float) -> np.ndarray:
-    """Pᵀ Nᵀ: true equator and equinox of date → GCRF (the slowly varying part of
-    the rotation; Earth rotation is the fast part, R₃(−GAST))."""
-    dpsi, deps, eps = _nutation(jd_tt)
-    N = _r1(-(eps + deps)) @ _r3(-dpsi) @ _r1(eps)     # mean of date → true of date
-    return precession_matrix(jd_tt).T @ N.T
+    """Pᵀ Nᵀ with the frame bias: true equator and equinox of date → GCRF
+    (IAU 2006/2000A, ERFA pnm06a; the slowly varying part of the rotation, Earth
+    rotation R₃(−GAST) is the fast part)."""
+    return np.ascontiguousarray(erfa.pnm06a(jd_tt, 0.0).T)
 
 
 def ecef_to_eci_matrix(jd_utc: float, jd_tt: float, dut1_s: float = 0.0) -> np.ndarray:
@@ -105,12 +93,26 @@ def earth_rotation_kernel(c_gcrf_tod, gast):
     return M
 
 
+@njit(cache=True)
+def ecef_to_eci_kernel(r, v, M):
+    """r_ECI = M r, v_ECI = M (v + ω⊕ × r), written out (no BLAS: the same sums in the
+    same order wherever it runs)."""
+    we = OMEGA_EARTH_RADPS
+    # ω⊕ × r with ω⊕ = (0, 0, we)
+    u0 = v[0] + (0.0 * r[2] - we * r[1])
+    u1 = v[1] + (we * r[0] - 0.0 * r[2])
+    u2 = v[2] + (0.0 * r[1] - 0.0 * r[0])
+    r_eci = np.empty(3)
+    v_eci = np.empty(3)
+    for i in range(3):
+        r_eci[i] = M[i, 0] * r[0] + M[i, 1] * r[1] + M[i, 2] * r[2]
+        v_eci[i] = M[i, 0] * u0 + M[i, 1] * u1 + M[i, 2] * u2
+    return r_eci, v_eci
+
+
 def ecef_to_eci(r_ecef_m, v_ecef_mps, M):
     """ECEF state → ECI state with the matrix of :func:`ecef_to_eci_matrix`."""
-    r = np.asarray(r_ecef_m, float)
-    v = np.asarray(v_ecef_mps, float)
-    w = np.array((0.0, 0.0, OMEGA_EARTH_RADPS))
-    return M @ r, M @ (v + cross3(w, r))
+    return ecef_to_eci_kernel(np.asarray(r_ecef_m, float), np.asarray(v_ecef_mps, float), np.asarray(M, float))
 
 
 def eci_to_ecef(r_eci_m, v_eci_mps, M):

@@ -5,8 +5,8 @@ Owns the split of the onboard reference model into its fast and slow parts.  Per
 cycle (`references`, one compiled kernel): the Earth rotation R₃(−GAST) from GMST
 (IAU 1982), the ECEF position, the WMM field there rotated to ECI, the direction
 satellite → Sun and the cylindrical shadow test.  Per window (`slow_terms`, evaluated
-at the window's centre): the precession–nutation matrix Pᵀ Nᵀ and the equation of the
-equinoxes (frames.py), the Sun's geocentric position (sun.py) and the WMM coefficients
+at the window's centre): the precession–nutation matrix Pᵀ Nᵀ and the sidereal offset (the
+equation of the equinoxes, frames.py), the Sun's geocentric position (sun.py) and the WMM coefficients
 with their secular variation (wmm.py).  Holding a slow term over half a window of
 `REFERENCE_WINDOW_S` = 10 s costs at most its rate × 5 s: the Sun's direction moves
 ≈ 1°/day (≤ 6e-5° = 0.2″; 5.75e-5° measured over an orbit); precession 50″/yr (≤ 1e-5″); nutation ≤ 2e-6″/s
@@ -14,7 +14,7 @@ with their secular variation (wmm.py).  Holding a slow term over half a window o
 ≤ 150 nT/yr (≤ 2.4e-5 nT of a ≥ 20 000 nT field, ≤ 1e-9 rad).  All of it is far below
 the noise of the sensors it is compared with (coarse Sun sensors 2°, fine Sun sensor
 0.2°, magnetometer 150 nT ≈ 0.3°) and below the onboard models' own accuracy (Sun
-0.01°, rotation 0.1″); tests/unit/test_fsw_onboard.py measures it against the
+0.01°); tests/unit/test_fsw_onboard.py measures it against the
 per-cycle evaluation.  Polar motion and UT1 − UTC stay out, as in frames.py.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ REFERENCE_WINDOW_S = 10.0   # slow terms held over windows of this length (see t
 @dataclass(frozen=True)
 class SlowTerms:
     """The slowly varying terms of one window: ``key`` (what it was evaluated for),
-    ``c_gcrf_tod`` (3, 3) = Pᵀ Nᵀ, ``eqeq_rad`` (Δψ cos ε̄), ``r_sun_eci_m`` (3,),
+    ``c_gcrf_tod`` (3, 3) = Pᵀ Nᵀ, ``eqeq_rad`` (GAST − GMST of IAU 1982: frames.sidereal_offset_rad), ``r_sun_eci_m`` (3,),
     ``g_nT``, ``h_nT`` (13, 13) WMM coefficients at the window."""
     key: tuple
     c_gcrf_tod: np.ndarray
@@ -44,10 +44,16 @@ class SlowTerms:
     h_nT: np.ndarray
 
 
-def slow_terms(model: wmm.WmmModel, jd_utc: float, jd_tt: float, key: tuple = ()) -> SlowTerms:
-    """Evaluate the slow terms at one epoch (UTC and TT Julian dates)."""
+def slow_terms(model: wmm.WmmModel, jd_utc: float, jd_tt: float, key: tuple = (),
+               with_attitude: bool = True) -> SlowTerms:
+    """Evaluate the slow terms at one epoch (UTC and TT Julian dates). Without the
+    attitude references (`with_attitude=False`: a flight software that only rotates
+    GPS fixes) the Sun and the WMM coefficients are left out (None)."""
+    if not with_attitude:
+        return SlowTerms(key, frames.precession_nutation_matrix(jd_tt),
+                         frames.sidereal_offset_rad(jd_utc, jd_tt), None, None, None)
     g, h = wmm.coefficients_at(model, decimal_year(jd_utc))
-    return SlowTerms(key, frames.precession_nutation_matrix(jd_tt), float(frames.equation_of_equinoxes_rad(jd_tt)),
+    return SlowTerms(key, frames.precession_nutation_matrix(jd_tt), frames.sidereal_offset_rad(jd_utc, jd_tt),
                      sun.sun_position_eci_m(jd_tt), g, h)
 
 

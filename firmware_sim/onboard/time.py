@@ -12,6 +12,7 @@ floats (resolution ≈ 40 µs near JD 2.46e6, i.e. 3 mm of Earth rotation).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 JD_GPS_EPOCH = 2444244.5
 SECONDS_PER_DAY = 86400.0
@@ -25,6 +26,7 @@ _LEAP_TABLE = (
 GPS_SECONDS_PER_WEEK = 604800.0
 
 
+@njit(cache=True)
 def gps_minus_utc_s(gps_s: float) -> float:
     """GPS − UTC [s] at GPS time ``gps_s`` (s since the GPS epoch)."""
     if gps_s < _LEAP_TABLE[0][0]:
@@ -41,6 +43,7 @@ def gps_seconds(week: int, tow_s: float) -> float:
     return week * GPS_SECONDS_PER_WEEK + tow_s
 
 
+@njit(cache=True)
 def jd_utc_from_gps(gps_s: float) -> float:
     """Julian date (UTC) of GPS time ``gps_s``."""
     return JD_GPS_EPOCH + (gps_s - gps_minus_utc_s(gps_s)) / SECONDS_PER_DAY

@@ -22,7 +22,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from firmware_sim.orbit.models import ForceModelSpec, specific_energy
+import numpy as np
+from numba import njit
+
+from firmware_sim.orbit.models import ForceModelSpec, specific_energy, specific_energy_kernel
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,9 @@ class EnergyControllerSpec:
     t_min_N: float = 0.060e-3
     t_max_N: float = 0.175e-3
     force: ForceModelSpec = ForceModelSpec()
+    # +1: the thruster pushes along +T̂ and the law raises the energy to E_t (Phase II);
+    # −1: along −T̂, the law lowers it (seed 000 Phase I, the deorbit at full thrust)
+    direction: float = 1.0
 
     def __post_init__(self):
         if self.gain_form not in ("normalised", "absolute"):
@@ -55,13 +61,25 @@ def target_energy(r_eci_m, v_eci_mps, force: ForceModelSpec = ForceModelSpec()) 
     return specific_energy(r_eci_m, v_eci_mps, force)
 
 
+@njit(cache=True)
+def energy_thrust_kernel(e_t, gain, normalised, t_min, t_max, r, v, p, direction):
+    """(clamped thrust, E_est − E_t, unclamped thrust) of seed thesis 000 Eq. 10; the
+    one implementation of the law (the compiled long-mission loop calls it too)."""
+    e_est = specific_energy_kernel(r, v, p)
+    delta_e = e_t - e_est                               # Eq. 5: deficit > 0 → thrust
+    if normalised:
+        t_cmd = gain * t_max * delta_e / abs(e_t)       # Eq. 10
+    else:
+        t_cmd = gain * delta_e
+    if direction < 0:
+        t_cmd = -t_cmd                                  # thrusting along −T̂ lowers the energy
+    t_clamped = min(t_max, max(t_min, t_cmd))
+    return t_clamped, -delta_e, t_cmd
+
+
 def energy_thrust(spec: EnergyControllerSpec, r_eci_m, v_eci_mps) -> EnergyCommand:
     """Thrust command of seed thesis 000 Eq. 10 from the estimated state."""
-    e_est = specific_energy(r_eci_m, v_eci_mps, spec.force)
-    delta_e = spec.target_energy_m2ps2 - e_est          # Eq. 5: deficit > 0 → thrust
-    if spec.gain_form == "normalised":
-        t_cmd = spec.gain * spec.t_max_N * delta_e / abs(spec.target_energy_m2ps2)   # Eq. 10
-    else:
-        t_cmd = spec.gain * delta_e
-    t_clamped = min(spec.t_max_N, max(spec.t_min_N, t_cmd))
-    return EnergyCommand(t_clamped, -delta_e, t_cmd)
+    t_clamped, e_minus, t_cmd = energy_thrust_kernel(
+        spec.target_energy_m2ps2, spec.gain, spec.gain_form == "normalised", spec.t_min_N, spec.t_max_N,
+        np.asarray(r_eci_m, dtype=float), np.asarray(v_eci_mps, dtype=float), spec.force.packed, spec.direction)
+    return EnergyCommand(float(t_clamped), float(e_minus), float(t_cmd))

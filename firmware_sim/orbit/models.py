@@ -207,7 +207,14 @@ def rk4_step(x, p, a_t_mps2, dt):
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+@njit(cache=True)
+def specific_energy_kernel(r, v, p):
+    """E = ½v² + V_zonal [m²/s²] (seed thesis 000 Eq. 4), the one implementation the
+    Python wrapper and the compiled long-mission loop share (bit for bit)."""
+    return 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) + gravity_potential(r, p)
+
+
 def specific_energy(r_eci_m, v_eci_mps, spec: ForceModelSpec) -> float:
     """Specific mechanical energy E = ½v² + V_zonal [m²/s²] (seed thesis 000 Eq. 4)."""
-    v = np.asarray(v_eci_mps, dtype=float)
-    return 0.5 * float(v @ v) + gravity_potential(np.asarray(r_eci_m, dtype=float), spec.packed)
+    return float(specific_energy_kernel(np.asarray(r_eci_m, dtype=float), np.asarray(v_eci_mps, dtype=float),
+                                        spec.packed))

@@ -128,6 +128,13 @@ def _potential_zonal_many(r: np.ndarray, mu: float, r_eq: float, j: np.ndarray, 
         out[i] = potential_zonal_kernel(r[i, 0], r[i, 1], r[i, 2], mu, r_eq, j)
 
 
+@nb.njit(cache=True)
+def specific_energy_zonal_kernel(x: np.ndarray, mu: float, r_eq: float, j: np.ndarray) -> float:
+    """E = v²/2 − U of a state x = [r, v] (seed thesis 000 Eq. 4), compiled: the run's
+    end-on-target-energy check calls it from the Python tick and from express ticks."""
+    return 0.5 * (x[3] * x[3] + x[4] * x[4] + x[5] * x[5]) - potential_zonal_kernel(x[0], x[1], x[2], mu, r_eq, j)
+
+
 def accel_zonal(r_m: np.ndarray, mu: float = GM_EARTH_M3PS2, r_eq: float = R_EQ_EGM96_M,
                 j: np.ndarray = J_ZONAL_EGM96) -> np.ndarray:
     """Point mass + zonal acceleration [m/s^2] at r (3,) or (N, 3); see ``accel_zonal_kernel``."""

@@ -220,6 +220,50 @@ def test_remote_client_does_not_receive_its_own_frames(remote_server):
         a.shutdown(); b.shutdown(); plain.shutdown()
 
 
+def test_remote_bursts_across_tcp_segments_keep_every_frame_and_flag(remote_server):
+    """One 3000-frame batch (classic, extended-id, CAN FD 64-byte with bit-rate switch)
+    spans many TCP segments: a FastRemoteBus reader (one recv per burst, frames parsed
+    from a buffer across segment boundaries) and python-can-remote's own RemoteBus
+    client (the reference decoder of the protocol) get the same 3000 frames, in
+    order, with the same ids, payloads and flags."""
+    import can
+    plain = can.Bus(interface="remote", channel=f"ws://127.0.0.1:{remote_server.port}/")
+    try:
+        a, b = open_bus(remote_server.spec), open_bus(remote_server.spec)
+    except Exception:
+        plain.shutdown()
+        raise
+    try:
+        frames = []
+        for i in range(3000):
+            kind = i % 3
+            if kind == 0:
+                frames.append(can.Message(arbitration_id=i % 0x800, data=i.to_bytes(8, "little"),
+                                          is_extended_id=False))
+            elif kind == 1:
+                frames.append(can.Message(arbitration_id=0x1ABC0000 + i, data=bytes([i % 256] * 3),
+                                          is_extended_id=True))
+            else:
+                frames.append(can.Message(arbitration_id=0x00F, data=bytes(range(64)), is_fd=True,
+                                          bitrate_switch=True, is_extended_id=False))
+
+        def key(m):
+            return (m.arbitration_id, bytes(m.data), m.is_extended_id, m.is_fd, m.bitrate_switch)
+
+        a.send_batch(frames)
+        got = []
+        while len(got) < len(frames):
+            burst = b.recv_batch(5.0)
+            assert burst, f"stalled after {len(got)} frames"
+            got += burst
+        assert [key(m) for m in got] == [key(m) for m in frames]
+        plain_got = [plain.recv(5.0) for _ in frames]
+        assert [key(m) for m in plain_got] == [key(m) for m in frames]
+        assert b.recv_batch(0.2) == [] and a.recv(0.05) is None
+    finally:
+        a.shutdown(); b.shutdown(); plain.shutdown()
+
+
 @pytest.mark.skipif(not vcan_available("vcan0"), reason=VCAN_REASON)
 def test_socketcan_two_processes_full_traffic_and_dbc_only_listener(tmp_path):
     """The same exchange over SocketCAN vcan0 (kernel CAN stack)."""

@@ -1,8 +1,9 @@
-"""Seed thesis 000, Phase I (open-loop retrograde deorbit from the ISS orbit): a one-day slice.
+"""Seed thesis 000, Phase I (retrograde deorbit from the ISS orbit): a one-day slice.
 
 The full Phase I (25.21 days in the thesis, §5.2.1) runs in `cubesat-bench validate`
-only; this test runs the first day of scenarios/seed000_phase1.toml through the same
-driver (bench.validate.run_open_loop_burn) and checks it against:
+only; this test runs the first day of scenarios/seed000_phase1.toml, flown by the
+flight software (energy controller, thruster against the velocity) and open loop on
+the plant (bench.validate.run_open_loop_burn, thruster held at T_max), and checks:
 
 - the rocket equation and the mass flow of the thruster data (0.175 mN, Isp 500 s,
   g0 = 9.80665 m/s^2, seed 000 §5.2.1 and Eq. 33: "0.036 mg/s"): dV and propellant of
@@ -12,7 +13,9 @@ driver (bench.validate.run_open_loop_burn) and checks it against:
   table (evaluated independently on the logged states, C_d S = 0.022 m^2, relative
   wind v - w x r, seed 000 Eq. 3);
 - the thesis's mean dV rate over Phase I, 96.25 m/s / 25.21 d = 3.818 m/s/day: the
-  first day (heaviest vehicle) must lie within 3 % of it.
+  first day (heaviest vehicle) must lie within 3 % of it;
+- the flight-software run against the open-loop one: far above the target energy the
+  law saturates at T_max, so the two fly the same deorbit.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from bench.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
 from bench.validate import REPO, run_open_loop_burn
 from plant.environment import atmosphere
@@ -36,8 +40,7 @@ OMEGA_E = 7.292115e-5         # seed 000 App. B5.1
 @pytest.fixture(scope="module")
 def day_one(tmp_path_factory):
     out = tmp_path_factory.mktemp("seed000_p1_day")
-    scn = load_scenario(REPO / "scenarios" / "seed000_phase1.toml",
-                        [f"run.duration_s={DAY_S}", f"fsw.burns.0.duration_s={DAY_S}"])
+    scn = load_scenario(REPO / "scenarios" / "seed000_phase1.toml", [f"run.duration_s={DAY_S}"])
     summary = run_open_loop_burn(scn, out)
     return summary, pd.read_parquet(out / "truth.parquet")
 
@@ -78,3 +81,19 @@ def test_first_day_rate_is_the_thesis_mean_rate(day_one):
     day's rate is 1 % lower (the vehicle is heaviest); within 3 %."""
     summary, _ = day_one
     assert summary["metrics"]["delta_v_mps"] == pytest.approx(96.25 / 25.21, rel=0.03)
+
+
+def test_flight_software_flies_the_open_loop_deorbit(day_one, tmp_path):
+    """The bundled flight software (scenarios/seed000_phase1.toml, direct mode, express
+    ticks) over the first day: its dV and propellant equal the open-loop plant's
+    within 0.1 % (both at T_max with the same thrust-noise stream; the flight software
+    quantises the command to the wire's 1 nN), and it never leaves T_max."""
+    summary, _ = day_one
+    scn = load_scenario(REPO / "scenarios" / "seed000_phase1.toml", ["output.fsw_rate_hz=0.1",
+                                                                     "output.truth_rate_hz=0.1"])
+    s = run_scenario(scn, RunOptions(out_dir=tmp_path, duration_s=DAY_S, quiet=True, report=False))
+    assert s["end_reason"] == "completed" and s["express"] == "on"
+    assert s["metrics"]["delta_v_mps"] == pytest.approx(summary["metrics"]["delta_v_mps"], rel=1e-3)
+    assert s["metrics"]["propellant_used_kg"] == pytest.approx(summary["metrics"]["propellant_used_kg"], rel=1e-3)
+    fsw = pd.read_parquet(tmp_path / "fsw.parquet")
+    assert fsw["thrust_cmd_N"].iloc[1:].min() == pytest.approx(THRUST_N, rel=1e-6)

@@ -1,9 +1,7 @@
-"""Seed thesis 000, Phase II (energy control on the orbit EKF, B5.3 orbit): short slices.
+"""Seed thesis 000, Phase II (energy control on the orbit EKF, B5.3 orbit): slices and the mission.
 
-The 57.83-day mission is not run here (nor yet in `validate`: see docs/validation.md);
-these slices of scenarios/seed000_phase2.toml in direct/orbit mode check what a slice
-can show, against the thesis (Martínez Baquero 2015, §5.2.2, §5.3; seed extract 000
-§6.2):
+scenarios/seed000_phase2.toml in direct/orbit mode (express ticks, bench.express),
+against the thesis (Martínez Baquero 2015, §5.2.2, §5.3; seed extract 000 §6.2):
 
 - the EKF on the SGR-05U fixes: the thesis's GPS RMS is 12.34 m and 15.41 cm/s and
   its EKF reduces them by 90.36 % and 97.47 % at steady state, "reached after
@@ -13,7 +11,10 @@ can show, against the thesis (Martínez Baquero 2015, §5.2.2, §5.3; seed extra
   the energy controller spends against drag whatever its gain, so it checks the
   density model and the drag area (C_d S = 0.022 m^2) through the whole loop;
 - the energy error E - E_t (thesis: mean -19.86, RMS 25.98 m^2/s^2 over the mission)
-  and the steady EKF RMS (1.19 m, 0.39 cm/s) on the second half of the first orbit.
+  and the steady EKF RMS (1.19 m, 0.39 cm/s), on the first orbit and on a day;
+- the J2 nodal rate, -5.48 deg/day (thesis: "more than 5.5 degrees per day");
+- the whole mission (slow: about 13 min): 57.83 days, 119.15 m/s, perigee +6 km and
+  apogee -3 km at the end, with the tolerances of the reproduction issue.
 """
 
 from __future__ import annotations
@@ -24,11 +25,13 @@ import pytest
 
 from bench.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import REPO, steady_figures
+from bench.validate import REPO, mission_figures, steady_figures
 
 SCENARIO = REPO / "scenarios" / "seed000_phase2.toml"
 GPS_RMS_M, GPS_RMS_MPS = 12.34, 0.1541          # thesis §5.3
 DV_PER_ORBIT_MPS = 119.15 / 935.42              # thesis §5.2.2, §5.3
+PERIOD_S = 57.83 * 86400.0 / 935.42             # thesis: 57.83 d over 935.42 orbits
+ROWS_1HZ = ["output.truth_rate_hz=1.0", "output.fsw_rate_hz=1.0"]
 
 
 def _errors(out):
@@ -48,8 +51,8 @@ def _rms(x):
 @pytest.fixture(scope="module")
 def ten_minutes(tmp_path_factory):
     out = tmp_path_factory.mktemp("seed000_p2_600s")
-    summary = run_scenario(load_scenario(SCENARIO), RunOptions(out_dir=out, duration_s=600.0, quiet=True,
-                                                              report=False))
+    summary = run_scenario(load_scenario(SCENARIO, ROWS_1HZ), RunOptions(out_dir=out, duration_s=600.0,
+                                                                        quiet=True, report=False))
     return summary, out
 
 
@@ -78,19 +81,62 @@ def test_thruster_leaves_t_max_and_runs_between_limits(ten_minutes):
     assert thrust.max() <= 1.75e-4 * (1 + 0.0021)
 
 
-@pytest.mark.slow
 def test_first_orbit_dv_energy_error_and_ekf(tmp_path):
-    """One orbit (5400 s, under a minute of wall time when the machine is free): dV within
-    3 % of the thesis's mean per orbit (measured 0.1261 vs 0.1274 m/s); the energy
-    error on the second half within the issue's +-5 m^2/s^2 of the thesis's mission
-    mean (-19.86) and RMS (25.98) (measured -19.62 / 22.37 with C = 6e5); the EKF
-    velocity RMS within 25 % of 0.39 cm/s (measured 0.385 cm/s). The EKF position RMS
-    (2.09 m against 1.19 m) is outside the 25 %: reported in docs/validation.md."""
+    """One orbit (5400 s, 1 Hz rows): dV within 3 % of the thesis's mean per orbit
+    (measured 0.1261 vs 0.1274 m/s); the energy error on the second half within the
+    issue's +-5 m^2/s^2 of the thesis's mission mean (-19.86) and RMS (25.98)
+    (measured -19.65 / 22.39 with C = 6e5); the EKF position RMS within 25 % of
+    1.19 m (measured 0.98 m)."""
     out = tmp_path / "orbit"
-    summary = run_scenario(load_scenario(SCENARIO), RunOptions(out_dir=out, duration_s=5400.0, quiet=True,
-                                                              report=False))
+    summary = run_scenario(load_scenario(SCENARIO, ROWS_1HZ), RunOptions(out_dir=out, duration_s=5400.0,
+                                                                        quiet=True, report=False))
+    assert summary["express"] == "on"
     assert summary["metrics"]["delta_v_mps"] == pytest.approx(DV_PER_ORBIT_MPS, rel=0.03)
     steady = steady_figures(out, 2700.0)
     assert steady["energy_error_mean_steady_m2ps2"] == pytest.approx(-19.86, abs=5.0)
     assert steady["energy_error_rms_steady_m2ps2"] == pytest.approx(25.98, abs=5.0)
+    assert steady["ekf_pos_rms_steady_m"] == pytest.approx(1.19, rel=0.25)
+
+
+def test_one_day_slice(tmp_path):
+    """The day-long slice CI runs (the mission is 57.83 of them): 864 000 ticks in
+    express mode. dV per orbit within 3 % of the thesis mean (measured +1.8 %), energy
+    error mean and RMS within +-5 m^2/s^2 of the thesis (measured -21.8 / 26.3), EKF
+    steady RMS within 25 % of 1.19 m and 0.39 cm/s (measured 0.98 m, 0.361 cm/s),
+    nodal rate within 2 % of the J2 secular -5.48 deg/day (measured -5.483)."""
+    out = tmp_path / "day"
+    summary = run_scenario(load_scenario(SCENARIO), RunOptions(out_dir=out, duration_s=86400.0, quiet=True,
+                                                              report=False))
+    assert summary["end_reason"] == "completed" and summary["express_ticks"] > 0.99 * summary["ticks"]
+    assert summary["metrics"]["delta_v_mps"] / (86400.0 / PERIOD_S) == pytest.approx(DV_PER_ORBIT_MPS, rel=0.03)
+    steady = steady_figures(out, 2700.0)
+    assert steady["energy_error_mean_steady_m2ps2"] == pytest.approx(-19.86, abs=5.0)
+    assert steady["energy_error_rms_steady_m2ps2"] == pytest.approx(25.98, abs=5.0)
+    assert steady["ekf_pos_rms_steady_m"] == pytest.approx(1.19, rel=0.25)
     assert steady["ekf_vel_rms_steady_mps"] == pytest.approx(0.0039, rel=0.25)
+    assert mission_figures(out)["nodal_rate_degpd"] == pytest.approx(-5.48, rel=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3600)
+def test_whole_mission(tmp_path):
+    """Seed 000 Phase II to the end of the propellant (the issue's targets): duration
+    57.83 d and dV 119.15 m/s within 3 %, energy error mean -19.86 and RMS 25.98 within
+    +-5 m^2/s^2, EKF steady RMS within 25 % of 1.19 m and 0.39 cm/s, nodal rate
+    -5.48 deg/day within 2 %, perigee +6 km and apogee -3 km at the end within +-2 km.
+    See docs/validation.md for the measured values."""
+    out = tmp_path / "mission"
+    summary = run_scenario(load_scenario(SCENARIO), RunOptions(out_dir=out, quiet=True, report=False))
+    m = summary["metrics"]
+    assert summary["end_reason"] == "propellant_exhausted"
+    assert m["duration_days"] == pytest.approx(57.83, rel=0.03)
+    assert m["delta_v_mps"] == pytest.approx(119.15, rel=0.03)
+    steady = steady_figures(out, 2700.0)
+    assert steady["energy_error_mean_steady_m2ps2"] == pytest.approx(-19.86, abs=5.0)
+    assert steady["energy_error_rms_steady_m2ps2"] == pytest.approx(25.98, abs=5.0)
+    assert steady["ekf_pos_rms_steady_m"] == pytest.approx(1.19, rel=0.25)
+    assert steady["ekf_vel_rms_steady_mps"] == pytest.approx(0.0039, rel=0.25)
+    fig = mission_figures(out)
+    assert fig["nodal_rate_degpd"] == pytest.approx(-5.48, rel=0.02)
+    assert fig["perigee_change_km"] == pytest.approx(6.0, abs=2.0)
+    assert fig["apogee_change_km"] == pytest.approx(-3.0, abs=2.0)

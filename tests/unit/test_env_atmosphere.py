@@ -150,3 +150,62 @@ def test_v_rel_eci_corotation():
     np.testing.assert_allclose(v2, [[7.5e3, 0, 0]], atol=1e-9)
     w_vec = np.array([0.0, 0.0, 7.292115e-5])
     np.testing.assert_allclose(at.v_rel_eci([7.0e6, 0, 0], [0, 7.5e3, 0], w_vec), v, atol=1e-12)
+
+
+def test_day_of_year_kernel_equals_numpy_calendar():
+    """day_of_year_kernel (days since 1970 -> day of year) against numpy's datetime64
+    calendar (proleptic Gregorian, what pymsis's date handling uses), 1800-2300."""
+    days = np.arange(-62000, 120000, 7)
+    d = days.astype("datetime64[D]")
+    ref = (d - d.astype("datetime64[Y]")).astype(int) + 1
+    got = np.array([at.day_of_year_kernel(int(x)) for x in days])
+    np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("version", [2.1, 2.0])
+def test_msis_point_evaluator_equals_pymsis_calculate_bit_for_bit(version):
+    """The plant's direct path into NRLMSIS (MsisPointEvaluator / msis_pair_kernel, which
+    lays out pymsis's inputs itself) against pymsis.calculate (pymsis 0.13) for the same
+    JD, position and activity: identical density and temperature at 300 random points
+    1975-2055, 100-800 km; the mean mass equals evaluate()'s."""
+    rng = np.random.default_rng(np.random.SeedSequence(7101))
+    spec = at.MsisAtmosphere(f107_sfu=170.0, f107a_sfu=140.0, ap=9.0, version=version)
+    ev = at.MsisPointEvaluator(spec)
+    for _ in range(300):
+        jd = 2451545.0 + rng.uniform(-9000.0, 20000.0)
+        lat, lon, alt = rng.uniform(-90, 90), rng.uniform(-180, 180), rng.uniform(100e3, 800e3)
+        rho0, rho1, t0, t1, m0, m1 = ev(jd, lat, lon, alt, 1000.0)
+        raw = pymsis.calculate(at.datetime64_from_jd_utc(np.array([jd, jd])), np.array([lon, lon]),
+                               np.array([lat, lat]), np.array([alt, alt + 1000.0]) / 1e3, np.full(2, 170.0),
+                               np.full(2, 140.0), np.full((2, 7), 9.0), version=version)
+        assert (rho0, rho1) == (raw[0, 0], raw[1, 0]) and (t0, t1) == (raw[0, 10], raw[1, 10])
+        ref = at.evaluate(spec, np.array([alt, alt + 1000.0]), lat, lon, jd)
+        assert (m0, m1) == tuple(ref.mean_mass_kg)
+
+
+def test_msis_point_evaluator_restores_its_switches():
+    """After another caller runs pymsis with other switches (diurnal off), the evaluator
+    re-initialises the model's global switches to its own (pymsis.calculate's own
+    rule): its density equals pymsis.calculate with the default switches again."""
+    spec = at.MsisAtmosphere(f107_sfu=150.0, f107a_sfu=150.0, ap=15.0)
+    ev = at.MsisPointEvaluator(spec)
+    jd, lat, lon, alt = 2460800.3, 35.0, 120.0, 300e3
+    args = (at.datetime64_from_jd_utc(np.array([jd])), np.array([lon]), np.array([lat]), np.array([alt / 1e3]),
+            np.full(1, 150.0), np.full(1, 150.0), np.full((1, 7), 15.0))
+    other = pymsis.calculate(*args, diurnal=0)[0, 0]
+    rho = ev(jd, lat, lon, alt)[0]
+    assert rho == pymsis.calculate(*args)[0, 0] and rho != other
+
+
+def test_mean_mass_kernel_equals_the_species_weighted_mean():
+    """msis_gas_kernel's mean molecular mass against sum(n_i m_i) / sum(n_i) in NumPy
+    (IUPAC masses of the nine MSIS species, NaN species counted as zero), 1e-15."""
+    raw = pymsis.calculate(np.datetime64("2025-05-05T06:00"), np.array([0.0, 90.0]), np.array([-30.0, 60.0]),
+                           np.array([150.0, 400.0, 900.0]), np.array([150.0]), np.array([150.0]),
+                           np.full((1, 7), 15.0)).reshape(-1, 11)
+    out = np.empty((3, raw.shape[0]))
+    at.msis_gas_kernel(raw, at._MSIS_SPECIES_AMU, out)
+    n = np.nan_to_num(raw[:, 1:10].astype(float))
+    np.testing.assert_allclose(out[2], (n @ at._MSIS_SPECIES_AMU) * at._AMU_KG / n.sum(axis=1), rtol=1e-15)
+    np.testing.assert_array_equal(out[0], raw[:, 0])
+    np.testing.assert_array_equal(out[1], raw[:, 10])

@@ -238,3 +238,72 @@ def test_plate_validation():
         pl.make_plates([1.0], [[0, 0, 2.0]], [[0, 0, 0]])
     with pytest.raises(ValueError):
         pl.make_plates([1.0], [[0, 0, 1.0]], [[0, 0, 0]], frac_absorbed=0.5, frac_specular=0.2)
+
+
+def _closed_form_face(n, u, speed, s, rho, area, t_wall, m_mol, acc, specular):
+    """One face, the closed forms of _plate_aero_force's docstring written out again in
+    NumPy with scipy's erf, face by face, nothing skipped: the exact per-face evaluation
+    the compiled kernel is checked against."""
+    from scipy.special import erf
+    gamma = float(u @ n)
+    if np.isinf(s):
+        chi = 1.0 if gamma > 0 else (0.5 if gamma == 0 else 0.0)
+        e_term = inv_2s2 = 0.0
+    else:
+        chi = 0.5 * (1.0 + erf(s * gamma))
+        e_term = np.exp(-(s * gamma) ** 2) / (2.0 * s * np.sqrt(np.pi))
+        inv_2s2 = 1.0 / (2.0 * s * s)
+    q = rho * speed**2 * area
+    if specular:
+        return -2.0 * q * ((gamma**2 + inv_2s2) * chi + gamma * e_term) * n
+    big_gamma = gamma * chi + e_term
+    v_re = np.sqrt(0.5 * (1.0 + acc * (4.0 * K_B * t_wall / (m_mol * speed**2) - 1.0)))
+    return -q * big_gamma * u - q * (chi * inv_2s2 + 0.5 * np.sqrt(np.pi) * v_re * big_gamma) * n
+
+
+@pytest.mark.parametrize("model", ["sentman", "specular"])
+def test_plate_kernel_equals_the_face_by_face_closed_form(model):
+    """The compiled kernel (one erf and one exp per plate shared by a two-sided plate's
+    faces, one-sided faces with s u.n <= SKIP_X skipped) against the closed form face by
+    face with nothing shared or skipped (above), 12 random plates (30 % two-sided), 200
+    random winds, s = 1.5 ... 12 and s = inf: per plate within 2e-15 of rho V^2 A, the
+    round-off of the sums (the skipped tails are below 1.3e-16 rho V^2 A / s)."""
+    rng = np.random.default_rng(np.random.SeedSequence(7003))
+    plates = _random_plates(rng)
+    rho, m_mol, worst = 4e-11, 17.0 * AMU, 0.0
+    for k in range(200):
+        speed = rng.uniform(7000.0, 8000.0)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        s = np.inf if k % 5 == 0 else rng.uniform(1.5, 12.0)
+        t_gas = 0.0 if np.isinf(s) else speed**2 * m_mol / (2 * K_B * s**2)
+        per = pl.aero_forces(plates, speed * u, rho, t_gas, m_mol, model=model, per_plate=True)
+        for i in range(plates.area_m2.size):
+            args = (u, speed, s, rho, plates.area_m2[i], plates.wall_temp_K[i], m_mol, plates.accommodation[i],
+                    model == "specular")
+            ref = _closed_form_face(plates.normal_body[i], *args)
+            if plates.two_sided[i]:
+                ref = ref + _closed_form_face(-plates.normal_body[i], *args)
+            scale = rho * speed**2 * plates.area_m2[i]
+            worst = max(worst, float(np.max(np.abs(per[i] - ref))) / scale)
+    assert worst < 2e-15
+
+
+def test_skipped_leeward_face_is_below_the_round_off_bound():
+    """A one-sided face at s u.n = -6.2 is skipped (exactly zero); its closed-form force
+    is below the bound SKIP_X states, 1.3e-16 rho V^2 A / s; at s = inf a leeward face
+    feels exactly nothing in the closed form too."""
+    m_mol, speed, rho, area = 16.0 * AMU, 7600.0, 3e-11, 0.03
+    for s in (6.2 / 0.9, 6.2 / 0.3, 12.0):
+        gamma = -6.2 / s
+        n = np.array([gamma, np.sqrt(1 - gamma**2), 0.0])
+        plate = pl.make_plates([area], [n], [[0, 0, 0]], accommodation=0.9, wall_temp_K=300.0)
+        t_gas = speed**2 * m_mol / (2 * K_B * s**2)
+        f, tau = pl.aero_forces(plate, speed * np.array([1.0, 0.0, 0.0]), rho, t_gas, m_mol)
+        assert np.all(f == 0.0) and np.all(tau == 0.0)
+        ref = _closed_form_face(n, np.array([1.0, 0.0, 0.0]), speed, s, rho, area, 300.0, m_mol, 0.9, False)
+        assert 0.0 < np.linalg.norm(ref) < 1.3e-16 * rho * speed**2 * area / s
+    assert s * gamma <= pl.SKIP_X
+    plate = pl.make_plates([area], [[-1.0, 0.0, 0.0]], [[0, 0, 0]])
+    f, _ = pl.aero_forces(plate, [speed, 0.0, 0.0], rho, 0.0, m_mol)
+    np.testing.assert_array_equal(f, 0.0)

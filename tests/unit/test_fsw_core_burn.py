@@ -139,8 +139,10 @@ def test_spinup_burn_thrust_from_the_angular_momentum_change():
     hold (no torque command, magnetorquers off); F = I_a Δω/(ℓ Δt) on the momentum about
     the torque axis, â·(J ω + h_w) from the gyro and the tachometers, recovers the thrust
     within 5 % and within 2σ of its stated uncertainty. Seed 001 reaches < 0.6 % with a
-    perfect gyro and no disturbances; here the gyroscopic coupling ω × (J ω + h_w), the
-    gravity-gradient and aerodynamic torques, all neglected by Eq. 3.9, remain."""
+    perfect gyro and no disturbances; here the gravity-gradient and aerodynamic torques,
+    neglected by Eq. 3.9, remain. While firing, the wheels only keep the rate on â
+    (manoeuvre.spinup_hold_torque): their torque has no component along â (Euler's
+    equation then gives d(â·H)/dt = â·τ exactly, Markley & Crassidis 2014 eq. 3.147)."""
     scn = scenario(*SLOW_TUMBLE)
     spec = spacecraft_of(scn)
     data = spec.model_dump()
@@ -154,9 +156,11 @@ def test_spinup_burn_thrust_from_the_angular_momentum_change():
     loop.run(1650)
     on = _thrust_ticks(loop)
     assert len(on) == 200
-    # the wheels hold while the thruster fires: zero torque commands
-    assert all(raw["torque_0"] == raw["torque_1"] == raw["torque_2"] == 0
-               for k in on for name, raw in loop.answers[k] if name == "WHEEL_TORQUE_CMD_0")
+    # while the thruster fires the wheels act only across the torque axis
+    a = loop.fsw.torque_axis
+    for k in on:
+        tau = np.array([loop.telemetry[k][f"wheel_torque_cmd_Nm_{i}"] for i in range(3)])
+        assert abs(float(a @ (loop.fsw.wheel_axes.T @ tau))) < 1e-12
     est = loop.fsw.last_burn.estimates["spinup"]
     assert abs(est.error_pct) < 5.0
     assert abs(est.error_N) < 2.0 * est.sigma_N

@@ -183,3 +183,58 @@ def test_along_track_energy_form_equals_semimajor_axis_form():
     f_sma = MASS * mu * (1 / a_i - 1 / a_f) / (2 * s_int)
     assert est.thrust_N == pytest.approx(f_sma, rel=1e-9)
     assert abs(est.error_pct) < 1e-3
+
+
+# seed 001 Eqs. 6.2-6.3: the APEX centre of mass and inertia tensor (kg m^2)
+J_APEX = np.array([[91605.676439855, -149.406238607, -2429.061164790],
+                   [-149.406238607, 119866.404516407, -205.245669216],
+                   [-2429.061164790, -205.245669216, 47488.115812043]]) * 1e-6
+CM_APEX = np.array([2.184103747, -1.537653632, 16.558218406]) * 1e-3
+
+
+def _spin_up(offset_m, thrust_N, burn_s, hold):
+    """Euler's equations of the rigid body with body-fixed wheels (Markley & Crassidis
+    2014 eqs. 3.147 and 3.153): J ω̇ = τ + u − ω × (J ω + h_w), ḣ_w = −u, with the
+    thruster's torque τ = (r − r_cm) × F x̂ and the wheels' u (0 when `hold` is False).
+    Returns the momentum about the torque axis at start and end, and the axis."""
+    from firmware_sim.manoeuvre import spinup_hold_torque, torque_axis
+    axis, lever = torque_axis((-0.1, 0.0, offset_m), CM_APEX, (1.0, 0.0, 0.0))
+    tau = np.cross(np.array([-0.1, 0.0, offset_m]) - CM_APEX, [thrust_N, 0.0, 0.0])
+    Jinv = np.linalg.inv(J_APEX)
+
+    def rhs(t, x):
+        w, hw = x[:3], x[3:]
+        u = spinup_hold_torque(w, hw, J_APEX, axis, 4.0e-3) if hold else np.zeros(3)
+        return np.concatenate([Jinv @ (tau + u - np.cross(w, J_APEX @ w + hw)), -u])
+
+    x0 = np.array([1.129e-3, 0.0, 0.0, 0.0, 0.0, 0.0])   # orbit rate about h = body x
+    sol = solve_ivp(rhs, (0.0, burn_s), x0, method="DOP853", rtol=1e-10, atol=1e-13)
+    h_axis = [float(axis @ (J_APEX @ x[:3] + x[3:])) for x in (sol.y[:, 0], sol.y[:, -1])]
+    return h_axis, axis, lever
+
+
+def test_spinup_hold_torque_keeps_eq39_exact_over_a_long_burn():
+    """The spin-up hold law (firmware_sim.manoeuvre.spinup_hold_torque) has no torque
+    about the axis â and keeps the rate on it, so Euler's equation gives
+    d(â·H)/dt = â·τ = ℓF and Eq. 3.9 recovers the electric mode's 0.25 mN over 1500 s
+    within 0.05 % (analytic: the momentum theorem), with the thesis's full inertia tensor
+    and centre of mass at offset 0 (the table's hardest row). Without the wheels the
+    free body's momentum about â leaks into the other axes through ω × J ω (the torque
+    has a 9 % component about the minimum-inertia axis), and the same estimate is off by
+    more than 1 %."""
+    from firmware_sim.manoeuvre import spinup_hold_torque
+    rng = np.random.default_rng(np.random.SeedSequence(1))
+    a = np.array([0.0, -0.9957, -0.0925])
+    a /= np.linalg.norm(a)
+    for _ in range(20):
+        u = spinup_hold_torque(rng.normal(size=3), rng.normal(size=3), J_APEX, a, 4e-3)
+        assert abs(a @ u) < 1e-15
+    F, dt = 0.25e-3, 1500.0
+    (h0, h1), axis, lever = _spin_up(0.0, F, dt, hold=True)
+    assert lever == pytest.approx(np.hypot(CM_APEX[1], CM_APEX[2]), rel=1e-12)
+    inertia = float(axis @ J_APEX @ axis)
+    est = spinup_thrust(h0 / inertia, h1 / inertia, 0.0, dt, inertia, lever, truth_N=F)
+    assert abs(est.error_pct) < 0.05
+    (g0, g1), _, _ = _spin_up(0.0, F, dt, hold=False)
+    free = spinup_thrust(g0 / inertia, g1 / inertia, 0.0, dt, inertia, lever, truth_N=F)
+    assert abs(free.error_pct) > 1.0

@@ -215,3 +215,34 @@ def test_truths_surface_wrench_reused_at_the_next_first_stage_only_when_unchange
     # RK4 weighs its first stage by h/6 (Butcher tableau): dv = h/6 * 1 N / m, analytic
     dv = np.linalg.norm(probe.com_state()[1] - ref.com_state()[1])
     assert dv == pytest.approx(probe.dt_s / 6.0 / probe.P[forces.MASS], rel=0.05)
+
+
+def test_wheel_motors_through_the_callback_equal_mujocos_actuators():
+    """The plant's model has MuJoCo's actuation stage off and applies the wheel motors'
+    torques in the passive callback; the reference is the same tick with MuJoCo's own
+    motor actuators (actuation on, the callback's motor term zeroed): 300 ticks of
+    wheel commands in torque and speed mode (clamped at the motor's limit, a wheel run
+    to its speed limit), equal to accumulated round-off (the sum order of the
+    generalised forces differs): velocities within 1e-13 of the largest (the 650 rad/s
+    wheel; measured 6e-15), attitude within 1e-10 (measured 9e-12)."""
+    fast, ref = _plant(), _plant()
+    ref.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    nw = ref.n_wheels
+    for k in range(300):
+        if k == 100:
+            for p in (fast, ref):
+                p.command_wheels(np.array([1, 0, 1], dtype=np.int8), np.array([60.0, 5e-3, -30.0]))
+        fast.step()
+        P = ref.P
+        ref.data.time = forces.pre_6dof(P, ref._qpos, ref._qvel, ref._ctrl, ref.wheel_cmd.mode,
+                                        ref.wheel_cmd.value, ref.dipole_cmd)
+        torque = P[forces.WHEEL_TORQUE:forces.WHEEL_TORQUE + nw].copy()
+        P[forces.WHEEL_TORQUE:forces.WHEEL_TORQUE + nw] = 0.0      # MuJoCo's actuators apply ctrl
+        mujoco.mj_step(ref.model, ref.data)
+        P[forces.WHEEL_TORQUE:forces.WHEEL_TORQUE + nw] = torque
+        flags = forces.post_6dof_env(P, ref._wmm, ref._qpos, ref._qvel)
+        if flags:
+            ref._serve(flags, P[forces.T_US])
+        assert np.max(np.abs(fast.data.qvel - ref.data.qvel)) <= 1e-13 * np.max(np.abs(ref.data.qvel))
+    np.testing.assert_allclose(fast.data.qpos, ref.data.qpos, rtol=0.0, atol=1e-10)
+    assert np.max(np.abs(fast.data.qvel[6:9])) > 1.0          # the wheels were really driven

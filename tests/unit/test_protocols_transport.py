@@ -110,3 +110,40 @@ def test_open_pipe_selects_fd_packing_by_configuration():
         assert [q.recv(0.5).arbitration_id for _ in range(3)] == [0x010] * 3
     finally:
         p.bus.shutdown(); q.bus.shutdown()
+
+
+def test_pipe_answers_packed_only_once_the_peer_packs():
+    """fd_pack_like_peer: classic frames until the peer is seen sending CAN FD packs
+    (docs/interface.md, "CAN FD packing": receivers always accept packed frames), then
+    each multi-frame batch as one pack of records [u16 id | 8 bytes];
+    a single frame stays classic.  The frames unpack to the ones sent, in order."""
+    a, b = open_bus("virtual:pipe-like-peer"), open_bus("virtual:pipe-like-peer")
+    try:
+        plant, fsw = FramePipe(a, fd_pack=True), FramePipe(b, fd_pack_like_peer=True)
+        answer = [CODEC.encode("MTQ_CMD", {"dipole_x": 1, "dipole_y": -2, "dipole_z": 3, "tick_mod": 4,
+                                           "enable": 1}),
+                  CODEC.encode("TICK_ACK", {"t_us": 5, "fsw_mode": 1, "degraded": 0, "n_cmds": 1})]
+        fsw.send(answer)
+        got = [a.recv(0.5) for _ in answer]
+        assert [(m.arbitration_id, m.is_fd) for m in got] == [(0x085, False), (0x011, False)]
+        assert fsw.peer_packs is False
+        plant.send([CODEC.encode("SYNC", {"t_us": 5, "tick_mod": 5}),
+                    CODEC.encode("TICK_END", {"tick_mod": 5, "n_frames": 0, "t_lo_us": 5})])
+        assert [fsw.recv(0.5).arbitration_id for _ in range(2)] == [0x010, 0x014]
+        assert fsw.peer_packs is True
+        fsw.send(answer)
+        packed = a.recv(0.5)
+        # two 10-byte records fill the FD length 20 exactly: no end mark, no padding
+        assert packed.is_fd and packed.arbitration_id == 0x00F and len(packed.data) == 20
+        assert bytes(packed.data) == b"\x85\x00" + bytes(answer[0].data) + b"\x11\x00" + bytes(answer[1].data)
+        assert a.recv(0.05) is None
+        fsw.send(answer[1:])
+        single = a.recv(0.5)
+        assert not single.is_fd and single.arbitration_id == 0x011
+        rx = FramePipe(a)
+        fsw.send(answer)
+        assert [(m.arbitration_id, bytes(m.data)) for m in (rx.recv(0.5), rx.recv(0.5))] == \
+            [(f.arbitration_id, bytes(f.data)) for f in answer]
+        assert fsw.stats["sent"] == 7 and fsw.stats["bus_writes"] == 5
+    finally:
+        a.shutdown(); b.shutdown()

@@ -1,0 +1,459 @@
+"""Express ticks: the `direct` run of an orbit-only mission as one compiled loop.
+
+Owns the fast path of long mission studies (seed thesis 000's 57.83-day Phase II is
+5·10⁷ ticks of 0.1 s). In `direct` mode, `orbit` fidelity, with a GPS receiver as the
+only sensor and a flight software whose attitude is held by an external unit
+(`fsw.adcs = "external"`: orbit EKF and energy controller only), a tick is: GPS
+sample → flight-software cycle → thrust command → thruster → orbit step. The Python
+path runs it at ~1 ms a tick; here the quiet ticks run inside one numba loop that
+calls the *same* compiled kernels the Python path calls (plant: `forces.orbit_run`,
+`forces.truth_fill`, `actuators.thrust_kernel`; sensor: `gps_week_tow_ms`;
+flight software: `ekf.predict_kernel`, `ekf.update_kernel`, `core.gps_fix_eci`,
+`energy.energy_thrust_kernel`) with the same scalar arithmetic in the same order, so
+its results are bit-identical to the Python path (tests/integration/test_express.py
+compares both, and a shortened `hil` run, column by column).
+
+Only quiet ticks run here; a tick that needs anything else goes through the normal
+Python path of `bench.runner`: the ticks that log a row, the first tick of each 10 s
+period (BENCH_CONFIG / BENCH_EPOCH frames and the onboard reference window), a tick
+that needs fresh random numbers (a GPS error block or a thrust-noise block used up),
+a new UTC day, and the plant's cache refreshes (served between ticks, as
+`Plant.step` serves them). The loop stops on the run's end conditions (re-entry
+altitude, propellant exhausted) exactly where the Python loop would.
+
+No library does this: it is the bench's own lockstep loop, compiled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from firmware_sim.config import MODES
+from firmware_sim.core import FlightSoftware, Sample, gps_fix_eci
+from firmware_sim.manoeuvre import G0_MPS2 as FSW_G0_MPS2
+from firmware_sim.orbit.ekf import GpsUpdate, predict_kernel, update_kernel
+from firmware_sim.orbit.energy import energy_thrust_kernel
+from plant import actuators
+from plant import forces
+from plant.constants import G0_MPS2, GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
+from plant.environment.gravity import specific_energy_zonal_kernel
+from sensors.errors import ensure_block
+from sensors.gps import GpsReceiver, POS_FIELD, VEL_FIELD, gps_week_tow_ms, utc_day_key
+
+# stop codes of the loop
+DONE, STOP_REFILL, STOP_FLAGS, STOP_REENTRY, STOP_PROPELLANT, STOP_TARGET_ENERGY = 0, 1, 2, 3, 4, 5
+CONFIG_PERIOD_US = 10_000_000   # protocols.lockstep: BENCH_CONFIG every 10 s; reference window 10 s
+
+# flight-software scalars (array F)
+(F_T_S, F_PROP_USED, F_THRUST_CMD, F_THRUST_ON, F_ENERGY_ERR, F_WANTS, F_NEXT_THRUST_US, F_GPS_USED_T,
+ F_GPS_T, F_GPS_VALID, F_GPS_PRESENT, F_LAST_VALID_GPS, F_EKF_T, F_NIS, F_STALE, F_DEGRADED, F_DELTA_V,
+ F_MASS_PROP, N_F) = range(19)
+# counters (array C)
+(C_FRAMES, C_INVALID, C_FIXES, C_UPDATES, C_CYCLES, C_STALE, C_COMPLETE, C_TICKS, C_GPS_ROW, C_GPS_SEQ,
+ C_FLAGS, C_GPS_WEEK, C_GPS_TOW, C_GPS_FIX, C_GPS_EPOCH, C_GPS_SEQ_LAST, N_C) = range(17)
+# constants (array K)
+(K_TICK_US, K_DT, K_MASS_CFG, K_ISP, K_FSW_G0, K_Q, K_CDA, K_MASS_NOM, K_ET, K_GAIN, K_NORMALISED, K_TMIN,
+ K_TMAX, K_OFF_SURPLUS, K_TIMEOUT, K_EQEQ, K_GPS_PERIOD, K_GPS_PHASE, K_TTFF_US, K_POS_LSB, K_VEL_LSB,
+ K_POS_FACTOR, K_POS_OFFSET, K_VEL_FACTOR, K_VEL_OFFSET, K_THR_FACTOR, K_THR_OFFSET, K_THR_LO, K_THR_HI,
+ K_DAT, K_DAT_DAY, K_STOP_ALT, K_STOP_PROP, K_DRY_MASS, K_THRUSTER_ID, K_PLANT_G0, K_PROP_TOTAL_POS,
+ K_WIN, K_WIN_KEY, K_DIR, K_STOP_ENERGY, K_MU, K_REQ, N_K) = range(44)
+
+
+@njit(cache=True)
+def _round_half_away(x):
+    return math.floor(x + 0.5) if x >= 0.0 else -math.floor(-x + 0.5)
+
+
+@njit(cache=True)
+def _counts(v, lsb, lo, hi):
+    c = np.rint(v / lsb)   # Python's round(): half to even
+    return lo if c < lo else (hi if c > hi else c)
+
+
+@njit(cache=True)
+def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, th_dir, th_pos, th_share,
+                 on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
+                 gps_block, gps_value, ekf_x, ekf_P, ekf_R, ekf_p, c_gcrf_tod, nu_out, S_out, F, C, K, j_zonal):
+    """Up to n_max quiet ticks from tick0; returns (ticks done, stop code)."""
+    tick_us = int(K[K_TICK_US])
+    dt = K[K_DT]
+    nw = int(P[forces.N_WHEELS])
+    o = 22 + 2 * nw
+    n_thr = th_table.shape[0]
+    lo32, hi32 = -2147483648.0, 2147483647.0
+    for n in range(n_max):
+        tick = tick0 + n
+        t_us = int(P[forces.T_US])
+        # ---- what the Python tick would need from outside: leave it to the Python path
+        if math.floor((t_us * 1e-6) / K[K_WIN]) != K[K_WIN_KEY]:
+            return n, STOP_REFILL               # a new reference window (FlightSoftware._slow_terms)
+        gps_due = (tick - int(K[K_GPS_PHASE])) % int(K[K_GPS_PERIOD]) == 0
+        if gps_due and C[C_GPS_ROW] >= gps_block.shape[0]:
+            return n, STOP_REFILL
+        for i in range(n_thr):
+            if th_table[i, 2] > 0 and noise_row[i] >= noise_u.shape[1]:
+                return n, STOP_REFILL
+        # ---- plant truth and the GPS receiver (sensors.gps.GpsReceiver._sample)
+        if gps_due:
+            res = forces.truth_fill(P, qpos, qvel, tbuf)
+            jd_utc = res[1]
+            if math.floor(jd_utc - 0.5) != K[K_DAT_DAY]:
+                return n, STOP_REFILL            # a new UTC day: its TAI - UTC from the Python path
+            row = C[C_GPS_ROW]
+            C[C_GPS_ROW] = row + 1
+            week, tow_ms = gps_week_tow_ms(jd_utc, K[K_DAT])
+            fix = 2 if t_us >= K[K_TTFF_US] else 0
+            seq = C[C_GPS_SEQ]
+            C[C_GPS_SEQ] = (seq + 1) & 0xF
+            C[C_GPS_SEQ_LAST] = seq
+            epoch_mod = tick & 0xFF
+            counts = np.zeros(6)
+            if fix != 0:
+                for i in range(3):
+                    counts[i] = _counts(tbuf[o + i] + gps_block[row, i], K[K_POS_LSB], lo32, hi32)
+                    counts[3 + i] = _counts(tbuf[o + 3 + i] + gps_block[row, 3 + i], K[K_VEL_LSB], lo32, hi32)
+            C[C_GPS_WEEK], C[C_GPS_TOW], C[C_GPS_FIX], C[C_GPS_EPOCH] = week & 0xFFFF, tow_ms, fix, epoch_mod
+            # ---- flight software: the GPS driver (core._ingest / _group / _store)
+            C[C_FRAMES] += 4
+            C[C_COMPLETE] += 1
+            valid = 1 if fix != 0 else 0
+            ok = valid == 1 and fix == 2
+            gps_s = (week & 0xFFFF) * 604800.0 + tow_ms * 1e-3
+            now8 = (tick % 65536) % 256
+            age_ticks = (now8 - epoch_mod) % 256
+            te = (t_us - age_ticks * tick_us) * 1e-6
+            if not ok:
+                C[C_INVALID] += 1
+            if F[F_GPS_PRESENT] == 1.0 and te < F[F_GPS_T]:
+                C[C_STALE] += 1
+            else:
+                for i in range(3):
+                    gps_value[i] = counts[i] * K[K_POS_FACTOR] + K[K_POS_OFFSET]
+                    gps_value[3 + i] = counts[3 + i] * K[K_VEL_FACTOR] + K[K_VEL_OFFSET]
+                gps_value[6] = gps_s
+                F[F_GPS_T] = te
+                F[F_GPS_VALID] = 1.0 if ok else 0.0
+                F[F_GPS_PRESENT] = 1.0
+                if ok:
+                    F[F_LAST_VALID_GPS] = te
+            if ok:
+                C[C_FIXES] += 1
+        # ---- flight software: the cycle (core.FlightSoftware.cycle, orbit-only)
+        t_s = t_us * 1e-6
+        F[F_T_S] = t_s
+        C[C_CYCLES] += 1
+        # _estimate_orbit
+        mass = K[K_MASS_CFG] - F[F_PROP_USED]
+        if F[F_THRUST_ON] == 1.0:
+            F[F_PROP_USED] += F[F_THRUST_CMD] * dt / (K[K_ISP] * K[K_FSW_G0])
+        thrust_t = F[F_THRUST_CMD] * K[K_DIR] if F[F_THRUST_ON] == 1.0 else 0.0
+        xn, Pn = predict_kernel(ekf_x, ekf_P, ekf_p, K[K_CDA], K[K_MASS_NOM], mass, thrust_t, dt, K[K_Q])
+        ekf_x[:] = xn
+        ekf_P[:, :] = Pn
+        F[F_EKF_T] += dt
+        fresh = F[F_GPS_PRESENT] == 1.0 and F[F_GPS_VALID] == 1.0 and not (t_s - F[F_GPS_T] > 0.5 * dt)
+        if fresh and not (F[F_GPS_T] < F[F_GPS_USED_T] + 1.0 - 1e-6):
+            r, v = gps_fix_eci(gps_value, c_gcrf_tod, K[K_EQEQ], t_s - F[F_GPS_T])
+            F[F_GPS_USED_T] = F[F_GPS_T]
+            F[F_GPS_VALID] = 0.0                 # consumed
+            F[F_EKF_T] = t_s
+            y = np.empty(6)
+            y[0:3] = r
+            y[3:6] = v
+            xu, Pu, nu, S, nis = update_kernel(ekf_x, ekf_P, y, ekf_R)
+            ekf_x[:] = xu
+            ekf_P[:, :] = Pu
+            nu_out[:] = nu
+            S_out[:, :] = S
+            F[F_NIS] = nis
+            C[C_UPDATES] += 1
+        # _sensor_health (gps the only fitted sensor) and the degraded flag of _mode_logic
+        stale = 1.0 if t_s - F[F_LAST_VALID_GPS] > K[K_TIMEOUT] else 0.0
+        F[F_STALE] = stale
+        F[F_DEGRADED] = 1.0 if stale != 0.0 else 0.0
+        # _control, nominal: the energy controller at 10 Hz, held in between
+        if t_us >= F[F_NEXT_THRUST_US]:
+            F[F_NEXT_THRUST_US] = t_us - t_us % 100_000 + 100_000
+            t_clamped, e_minus, t_cmd = energy_thrust_kernel(K[K_ET], K[K_GAIN], K[K_NORMALISED] == 1.0, K[K_TMIN],
+                                                             K[K_TMAX], ekf_x[0:3], ekf_x[3:6], ekf_p, K[K_DIR])
+            F[F_ENERGY_ERR] = e_minus
+            F[F_THRUST_CMD] = t_clamped
+            F[F_WANTS] = 0.0 if (K[K_OFF_SURPLUS] == 1.0 and t_cmd < K[K_TMIN]) else 1.0
+        F[F_THRUST_ON] = F[F_WANTS]
+        # _commands: THRUST_CMD raw, as the codec quantises it; the plant decodes it
+        x_cmd = F[F_THRUST_CMD] if F[F_THRUST_ON] == 1.0 else 0.0
+        raw = _round_half_away((x_cmd - K[K_THR_OFFSET]) / K[K_THR_FACTOR])
+        raw = K[K_THR_LO] if raw < K[K_THR_LO] else (K[K_THR_HI] if raw > K[K_THR_HI] else raw)
+        C[C_TICKS] += 1
+        # ---- plant: the command, the thrusters, the orbit step (Plant.step, thrusting)
+        i_thr = int(K[K_THRUSTER_ID])
+        on[i_thr] = F[F_THRUST_ON] == 1.0
+        command_N[i_thr] = raw * K[K_THR_FACTOR] + K[K_THR_OFFSET]
+        m_before = P[forces.MASS]
+        actuators.thrust_kernel(th_table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
+                                dt, K[K_PLANT_G0])
+        f_sum0 = 0.0
+        f_sum1 = 0.0
+        f_sum2 = 0.0
+        t_sum0 = 0.0
+        t_sum1 = 0.0
+        t_sum2 = 0.0
+        for i in range(n_thr):
+            f0 = thrust_N[i] * th_dir[i, 0]
+            f1 = thrust_N[i] * th_dir[i, 1]
+            f2 = thrust_N[i] * th_dir[i, 2]
+            d0 = th_pos[i, 0] - P[forces.COM]
+            d1 = th_pos[i, 1] - P[forces.COM + 1]
+            d2 = th_pos[i, 2] - P[forces.COM + 2]
+            f_sum0 += f0
+            f_sum1 += f1
+            f_sum2 += f2
+            t_sum0 += d1 * f2 - d2 * f1
+            t_sum1 += d2 * f0 - d0 * f2
+            t_sum2 += d0 * f1 - d1 * f0
+        P[forces.F_THR] = f_sum0
+        P[forces.F_THR + 1] = f_sum1
+        P[forces.F_THR + 2] = f_sum2
+        P[forces.TAU_THR] = t_sum0
+        P[forces.TAU_THR + 1] = t_sum1
+        P[forces.TAU_THR + 2] = t_sum2
+        done, flags = forces.orbit_run(P, wmm, qpos, qvel, dipole_cmd, 1, P[forces.T_US] + tick_us)
+        # Plant._update_mass_properties (orbit fidelity: the mass is what the dynamics use)
+        prop = 0.0
+        for i in range(n_thr):
+            prop += propellant_kg[i]
+        if not (F[F_MASS_PROP] == F[F_MASS_PROP] and abs(F[F_MASS_PROP] - prop) < 1e-6):
+            F[F_MASS_PROP] = prop
+            m = K[K_DRY_MASS]
+            for i in range(n_thr):
+                mp = prop * th_share[i] if K[K_PROP_TOTAL_POS] == 1.0 else 0.0
+                if mp > 0:
+                    m += mp
+            P[forces.MASS] = m
+        th_sum = 0.0
+        for i in range(n_thr):
+            th_sum += thrust_N[i]
+        F[F_DELTA_V] += th_sum / m_before * dt
+        if flags:
+            C[C_FLAGS] = flags
+            return n + 1, STOP_FLAGS
+        if K[K_STOP_ALT] == K[K_STOP_ALT] and P[forces.ALT] < K[K_STOP_ALT]:
+            return n + 1, STOP_REENTRY
+        if K[K_STOP_PROP] == 1.0 and prop <= 0.0:
+            return n + 1, STOP_PROPELLANT
+        if K[K_STOP_ENERGY] == K[K_STOP_ENERGY] and specific_energy_zonal_kernel(
+                P[forces.X_ORBIT:forces.X_ORBIT + 6], K[K_MU], K[K_REQ], j_zonal) <= K[K_STOP_ENERGY]:
+            return n + 1, STOP_TARGET_ENERGY
+    return n_max, DONE
+
+
+def eligible(plant, suite, fsw: FlightSoftware) -> str | None:
+    """Why this run cannot take express ticks (None: it can). Checked once per run."""
+    if plant.fidelity != "orbit":
+        return "fidelity is not orbit"
+    if len(suite.sensors) != 1 or not isinstance(suite.sensors[0], GpsReceiver):
+        return "sensors other than one GPS receiver"
+    gps = suite.sensors[0]
+    sp = gps.spec
+    if sp.timing.latency_ticks != 0 or sp.availability.dropout_frac > 0 or sp.availability.outages_us:
+        return "GPS latency, dropouts or outages"
+    if not np.array_equal(sp.errors.gain, np.eye(6)):
+        return "GPS scale or misalignment errors"
+    c = fsw.cfg
+    if c.adcs != "external" or tuple(c.sensors_fitted) != ("gps",):
+        return "flight software with onboard attitude"
+    if not plant.spec.thrusters or c.thruster_id >= len(plant.spec.thrusters):
+        return "no thruster for the flight software's command"
+    if not fsw.reference_window_s > 0:
+        return "onboard reference terms evaluated every cycle"
+    return None
+
+
+class ExpressTicks:
+    """Runs quiet ticks of a `direct` run through `express_loop` and keeps every Python
+    object (plant, GPS receiver, flight software, link counters) exactly as the Python
+    path would have left it."""
+
+    def __init__(self, plant, suite, fsw: FlightSoftware, link, *, stop_alt_km, stop_on_propellant: bool,
+                 stop_energy_m2ps2: float | None = None):
+        self.plant, self.fsw, self.link = plant, fsw, link
+        self.gps: GpsReceiver = suite.sensors[0]
+        spec = plant.spec
+        self.th_dir = np.array([t.force_direction_body() for t in spec.thrusters], float).reshape(-1, 3)
+        self.th_pos = np.array([t.position_m for t in spec.thrusters], float).reshape(-1, 3)
+        total = spec.propellant_kg
+        self.th_share = np.array([t.propellant_kg / total if total > 0 else 0.0 for t in spec.thrusters], float)
+        self.tbuf = np.empty(plant._truth_len)
+        codec = fsw.codec
+        K = np.zeros(N_K)
+        c = fsw.cfg
+        K[K_TICK_US] = plant.tick_us
+        K[K_MASS_CFG] = c.mass_kg
+        K[K_ISP] = c.isp_s
+        K[K_FSW_G0] = FSW_G0_MPS2
+        K[K_TIMEOUT] = c.sensor_timeout_s
+        gsp = self.gps.spec
+        K[K_GPS_PERIOD] = gsp.timing.period_ticks
+        K[K_GPS_PHASE] = gsp.timing.phase_ticks
+        K[K_TTFF_US] = gsp.ttff_us
+        K[K_POS_LSB], K[K_VEL_LSB] = POS_FIELD.lsb, VEL_FIELD.lsb
+        conv = codec._conv
+        K[K_POS_FACTOR], K[K_POS_OFFSET] = conv["GPS_POS_XY"]["x"]
+        K[K_VEL_FACTOR], K[K_VEL_OFFSET] = conv["GPS_POS_Z_VX"]["vx"]
+        assert conv["GPS_POS_XY"]["y"] == conv["GPS_POS_Z_VX"]["z"] == conv["GPS_POS_XY"]["x"]
+        assert conv["GPS_VEL_YZ"]["vy"] == conv["GPS_VEL_YZ"]["vz"] == conv["GPS_POS_Z_VX"]["vx"]
+        K[K_THR_FACTOR], K[K_THR_OFFSET] = conv["THRUST_CMD"]["thrust"]
+        K[K_THR_LO], K[K_THR_HI] = codec._limits["THRUST_CMD"]["thrust"]
+        K[K_STOP_ALT] = math.nan if stop_alt_km is None else stop_alt_km * 1e3
+        K[K_STOP_PROP] = 1.0 if stop_on_propellant else 0.0
+        K[K_DRY_MASS] = sum(p[0] for p in spec._dry_parts(True))
+        K[K_THRUSTER_ID] = c.thruster_id
+        K[K_PLANT_G0] = G0_MPS2
+        K[K_PROP_TOTAL_POS] = 1.0 if total > 0 else 0.0
+        K[K_DIR] = c.energy_direction
+        K[K_STOP_ENERGY] = math.nan if stop_energy_m2ps2 is None else stop_energy_m2ps2
+        K[K_MU], K[K_REQ] = GM_EARTH_M3PS2, R_EQ_EGM96_M
+        self.K = K
+        self.F = np.zeros(N_F)
+        self.C = np.zeros(N_C, dtype=np.int64)
+        self.nu = np.zeros(6)
+        self.S = np.zeros((6, 6))
+        self.gps_value = np.zeros(7)
+        self.ticks = 0
+
+    def ready(self) -> bool:
+        """Whether the flight software is in the state the loop reproduces: nominal
+        flight on an initialised orbit EKF, nothing planned or queued."""
+        f = self.fsw
+        return (f.ekf is not None and f.energy_spec is not None and f.epoch_jd_utc is not None
+                and f.burn is None and f.burn_index >= len(f.burn_queue) and not f.pending
+                and MODES[f.mode] == "nominal" and f.tick_us == self.plant.tick_us)
+
+    def run(self, tick0: int, n_max: int, config_frames: int = 0, delta_v_mps: float = 0.0) -> tuple[int, int]:
+        """Up to n_max ticks from tick0 (the caller keeps log and period-start ticks
+        alone, and has logged the first tick's truth row); `config_frames`: the
+        BENCH_CONFIG / BENCH_EPOCH frames the first tick delivers (counted; the
+        epoch they carry is already known). Runs at least one tick; returns (ticks
+        done, stop code). `delta_v_mps`: the run's ΔV so far, which the loop goes on
+        summing tick by tick as the Python loop does (`F[F_DELTA_V]` after)."""
+        plant, fsw, gps, F, C, K = self.plant, self.fsw, self.gps, self.F, self.C, self.K
+        P = plant.P
+        st = plant.thrusters
+        err = gps.err
+        # ---- random numbers: a used-up block is refilled now instead of at its next
+        # draw (the same numbers: each stream is read in the same order either way)
+        ensure_block(gps.spec.errors, err)
+        st.refill_noise()
+        jd_now = float(P[forces.JD_UTC])
+        K[K_DAT] = gps.tai_minus_utc_s(jd_now)
+        K[K_DAT_DAY] = utc_day_key(jd_now)
+        K[K_DT] = fsw.tick_us * 1e-6            # the flight software's tick (BENCH_CONFIG), = the plant's
+        t_s = plant.t_us * 1e-6
+        slow = fsw._slow_terms(t_s)
+        K[K_EQEQ] = slow.eqeq_rad
+        K[K_WIN] = fsw.reference_window_s
+        K[K_WIN_KEY] = math.floor(t_s / fsw.reference_window_s)
+        es = fsw.energy_spec
+        K[K_ET], K[K_GAIN], K[K_NORMALISED] = es.target_energy_m2ps2, es.gain, float(es.gain_form == "normalised")
+        K[K_TMIN], K[K_TMAX] = es.t_min_N, es.t_max_N
+        K[K_OFF_SURPLUS] = float(bool(fsw.cfg.energy_off_when_surplus))
+        spec = fsw.ekf_spec
+        K[K_Q], K[K_CDA], K[K_MASS_NOM] = spec.q_sqrt_m_s1p5, spec.force.cd_area_m2, spec.force.mass_kg
+        F[F_T_S] = fsw.t_s
+        F[F_PROP_USED] = fsw.propellant_used_kg
+        F[F_THRUST_CMD] = fsw.thrust_cmd_N
+        F[F_THRUST_ON] = float(fsw.thrust_on)
+        F[F_ENERGY_ERR] = fsw.energy_error
+        F[F_WANTS] = float(fsw._energy_wants_thrust)
+        F[F_NEXT_THRUST_US] = fsw._next_thrust_us
+        F[F_GPS_USED_T] = fsw._gps_used_t_s
+        g = fsw.samples.get("gps")
+        if g is not None:
+            F[F_GPS_T], F[F_GPS_VALID], F[F_GPS_PRESENT] = g.t_s, float(g.valid), 1.0
+            self.gps_value[:] = g.value
+        else:
+            F[F_GPS_T], F[F_GPS_VALID], F[F_GPS_PRESENT] = math.nan, 0.0, 0.0
+        F[F_LAST_VALID_GPS] = fsw.last_valid_t.get("gps", 0.0)
+        F[F_EKF_T] = fsw.ekf.t_s
+        F[F_NIS] = fsw.last_gps_update.nis if fsw.last_gps_update is not None else math.nan
+        F[F_STALE], F[F_DEGRADED] = fsw.stale_mask, float(fsw.degraded)
+        F[F_DELTA_V] = delta_v_mps
+        F[F_MASS_PROP] = math.nan if plant._mass_prop is None else plant._mass_prop
+        C[:] = 0
+        C[C_GPS_ROW], C[C_GPS_SEQ] = err.row, gps.state.seq
+        ekf_x = fsw.ekf.x.copy()
+        ekf_P = fsw.ekf.P.copy()
+        n, code = express_loop(tick0, n_max, P, plant._wmm, plant._qpos, plant._qvel, plant.dipole_cmd, self.tbuf,
+                               st.table, self.th_dir, self.th_pos, self.th_share, st.on, st.command_N,
+                               st.propellant_kg, st.thrust_N, st.impulse_Ns, st.noise_u, st.noise_row,
+                               err.block_total, self.gps_value, ekf_x, ekf_P, spec.R, spec.force.packed,
+                               slow.c_gcrf_tod, self.nu, self.S, F, C, K, J_ZONAL_EGM96)
+        # ---- state out: every object as the Python path leaves it
+        fsw.t_s = F[F_T_S]
+        fsw.propellant_used_kg = F[F_PROP_USED]
+        fsw.thrust_cmd_N = F[F_THRUST_CMD]
+        fsw.thrust_on = bool(F[F_THRUST_ON])
+        fsw.energy_error = F[F_ENERGY_ERR]
+        fsw._energy_wants_thrust = bool(F[F_WANTS])
+        fsw._next_thrust_us = int(F[F_NEXT_THRUST_US])
+        fsw._gps_used_t_s = F[F_GPS_USED_T]
+        if F[F_GPS_PRESENT] == 1.0:
+            fsw.samples["gps"] = Sample(F[F_GPS_T], self.gps_value.copy(), bool(F[F_GPS_VALID]))
+        if F[F_LAST_VALID_GPS] != 0.0 or "gps" in fsw.last_valid_t:
+            fsw.last_valid_t["gps"] = F[F_LAST_VALID_GPS]
+        fsw.ekf.x, fsw.ekf.P, fsw.ekf.t_s = ekf_x, ekf_P, F[F_EKF_T]
+        if C[C_UPDATES]:
+            fsw.last_gps_update = GpsUpdate(self.nu.copy(), self.S.copy(), float(F[F_NIS]))
+        fsw.stale_mask, fsw.degraded = int(F[F_STALE]), bool(F[F_DEGRADED])
+        cnt = fsw.counters
+        cnt["frames"] += int(C[C_FRAMES]) + int(config_frames)
+        cnt["invalid"] += int(C[C_INVALID])
+        cnt["gps_fixes"] += int(C[C_FIXES])
+        cnt["gps_updates"] += int(C[C_UPDATES])
+        cnt["cycles"] += int(C[C_CYCLES])
+        cnt["stale"] += int(C[C_STALE])
+        fsw.assemblers["GPS"].stats["complete"] += int(C[C_COMPLETE])
+        err.row = int(C[C_GPS_ROW])
+        gps.state.seq = int(C[C_GPS_SEQ])
+        if C[C_COMPLETE]:
+            gps.state.last_frames = _LazyFrames(self._last_gps_frames, C.copy(), self.gps_value.copy())
+        plant._thrust_active = bool(st.on.any() or st.thrust_N.any())
+        if F[F_MASS_PROP] == F[F_MASS_PROP] and F[F_MASS_PROP] != plant._mass_prop:
+            plant._update_mass_properties(float(F[F_MASS_PROP]))
+        stats = self.link.link.stats
+        stats["ticks"] += n
+        stats["acked"] += n
+        self.ticks += n
+        if code == STOP_FLAGS:
+            plant._serve(int(C[C_FLAGS]), P[forces.T_US])
+        return n, code
+
+    def _last_gps_frames(self, C, v) -> list:
+        trailer = {"epoch_mod": int(C[C_GPS_EPOCH]), "seq": int(C[C_GPS_SEQ_LAST]), "fault": 0}
+        valid = int(C[C_GPS_FIX] != 0)
+        K = self.K
+        cnt = [int(round((v[i] - K[K_POS_OFFSET]) / K[K_POS_FACTOR])) for i in range(3)] + \
+              [int(round((v[3 + i] - K[K_VEL_OFFSET]) / K[K_VEL_FACTOR])) for i in range(3)]
+        return [("GPS_TIME", {"week": int(C[C_GPS_WEEK]), "tow_ms": int(C[C_GPS_TOW]), "valid": valid,
+                              "fix": int(C[C_GPS_FIX]), **trailer}),
+                ("GPS_POS_XY", {"x": cnt[0], "y": cnt[1]}),
+                ("GPS_POS_Z_VX", {"z": cnt[2], "vx": cnt[3]}),
+                ("GPS_VEL_YZ", {"vy": cnt[4], "vz": cnt[5]})]
+
+
+class _LazyFrames:
+    """The GPS receiver's last frames (what a `stuck` fault freezes), built only if
+    someone iterates them: express ticks would otherwise build them every call."""
+
+    def __init__(self, build, C, v):
+        self._args = (build, C, v)
+        self._frames = None
+
+    def __iter__(self):
+        if self._frames is None:
+            build, C, v = self._args
+            self._frames = build(C, v)
+        return iter(self._frames)
