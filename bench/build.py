@@ -69,7 +69,7 @@ def environment_of(scn: Scenario) -> EnvironmentConfig:
     return EnvironmentConfig(gravity=e.gravity, zonal_degree=e.zonal_degree, sh_degree=e.sh_degree,
                              pole_frame=e.pole_frame, atmosphere=e.atmosphere,
                              atmosphere_table=e.atmosphere_table, altitude=e.altitude,
-                             f107_sfu=e.f107_sfu, f107a_sfu=e.f107a_sfu, ap=e.ap,
+                             f107_sfu=e.f107_sfu, f107a_sfu=e.f107a_sfu, ap=e.ap, msis_version=e.msis_version,
                              magnetic_model=e.magnetic_model, srp=e.srp, eclipse=e.eclipse, lift=e.lift)
 
 

@@ -289,12 +289,8 @@ class ExpressTicks:
         self.tbuf = np.empty(plant._truth_len)
         codec = fsw.codec
         K = np.zeros(N_K)
-        c = fsw.cfg
         K[K_TICK_US] = plant.tick_us
-        K[K_MASS_CFG] = c.mass_kg
-        K[K_ISP] = c.isp_s
         K[K_FSW_G0] = FSW_G0_MPS2
-        K[K_TIMEOUT] = c.sensor_timeout_s
         gsp = self.gps.spec
         K[K_GPS_PERIOD] = gsp.timing.period_ticks
         K[K_GPS_PHASE] = gsp.timing.phase_ticks
@@ -310,10 +306,8 @@ class ExpressTicks:
         K[K_STOP_ALT] = math.nan if stop_alt_km is None else stop_alt_km * 1e3
         K[K_STOP_PROP] = 1.0 if stop_on_propellant else 0.0
         K[K_DRY_MASS] = sum(p[0] for p in spec._dry_parts(True))
-        K[K_THRUSTER_ID] = c.thruster_id
         K[K_PLANT_G0] = G0_MPS2
         K[K_PROP_TOTAL_POS] = 1.0 if total > 0 else 0.0
-        K[K_DIR] = c.energy_direction
         K[K_STOP_ENERGY] = math.nan if stop_energy_m2ps2 is None else stop_energy_m2ps2
         K[K_MU], K[K_REQ] = GM_EARTH_M3PS2, R_EQ_EGM96_M
         self.K = K
@@ -359,7 +353,10 @@ class ExpressTicks:
         es = fsw.energy_spec
         K[K_ET], K[K_GAIN], K[K_NORMALISED] = es.target_energy_m2ps2, es.gain, float(es.gain_form == "normalised")
         K[K_TMIN], K[K_TMAX] = es.t_min_N, es.t_max_N
-        K[K_OFF_SURPLUS] = float(bool(fsw.cfg.energy_off_when_surplus))
+        c = fsw.cfg   # read every call: a parameter set between calls takes effect as in the cycle
+        K[K_OFF_SURPLUS] = float(bool(c.energy_off_when_surplus))
+        K[K_MASS_CFG], K[K_ISP], K[K_TIMEOUT] = c.mass_kg, c.isp_s, c.sensor_timeout_s
+        K[K_THRUSTER_ID], K[K_DIR] = c.thruster_id, c.energy_direction
         spec = fsw.ekf_spec
         K[K_Q], K[K_CDA], K[K_MASS_NOM] = spec.q_sqrt_m_s1p5, spec.force.cd_area_m2, spec.force.mass_kg
         F[F_T_S] = fsw.t_s

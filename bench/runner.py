@@ -746,7 +746,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         summary["end_reason"], summary["end_detail"] = end_reason, detail
         from bench.metrics import run_metrics
         summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
-                                         propellant_used_kg=prop0 - plant.propellant_kg())
+                                         propellant_used_kg=prop0 - plant.propellant_kg(),
+                                         end_reason=end_reason, sim_time_s=plant.t_us * 1e-6)
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
         _render_key_instants(out, spec)

@@ -368,7 +368,7 @@ class EnvironmentSection(_Spec):
     sh_degree: Annotated[int, Field(ge=2, le=20)] = 20
     atmosphere: Literal["msis", "exponential", "table", "seed002", "none"] = "msis"
     atmosphere_table: str | None = None
-    msis_version: Literal[0, 2.0, 2.1] = 0
+    msis_version: Literal[0, 2.0, 2.1] = 2.1
     f107_sfu: Annotated[float, Field(ge=50.0, le=400.0)] = 150.0
     f107a_sfu: Annotated[float, Field(ge=50.0, le=400.0)] = 150.0
     ap: Annotated[float, Field(ge=0.0, le=400.0)] = 15.0

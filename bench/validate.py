@@ -769,23 +769,34 @@ SEED_NOTES = {
         "is not.",
     ],
     "000": [
-        "Phase I runs open loop on the plant (`bench.validate.run_open_loop_burn`): the thruster held at "
-        "0.175 mN with a 180° pointing error about the orbit normal (retrograde), from 414 km circular at "
-        "51.64°, until the orbit's J2–J6 energy equals that of the Phase II start (the B5.3 elements), "
-        "with the shipped seed-000 density table on spherical altitude and C_d S = 0.022 m². The bundled "
-        "flight software cannot yet fly a retrograde burn in the orbit fidelity.",
-        "Phase II slices: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, "
-        "the orbit EKF and the energy controller; the steady figures are over the second half of the first "
-        "orbit (`bench.validate.steady_figures(out, 2700.0)` on the run's files), the thesis's over the "
-        "whole mission (energy) or at its end (EKF), so these rows are indicative. The controller gain is "
-        "part of the result: with `cubesat-bench run scenarios/seed000_phase2.toml --duration 5400 --set "
-        "fsw.gains.energy.c=8.0e5` the second-half energy error is −12.93 / 16.66 m²/s² (mean / RMS), with "
-        "`--set fsw.gains.energy.c=5.2e5` −23.61 / 26.03; the mean scales as 1/C, and the scenario's "
-        "C = 6e5 gives the rows above (seed extract 000 §9 found about 8e5 with its own filter).",
-        "EKF position RMS outside 25 %: 2.09 m against the thesis's 1.19 m. It does not follow the filter's "
-        "process noise: `--set fsw.gains.energy.c=5.2e5` gives 2.090 m and 0.385 cm/s, adding `--set "
-        "fsw.gains.ekf.q_sqrt=1.0e-4` gives 2.091 m and 0.299 cm/s. The cause is not found yet (a bias "
-        "between the flight software's onboard models and the plant is the first suspect).",
+        "Phase I is flown by the bundled flight software (`scenarios/seed000_phase1.toml`, direct/orbit mode, "
+        "1 s ticks, SGR-05U GPS at 1 Hz and the orbit EKF): the energy controller of Eq. 10 with the thruster "
+        "against the velocity (`fsw.gains.energy.direction = -1`, a 180° pointing error about the orbit normal "
+        "held by the external attitude unit) lowers the energy towards that of the Phase II start (the B5.3 "
+        "elements, `[fsw.target]`); far above it the law saturates at T_max = 0.175 mN, the thesis's full "
+        "thrust, and the run ends when the orbit's J2–J6 energy is down to the target "
+        "(`run.stop_on_target_energy`). Models: the shipped seed-000 density table on spherical altitude, "
+        "C_d S = 0.022 m², J2–J6 about the GCRF pole, from 414 km circular at 51.64°. The case "
+        "seed000_phase1_open_loop flies the same deorbit open loop on the plant "
+        "(`bench.validate.run_open_loop_burn`, thruster held at T_max), an independent check of the loop.",
+        "Phase II: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, the orbit "
+        "EKF and the energy controller, until the propellant is gone; its quiet ticks run as compiled express "
+        "ticks (`bench.express`, bit-identical to the Python path and to a shortened hil run, "
+        "tests/integration/test_express.py), about 13 minutes for the mission. The steady figures are over the "
+        "whole mission after the first half orbit (`bench.validate.steady_figures(out, 2700.0)`); perigee and "
+        "apogee are the lowest and highest altitude over the first and the last orbit (the thesis's "
+        "apogee–perigee band; from the osculating elements averaged over an orbit the changes are +5.1 / "
+        "−5.1 km, `perigee_change_elements_km` in the case's metrics). The density model and the gain are part "
+        "of the result: the shipped 1-D table calibrated to the thesis's drag range, and C = 6e5 on ΔE/|E_t| "
+        "(the printed C = 40 cannot hold the orbit, seed extract 000 §5); on the first orbit "
+        "`--set fsw.gains.energy.c=8.0e5` gives −12.9 / 16.7 m²/s² (mean / RMS) and `c=5.2e5` −23.6 / 26.0: "
+        "the mean scales as 1/C.",
+        "The EKF's position error was 2.09 m on the first orbit (against 1.19 m) while the onboard Earth "
+        "orientation was IAU 1976 precession with four nutation terms: that model is off the plant's "
+        "IAU 2006/2000A by 0.03–0.06″, 1–2 m at orbit radius, a bias every GPS fix carried into the filter. "
+        "The onboard frames now use IAU 2006/2000A through ERFA (as flight code on the SOFA library does, "
+        "firmware_sim/onboard/frames.py), and the error is 0.98 m on the first orbit and 0.95 m over the "
+        "mission.",
     ],
 }
 

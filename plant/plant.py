@@ -83,6 +83,7 @@ class EnvironmentConfig:
     f107_sfu: float = 150.0
     f107a_sfu: float = 150.0
     ap: float = 15.0
+    msis_version: float = 2.1          # pymsis: 2.1, 2.0 or 0 (NRLMSISE-00, evaluated through Python)
     magnetic_model: str = "WMM2025"    # "WMM2025" | "WMMHR2025" | "none" (no field, B = 0)
     srp: bool = True
     eclipse: str = "conical"           # "conical" | "cylindrical" | "none"
@@ -101,7 +102,8 @@ _ECLIPSE_MODELS = {"none": 0, "conical": 1, "cylindrical": 2}
 
 def _atmosphere_spec(env: EnvironmentConfig):
     if env.atmosphere == "msis":
-        return atmosphere.MsisAtmosphere(f107_sfu=env.f107_sfu, f107a_sfu=env.f107a_sfu, ap=env.ap)
+        return atmosphere.MsisAtmosphere(f107_sfu=env.f107_sfu, f107a_sfu=env.f107a_sfu, ap=env.ap,
+                                         version=float(env.msis_version))
     if env.atmosphere == "exponential":
         return atmosphere.vallado_exponential()
     if env.atmosphere == "seed002":
@@ -244,6 +246,10 @@ class Plant:
         else:
             P[forces.X_ORBIT:forces.X_ORBIT + 6] = np.concatenate([r0, v0])
             P[forces.R_IB:forces.R_IB + 9] = quat_to_matrix(q0).ravel()
+            if P[forces.PERR_ON]:
+                # the orbit fidelity flies the commanded attitude from tick 0 on (every
+                # tick sets it so): velocity-aligned times the pointing error
+                forces.velocity_pointing(P, P[forces.R_IB:forces.R_IB + 9].reshape(3, 3))
         self._truth_len = 28 + 2 * self.n_wheels
         self._update_environment()
 
