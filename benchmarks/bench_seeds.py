@@ -2,8 +2,9 @@
 
 ``run()`` measures, on short slices of the validation scenarios (after a warm-up
 run that compiles the kernels): seed 002's fall through `run_scenario` in
-direct/orbit mode without sensors (1 Hz tick); seed 000 Phase I's whole deorbit on
-the open-loop plant driver; seed 000 Phase II through `run_scenario` in direct/orbit
+direct/orbit mode without sensors (1 Hz tick); seed 000 Phase I's whole deorbit
+flown by the flight software in direct mode (`seed000_phase1_wall_s`, target <= 5 min)
+and on the open-loop plant driver; seed 000 Phase II through `run_scenario` in direct/orbit
 mode (GPS, orbit EKF, energy controller at 10 Hz): a 600 s slice with express ticks
 (bench.express) off and on side by side, then the whole mission until the
 propellant is gone (`seed000_phase2_wall_s`, issue target <= 15 min).
@@ -29,11 +30,15 @@ def run() -> dict:
         out["seed002_direct_orbit_tick_us"] = s["wall_time_s"] / s["ticks"] * 1e6
         out["seed002_fall_a25_wall_s"] = s["wall_time_s"]
 
-        # seed 000 Phase I: the whole deorbit (25 days), open loop on the plant
+        # seed 000 Phase I: the whole deorbit (25 days) flown by the flight software in
+        # direct mode (express ticks), and open loop on the plant
         p1 = load_scenario(REPO / "scenarios" / "seed000_phase1.toml")
-        s = run_open_loop_burn(p1, tmp / "p1", stop_energy_m2ps2=seed000_phase2_energy_m2ps2())
+        s = run_scenario(p1, RunOptions(out_dir=tmp / "p1", quiet=True, report=False))
         out["seed000_phase1_wall_s"] = s["wall_time_s"]
         out["seed000_phase1_sim_days"] = s["sim_time_s"] / 86400.0
+        out["seed000_phase1_end_reason_target"] = float(s["end_reason"] == "target_energy")
+        s = run_open_loop_burn(p1, tmp / "p1o", stop_energy_m2ps2=seed000_phase2_energy_m2ps2())
+        out["seed000_phase1_open_loop_wall_s"] = s["wall_time_s"]
         out["seed000_phase1_open_loop_tick_us"] = s["wall_per_tick_us"]
 
         # seed 000 Phase II: a slice with express ticks off and on, side by side, then the
