@@ -12,8 +12,11 @@ the energy controller of seed thesis 000 §3.1), flies the planned or commanded 
 in the manoeuvre mode with in-flight thrust determination (firmware_sim.manoeuvre,
 seed thesis 001), and falls to safe when a sensor goes silent; the controllers
 produce wheel torques, magnetorquer dipoles and the thrust level, which leave as raw
-command signals for the DBC. Ground commands and parameter changes are queued and
-take effect at the start of the next cycle.
+command signals for the DBC. With `adcs = "external"` a separate attitude unit holds
+the commanded pointing: the cycle runs the orbit EKF and the energy controller only
+(seed thesis 000's assumption; the long-mission express ticks of bench.express
+reproduce that cycle bit for bit). Ground commands and parameter changes are queued
+and take effect at the start of the next cycle.
 
 Bounded work per cycle, no I/O, no randomness, no clock: the same frames (and the
 same commands at the same cycles) give the same commands, bit for bit, which is what
