@@ -76,6 +76,20 @@ class GpsUpdate(NamedTuple):
 
 
 @njit(cache=True)
+def _matmul6(A, B):
+    """A B for 6×6 matrices, summed in index order (no BLAS: the same bits wherever
+    the kernel runs)."""
+    out = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            acc = 0.0
+            for k in range(6):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
 def _predict_kernel(x, P, p, a_t_mps2, dt, q):
     """x⁺ = RK4(f), P⁺ = Φ P Φᵀ + Q_d (seed 000 Eqs. 14–16 in discrete form).
 
@@ -96,21 +110,8 @@ def _predict_kernel(x, P, p, a_t_mps2, dt, q):
             Phi[i, j] += h * A[i, j]
             Phi[3 + i, 3 + j] += h * A[i, j]
             Phi[3 + i, j] = dt * A[i, j]
-    T = np.zeros((6, 6))
-    for i in range(6):
-        for j in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += Phi[i, k] * P[k, j]
-            T[i, j] = acc
+    Pn = _matmul6(_matmul6(Phi, P), Phi.T)
     qq = q * q
-    Pn = np.zeros((6, 6))
-    for i in range(6):
-        for j in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += T[i, k] * Phi[j, k]
-            Pn[i, j] = acc
     for i in range(3):
         Pn[i, i] += qq * dt ** 3 / 3.0
         Pn[i, 3 + i] += qq * dt * dt / 2.0
