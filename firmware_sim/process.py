@@ -18,6 +18,7 @@ SIGINT it finishes its logs, prints its counters and exits 0.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import math
 import signal
@@ -213,43 +214,88 @@ def _f4(v) -> list:
     return [float(v[i]) for i in range(4)]
 
 
-def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key_hex: str | None):
+def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key: bytes | None, *,
+                   system_id: int = 1, bind_address: str = "127.0.0.1"):
     """MAVLink endpoint serving every float gain and limit of FswConfig as a parameter
-    (firmware_sim.params) and the signed mode and burn commands, all queued into the
-    flight software for its next cycle."""
+    (firmware_sim.params, each with its range) and the signed mode and burn commands,
+    all checked in full before they are answered and queued into the flight software
+    for its next cycle."""
     from protocols import mavlink_link as ml
+    D = ml.mavlink
     tlog = ml.TlogWriter(tlog_path) if tlog_path else None
-    key = bytes.fromhex(key_hex) if key_hex else None
-    table = ml.ParamTable()
+    ranges = fsw_params.ranges(fsw.cfg)   # fixed at start: a series of sets cannot walk a bound away
+
+    def pending_cfg() -> FswConfig:
+        """The configuration the next cycle will run with (queued parameter sets applied)."""
+        queued = {args[0]: args[1] for kind, *args in fsw.pending if kind == "param"}
+        return dataclasses.replace(fsw.cfg, **queued) if queued else fsw.cfg
+
+    def consistency(name, value):
+        return fsw_params.consistency_refusal(name, value, pending_cfg())
+
+    table = ml.ParamTable(check=consistency)
     # heartbeats are sent by the runner (1 Hz sim time, or wall time while idle)
-    mav = ml.MavlinkEndpoint(url, secret_key=key, params=table, tlog=tlog, heartbeat_period_s=0.0)
+    mav = ml.MavlinkEndpoint(url, system_id=system_id, secret_key=key, params=table, tlog=tlog,
+                             heartbeat_period_s=0.0, bind_address=bind_address)
 
     def set_param(name, value):
         fsw.queue("param", fsw_params.FIELD_OF[name], float(value))
 
     for name, value in fsw_params.values(fsw.cfg):
-        table.add(name, value, set_param)
+        lo, hi = ranges[name]
+        table.add(name, value, set_param, lo=lo, hi=hi)
 
-    def set_mode(msg):
-        mode = int(msg.param2)
-        if not 0 <= mode < len(MODES) or MODES[mode] == "manoeuvre":
-            return ml.mavlink.MAV_RESULT_DENIED
+    def pending_mode() -> str:
+        modes = [args[0] for kind, *args in fsw.pending if kind == "set_mode"]
+        return modes[-1] if modes else MODES[fsw.mode]
+
+    def set_mode(cmd):
+        why = _integer_refusal("mode", cmd.param2, len(MODES) - 1)
+        if why is not None:
+            return D.MAV_RESULT_DENIED, why
+        mode = int(cmd.param2)
+        if MODES[mode] == "manoeuvre":
+            return D.MAV_RESULT_DENIED, "mode 4 (manoeuvre) is entered by a burn command"
         fsw.queue("set_mode", MODES[mode])
-        return ml.mavlink.MAV_RESULT_ACCEPTED
+        return D.MAV_RESULT_ACCEPTED
 
-    def burn(msg):
-        duration, thrust, direction, kind, delay = msg.param1, msg.param2, int(msg.param3), int(msg.param4), msg.param5
-        if not (duration > 0 and thrust > 0 and 0 <= direction < 4 and 0 <= kind < 3 and delay >= 0):
-            return ml.mavlink.MAV_RESULT_DENIED
+    def burn(cmd):
+        limits = fsw_params.burn_field_ranges(pending_cfg())
+        for field, value in (("duration_s", cmd.param1), ("thrust_N", cmd.param2), ("delay_s", cmd.param5)):
+            why = ml.range_refusal(f"burn {field}", value, *limits[field])
+            if why is not None:
+                return D.MAV_RESULT_DENIED, why
+        for label, value, top in (("direction", cmd.param3, 3), ("kind", cmd.param4, 2)):
+            why = _integer_refusal(f"burn {label}", value, top)
+            if why is not None:
+                return D.MAV_RESULT_DENIED, why
+        # the state the next cycle applies the command in: refused now rather than
+        # accepted now and rejected then (one answer, a true one)
+        mode = pending_mode()
+        if fsw.burn is not None or any(kind == "burn" for kind, *_ in fsw.pending):
+            return D.MAV_RESULT_TEMPORARILY_REJECTED, "burn refused: a burn is already planned"
+        if fsw.ekf is None:
+            return D.MAV_RESULT_TEMPORARILY_REJECTED, "burn refused: no orbit estimate yet"
+        if mode in ("safe", "detumble"):
+            return D.MAV_RESULT_TEMPORARILY_REJECTED, f"burn refused: not pointing (mode {mode})"
+        delay = float(cmd.param5)
         # from the last cycle's time: the same command at the same cycle plans the same burn
-        start = fsw.t_s + (float(delay) if delay > 0 else fsw.cfg.burn_lead_s)
-        fsw.queue("burn", BurnConfig(duration_s=float(duration), thrust_N=float(thrust), start_s=start,
-                                     direction=mnv.DIRECTION_CODE[direction], kind=mnv.KIND_CODE[kind]))
-        return ml.mavlink.MAV_RESULT_ACCEPTED
+        start = fsw.t_s + (delay if delay > 0 else fsw.cfg.burn_lead_s)
+        fsw.queue("burn", BurnConfig(duration_s=float(cmd.param1), thrust_N=float(cmd.param2), start_s=start,
+                                     direction=mnv.DIRECTION_CODE[int(cmd.param3)],
+                                     kind=mnv.KIND_CODE[int(cmd.param4)]))
+        return D.MAV_RESULT_ACCEPTED
 
     mav.register_command(MAV_CMD_DO_SET_MODE, set_mode, changes_spacecraft=True)
     mav.register_command(MAV_CMD_BURN, burn, changes_spacecraft=True)
     return mav
+
+
+def _integer_refusal(label: str, value: float, top: int) -> str | None:
+    """Why ``value`` is not one of the codes 0..top, or None."""
+    if math.isfinite(value) and value == int(value) and 0 <= value <= top:
+        return None
+    return f"{label} = {value:.4g} refused: expected an integer 0..{top}"
 
 
 def warm_up(cfg: FswConfig, codec: CanCodec) -> None:
@@ -259,22 +305,57 @@ def warm_up(cfg: FswConfig, codec: CanCodec) -> None:
     FlightSoftware(cfg, codec).warm_up()
 
 
+def _signing_key(ap: argparse.ArgumentParser, args) -> bytes | None:
+    """The run's signing key from a private file; a clear usage error (exit 2) otherwise."""
+    from protocols.mavlink_link import SigningKeyError, load_signing_key
+    if args.signing_key is not None:
+        ap.error("--signing-key: a key on the command line is visible to every user (ps); write it to a "
+                 "file with mode 0600 and pass --signing-key-file PATH")
+    if args.signing_key_file and args.signing_passphrase_file:
+        ap.error("give one of --signing-key-file or --signing-passphrase-file, not both")
+    try:
+        if args.signing_key_file:
+            return load_signing_key(args.signing_key_file)
+        if args.signing_passphrase_file:
+            return load_signing_key(args.signing_passphrase_file, passphrase=True)
+    except SigningKeyError as e:
+        ap.error(str(e))
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m firmware_sim", description=__doc__.splitlines()[0])
     ap.add_argument("--can", required=True, help="python-can transport, e.g. socketcan:vcan0, remote:127.0.0.1:PORT")
     ap.add_argument("--config", help="flight-software configuration JSON (FswConfig)")
     ap.add_argument("--mavlink", default=None, help="MAVLink URL, e.g. udpout:127.0.0.1:14550 (off if absent)")
-    ap.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits")
+    ap.add_argument("--mavlink-bind", default="127.0.0.1", metavar="ADDR",
+                    help="local address of the outgoing MAVLink socket (default 127.0.0.1: nothing off the machine)")
+    ap.add_argument("--system-id", type=int, default=1, help="MAVLink system id, 1..255 (default 1)")
+    ap.add_argument("--signing-key-file", default=None, metavar="PATH",
+                    help="MAVLink 2 signing key: a file of 64 hex digits, mode 0600")
+    ap.add_argument("--signing-passphrase-file", default=None, metavar="PATH",
+                    help="MAVLink 2 signing passphrase (key = SHA-256, as MAVProxy's signing setup): a file, mode 0600")
+    # a key on the command line is readable by every user of the machine (ps, /proc)
+    ap.add_argument("--signing-key", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help="directory for fsw.parquet and mavlink.tlog")
     ap.add_argument("--log-every", type=int, default=1, help="log one cycle in N")
     args = ap.parse_args(argv)
+    key = _signing_key(ap, args)
+    if not 1 <= args.system_id <= 255:
+        ap.error(f"--system-id {args.system_id}: expected an integer in 1..255")
     cfg = FswConfig.load(args.config) if args.config else FswConfig()
     codec = CanCodec()
     fsw = FlightSoftware(cfg, codec)
     out = Path(args.out) if args.out else None
+    mav = None
+    if args.mavlink:
+        try:
+            mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, key,
+                                 system_id=args.system_id, bind_address=args.mavlink_bind)
+        except ValueError as e:   # a bad URL or bind address: say so, no traceback
+            ap.error(f"--mavlink {args.mavlink}: {e}")
+        print(f"flight software: {mav.describe()}", file=sys.stderr, flush=True)
     log = RowLog(out / "fsw.parquet") if out else None
-    mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, args.signing_key) \
-        if args.mavlink else None
     bus = open_bus(args.can)
     # answers go out CAN FD packed when the plant's ticks come packed (the bench does
     # that for the bundled flight software on python-can-remote): one relayed frame

@@ -1,22 +1,34 @@
 """MAVLink link of the flight software: telemetry, parameters, signed commands, tlog.
 
 It owns opening a MAVLink connection by URL with the project dialect
-(``protocols/mavlink/cubesat.py``, generated from ``cubesat.xml``), the
-``MavlinkEndpoint`` the flight software polls once per cycle (HEARTBEAT as
-MAV_TYPE_SPACECRAFT_ORBITER, SYS_STATUS, ATTITUDE_QUATERNION, the dialect
-messages, STATUSTEXT; the PARAM_* protocol against a ``ParamTable``;
-COMMAND_LONG with COMMAND_ACK, where commands that change the spacecraft are
-accepted only when MAVLink 2 signed with the run's key), and the tlog writer
-(8-byte big-endian microsecond timestamp + raw message, pymavlink's format).
+(``protocols/mavlink/cubesat.py``, generated from ``cubesat.xml``) and the local
+address its socket binds (127.0.0.1 unless asked otherwise), the run's signing
+secret on disk (written mode 0600, refused when others can read it, a passphrase
+derived as MAVProxy's ``signing setup``), the ``MavlinkEndpoint`` the flight
+software polls once per cycle (HEARTBEAT as MAV_TYPE_SPACECRAFT_ORBITER,
+SYS_STATUS, ATTITUDE_QUATERNION, the dialect messages, STATUSTEXT; the PARAM_*
+protocol against a ``ParamTable`` whose every value has a range; COMMAND_LONG and
+COMMAND_INT with one truthful COMMAND_ACK; SET_MODE; MISSION_* refused), and the
+tlog writer (8-byte big-endian microsecond timestamp + raw message, pymavlink's
+format).
 
-Signature checking is done here rather than by pymavlink's parser because the
-parser's replay window is advanced before the signature is verified, so one
-wrongly signed packet with a large timestamp could lock out the real key; here a
-stream's timestamp only moves on a good signature.  Every refusal is counted.
+Every message addressed to this system that is not a read-only request
+(``READ_ONLY_MESSAGES``) writes, and is acted on only when MAVLink 2 signed with
+the run's key; every refusal is answered as its protocol allows and counted in
+``MavlinkEndpoint.stats`` by reason.  Signature checking is done here rather than
+by pymavlink's parser because the parser's replay window is advanced before the
+signature is verified, so one wrongly signed packet with a large timestamp could
+lock out the real key; here a stream's timestamp only moves on a good signature.
+UDP datagrams are message-aligned, so each is parsed on its own: garbage is
+counted and dropped with its datagram and never delays the next one.
 """
 from __future__ import annotations
 
 import hashlib
+import math
+import os
+import socket
+import stat
 import struct
 import time
 from collections import Counter
@@ -29,15 +41,25 @@ from pymavlink import mavutil
 from protocols.mavlink import cubesat as mavlink
 
 DEFAULT_URL = "udpout:127.0.0.1:14550"   # like PX4 SITL's telemetry to a ground station
+DEFAULT_BIND = "127.0.0.1"               # nothing leaves the machine unless a scenario asks
 SIGNING_EPOCH_UNIX_S = 1420070400        # MAVLink 2 signing timestamps: 10 us since 2015-01-01
 NEW_STREAM_WINDOW = 6_000_000            # 60 s in 10 us units (MAVLink signing spec)
+MAX_MESSAGES_PER_DATAGRAM = 64           # a 65 507-byte datagram holds at most ~230 packets
 
-# Commands that only read: accepted unsigned.
-READ_ONLY_COMMANDS = frozenset({
-    mavlink.MAV_CMD_REQUEST_MESSAGE,
-    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-    mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+# Addressed messages that only read (or acknowledge a read): accepted unsigned.  Any
+# other message carrying a target_system aimed at this system writes.
+READ_ONLY_MESSAGES = frozenset({
+    "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_EXT_REQUEST_LIST", "PARAM_EXT_REQUEST_READ",
+    "MISSION_REQUEST_LIST", "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_REQUEST_PARTIAL_LIST",
+    "MISSION_ACK", "LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_REQUEST_END", "PING", "REQUEST_DATA_STREAM",
+    "COMMAND_ACK", "PARAM_ERROR", "LOGGING_ACK",
 })
+MISSION_WRITES = frozenset({"MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_CLEAR_ALL",
+                            "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST"})
+
+
+class SigningKeyError(ValueError):
+    """A signing key file that must not be used; the message says why and the fix."""
 
 
 def signing_timestamp(unix_s: float | None = None) -> int:
@@ -47,15 +69,114 @@ def signing_timestamp(unix_s: float | None = None) -> int:
 
 
 def key_from_passphrase(passphrase: str) -> bytes:
-    """32-byte signing key as MAVProxy derives it (SHA-256 of the passphrase)."""
-    return hashlib.sha256(passphrase.encode("utf-8")).digest()
+    """32-byte signing key as MAVProxy derives it (``signing setup`` / ``signing key``:
+    SHA-256 of the ASCII passphrase, mavproxy_signing.passphrase_to_key)."""
+    return hashlib.sha256(passphrase.encode("ascii")).digest()
 
 
-def open_mavlink(url: str = DEFAULT_URL, *, system_id: int = 1, component_id: int = 1):
-    """A pymavlink connection on ``url`` speaking the project dialect (MAVLink 2)."""
+def write_private_file(path: str | Path, text: str) -> Path:
+    """Create ``path`` with mode 0600 from the start (never readable by others, not even
+    for the moment a chmod after the write would leave) and write ``text``; an existing
+    file is refused, so a stale or planted key is never reused."""
+    path = Path(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as f:
+        f.write(text)
+    return path
+
+
+def load_signing_key(path: str | Path, *, passphrase: bool = False) -> bytes:
+    """The 32-byte key from a private file: 64 hex digits, or (``passphrase``) a
+    passphrase derived as MAVProxy derives it.  Raises SigningKeyError naming the
+    file, the problem and the fix."""
+    path = Path(path)
+    what = "passphrase" if passphrase else "key"
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except OSError as e:
+        raise SigningKeyError(f"signing {what} file {path}: cannot open ({e.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())   # of the file opened, not of whatever the path names later
+        if not stat.S_ISREG(st.st_mode):
+            raise SigningKeyError(f"signing {what} file {path}: not a regular file")
+        if st.st_mode & 0o077:
+            raise SigningKeyError(f"signing {what} file {path} has mode {stat.S_IMODE(st.st_mode):04o}: "
+                                  f"group or others may read it — chmod 600 {path}")
+        if hasattr(os, "getuid") and st.st_uid != os.getuid():
+            raise SigningKeyError(f"signing {what} file {path} belongs to another user (uid {st.st_uid})")
+        raw = f.read(4097)
+    try:
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        raise SigningKeyError(f"signing {what} file {path}: not ASCII text — expected "
+                              + ("a passphrase (MAVProxy: signing key PASSPHRASE)" if passphrase
+                                 else "64 hex digits")) from None
+    if passphrase:
+        if not text or len(text) > 4096 or any(c.isspace() for c in text):
+            raise SigningKeyError(f"signing passphrase file {path}: expected one word of 1 to 4096 ASCII "
+                                  "characters without spaces (MAVProxy's signing key takes one word)")
+        return key_from_passphrase(text)
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != 32:
+        raise SigningKeyError(f"signing key file {path}: expected 64 hex digits (a 32-byte key), "
+                              f"got {len(text)} characters")
+    return key
+
+
+_SCHEMES = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout", "udpbcast": "udpbcast",
+            "tcp": "tcp", "tcpin": "tcpin"}
+
+
+@dataclass(frozen=True)
+class MavlinkUrl:
+    scheme: str      # udpin, udpout, udpbcast, tcp, tcpin, serial
+    host: str
+    port: int
+
+
+def parse_mavlink_url(url: str) -> MavlinkUrl:
+    """Check a pymavlink connection string; ValueError says what is wrong and the fix.
+    ``udp:`` is pymavlink's udpin; a serial device is ``/dev/...`` or ``COMn``
+    (``host`` = the device, ``port`` = 0)."""
+    if not isinstance(url, str) or not url:
+        raise ValueError(f"MAVLink URL {url!r}: expected e.g. \"udpout:127.0.0.1:14550\"")
+    if url.startswith(("/dev/", "COM")):
+        return MavlinkUrl("serial", url.split(",")[0], 0)
+    scheme, _, rest = url.partition(":")
+    schemes = _SCHEMES
+    if scheme not in schemes:
+        raise ValueError(f"MAVLink URL {url!r}: unknown scheme {scheme!r} — expected one of "
+                         "udp, udpin, udpout, udpbcast, tcp, tcpin or a serial device")
+    host, _, port_text = rest.rpartition(":")
+    if not host or not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+        raise ValueError(f"MAVLink URL {url!r}: expected {scheme}:HOST:PORT with PORT in 1..65535, "
+                         "e.g. \"udpout:127.0.0.1:14550\"")
+    return MavlinkUrl(schemes[scheme], host, int(port_text))
+
+
+def open_mavlink(url: str = DEFAULT_URL, *, system_id: int = 1, component_id: int = 1,
+                 bind_address: str | None = None):
+    """A pymavlink connection on ``url`` speaking the project dialect (MAVLink 2).
+
+    ``bind_address``: the local address of an outgoing UDP socket (``udpout``),
+    bound before anything is sent; pymavlink otherwise leaves it unbound, and the
+    first send binds it to every interface (0.0.0.0).  A listening URL binds the
+    address it names."""
+    # a network URL is checked; anything else (a tlog file) goes to pymavlink as given
+    parsed = parse_mavlink_url(url) if url.partition(":")[0] in _SCHEMES else None
     # No dialect= here: mavutil.set_dialect changes process-wide state; the
     # connection's parser is replaced by the project dialect instead.
     conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=component_id)
+    if bind_address is not None and parsed is not None and parsed.scheme in ("udpout", "udpbcast"):
+        try:
+            conn.port.bind((bind_address, 0))
+        except OSError as e:
+            conn.close()
+            raise ValueError(f"MAVLink bind address {bind_address!r}: {e.strerror} — expected a local "
+                             "address such as 127.0.0.1") from None
     conn.mav = mavlink.MAVLink(conn, srcSystem=system_id, srcComponent=component_id)
     conn.mav.robust_parsing = True
     conn.WIRE_PROTOCOL_VERSION = "2.0"
@@ -90,25 +211,56 @@ class TlogWriter:
         self.close()
 
 
+_F32_MAX = 3.4028234663852886e38
+
+
+def as_real32(x: float) -> float:
+    """``x`` rounded to the wire's REAL32 (beyond its range: ±inf, as a sender's float would be)."""
+    x = float(x)
+    if math.isfinite(x) and abs(x) > _F32_MAX:
+        return math.copysign(math.inf, x)
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def range_refusal(label: str, value: float, lo: float, hi: float) -> str | None:
+    """Why ``value`` may not be used for ``label`` (NaN, ±inf or outside [lo, hi]), or None."""
+    value = float(value)
+    if math.isfinite(value) and lo <= value <= hi:
+        return None
+    return f"{label} = {value:.4g} refused: outside [{lo:.4g}, {hi:.4g}]"
+
+
 @dataclass
 class Param:
     value: float
     on_set: Callable[[str, float], None] | None = None
+    lo: float = -_F32_MAX   # every parameter is finite; a range narrows that
+    hi: float = _F32_MAX
     param_type: int = mavlink.MAV_PARAM_TYPE_REAL32
 
 
 class ParamTable:
-    """Flight-software parameters: name (<= 16 chars) -> float, with set callbacks."""
+    """Flight-software parameters: name (<= 16 chars) -> float in [lo, hi], with set callbacks.
 
-    def __init__(self, values: Mapping[str, float] | None = None):
+    ``check(name, value)`` (optional) refuses values that depend on other parameters
+    (e.g. a minimum above its maximum) with a reason text, or returns None."""
+
+    def __init__(self, values: Mapping[str, float] | None = None,
+                 check: Callable[[str, float], str | None] | None = None):
         self._p: dict[str, Param] = {}
+        self._index: dict[str, int] = {}
+        self.check = check
         for k, v in (values or {}).items():
             self.add(k, v)
 
-    def add(self, name: str, value: float, on_set: Callable[[str, float], None] | None = None) -> None:
-        if len(name) > 16:
-            raise ValueError(f"MAVLink parameter ids are at most 16 characters: {name!r}")
-        self._p[name] = Param(float(value), on_set)
+    def add(self, name: str, value: float, on_set: Callable[[str, float], None] | None = None, *,
+            lo: float = -_F32_MAX, hi: float = _F32_MAX) -> None:
+        if not 0 < len(name) <= 16 or not name.isascii():
+            raise ValueError(f"MAVLink parameter ids are 1 to 16 ASCII characters: {name!r}")
+        if not (lo <= float(value) <= hi):
+            raise ValueError(f"parameter {name} = {value!r} lies outside its own range [{lo}, {hi}]")
+        self._index[name] = len(self._p)
+        self._p[name] = Param(as_real32(value), on_set, float(lo), float(hi))
 
     def names(self) -> list[str]:
         return list(self._p)
@@ -116,8 +268,12 @@ class ParamTable:
     def get(self, name: str) -> float:
         return self._p[name].value
 
+    def range(self, name: str) -> tuple[float, float]:
+        p = self._p[name]
+        return p.lo, p.hi
+
     def index(self, name: str) -> int:
-        return list(self._p).index(name)
+        return self._index[name]
 
     def __contains__(self, name) -> bool:
         return name in self._p
@@ -125,16 +281,62 @@ class ParamTable:
     def __len__(self) -> int:
         return len(self._p)
 
-    def set(self, name: str, value: float) -> float:
+    def refusal(self, name: str, value: float) -> str | None:
+        """Why ``value`` may not be set (not finite, outside the range as REAL32, refused
+        by ``check``), or None."""
         p = self._p[name]
-        # Stored as float32 like the wire value, so a read-back equals what was sent.
-        p.value = struct.unpack("<f", struct.pack("<f", float(value)))[0]
+        # compared as the wire's REAL32, so the range's own ends can be sent
+        v = as_real32(value)
+        why = range_refusal(name, v, as_real32(p.lo), as_real32(p.hi))
+        if why is None and self.check is not None:
+            why = self.check(name, v)
+        return why
+
+    def set(self, name: str, value: float) -> float:
+        """Set a parameter (stored as REAL32 like the wire value, so a read-back equals
+        what was sent); ValueError with the reason if ``refusal`` refuses it."""
+        why = self.refusal(name, value)
+        if why is not None:
+            raise ValueError(why)
+        p = self._p[name]
+        p.value = as_real32(value)
         if p.on_set is not None:
             p.on_set(name, p.value)
         return p.value
 
 
-CommandHandler = Callable[[object], int]   # COMMAND_LONG message -> MAV_RESULT
+@dataclass(frozen=True)
+class CommandArgs:
+    """A COMMAND_LONG, COMMAND_INT or SET_MODE as a handler sees it: param1..param7
+    (COMMAND_INT's x, y are param5, param6 as plain integers, z is param7; SET_MODE is
+    MAV_CMD_DO_SET_MODE with param1 = base_mode, param2 = custom_mode)."""
+
+    command: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    param5: float
+    param6: float
+    param7: float
+    source: str   # the message it came in: COMMAND_LONG, COMMAND_INT or SET_MODE
+
+    @classmethod
+    def of(cls, msg) -> "CommandArgs":
+        kind = msg.get_type()
+        if kind == "COMMAND_INT":
+            return cls(msg.command, msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y),
+                       msg.z, kind)
+        if kind == "SET_MODE":
+            return cls(mavlink.MAV_CMD_DO_SET_MODE, float(msg.base_mode), float(msg.custom_mode),
+                       0.0, 0.0, 0.0, 0.0, 0.0, kind)
+        return cls(msg.command, msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                   msg.param7, kind)
+
+
+# CommandArgs -> MAV_RESULT, or (MAV_RESULT, reason text sent as STATUSTEXT with the ACK).
+# A handler validates everything before it answers ACCEPTED: the ACK is the only answer.
+CommandHandler = Callable[[CommandArgs], "int | tuple[int, str]"]
 
 
 @dataclass
@@ -143,37 +345,62 @@ class _Command:
     changes_spacecraft: bool
 
 
+# the reason a handler's non-accepting MAV_RESULT is counted under
+_RESULT_REASON = {mavlink.MAV_RESULT_DENIED: "invalid", mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "state",
+                  mavlink.MAV_RESULT_FAILED: "failed", mavlink.MAV_RESULT_UNSUPPORTED: "unsupported"}
+_SIGNATURE_TEXT = {"unsigned": "unsigned, sign with the run's key", "bad_signature": "bad signature",
+                   "replay": "replayed or stale signature"}
+
+
 class MavlinkEndpoint:
     """The flight software's MAVLink endpoint; call ``poll()`` once per cycle.
 
-    ``secret_key`` (32 bytes) is the run's signing key; without one every
-    spacecraft-changing command is refused.  ``stats`` counts messages in and
-    out and every refusal: ``cmd_unsigned``, ``cmd_bad_signature``,
-    ``cmd_replay``, ``cmd_unsupported``, ``cmd_accepted``, ``param_set``,
-    ``param_set_refused``, ``bad_data``.
+    ``secret_key`` (32 bytes) is the run's signing key; without one every message
+    that writes is refused.  ``bind_address`` is the local address of an outgoing
+    UDP socket (127.0.0.1 unless a scenario asks otherwise); on ``udpout`` only
+    datagrams from the ground station's address are read (others: ``foreign_source``).
+
+    ``stats`` counts messages and datagrams in and out, and every refusal three
+    ways: ``refused`` (all), ``refused_<reason>`` and ``<kind>_<reason>`` with kind
+    ``cmd`` (COMMAND_LONG/INT), ``param_set``, ``set_mode``, ``mission``,
+    ``param_ext_set`` or the message name in lower case, and reason ``unsigned``,
+    ``bad_signature``, ``replay``, ``range`` (a value out of its range), ``unknown``
+    (no such parameter), ``invalid``, ``state`` or ``failed`` (a command handler's
+    DENIED, TEMPORARILY_REJECTED or FAILED), ``unsupported``.  Accepted:
+    ``cmd_accepted``, ``param_set``.  Input dropped: ``bad_data`` (garbage, the rest
+    of its datagram dropped with it), ``truncated`` (a datagram ending inside a
+    packet), ``not_for_us`` (another target system), ``handler_error`` (an exception
+    caught: a bug, never a crash).
     """
 
     def __init__(self, url: str = DEFAULT_URL, *, system_id: int = 1, component_id: int = 1,
                  secret_key: bytes | None = None, params: ParamTable | None = None,
                  tlog: TlogWriter | None = None, heartbeat_period_s: float = 1.0,
-                 param_set_requires_signing: bool = False, sign_outgoing: bool = False,
-                 clock: Callable[[], float] = time.monotonic, link_id: int = 0,
-                 params_per_poll: int = 10):
-        self.conn = open_mavlink(url, system_id=system_id, component_id=component_id)
+                 sign_outgoing: bool = False, clock: Callable[[], float] = time.monotonic, link_id: int = 0,
+                 params_per_poll: int = 10, bind_address: str | None = DEFAULT_BIND):
+        if not (isinstance(system_id, int) and 1 <= system_id <= 255):
+            raise ValueError(f"MAVLink system id {system_id!r}: expected an integer in 1..255")
+        if secret_key is not None and len(secret_key) != 32:
+            raise ValueError("MAVLink 2 signing keys are 32 bytes")
+        self.url = parse_mavlink_url(url)
+        self.conn = open_mavlink(url, system_id=system_id, component_id=component_id, bind_address=bind_address)
         self.mav = self.conn.mav
         self.system_id, self.component_id = system_id, component_id
         self.secret_key = secret_key
         if secret_key is not None:
-            if len(secret_key) != 32:
-                raise ValueError("MAVLink 2 signing keys are 32 bytes")
-            # pymavlink signs outgoing packets with this; incoming checks are ours.
+            # pymavlink signs outgoing packets with this; incoming checks are ours
+            # (received messages go through a parser of their own without the key)
             self.mav.signing.secret_key = secret_key
             self.mav.signing.sign_outgoing = sign_outgoing
             self.mav.signing.link_id = link_id
             self.mav.signing.timestamp = signing_timestamp()
-            self.mav.signing.allow_unsigned_callback = lambda mav, msg_id: True
+        # udp is message-aligned: a fresh parser per datagram; a stream keeps one
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
+        self._stream_parser = None if self._datagrams else self._parser()
+        self._peer = None
+        if self.url.scheme == "udpout":
+            self._peer = (socket.gethostbyname(self.url.host), self.url.port)
         self.params = params if params is not None else ParamTable()
-        self.param_set_requires_signing = param_set_requires_signing
         self.tlog = tlog
         self.heartbeat_period_s = heartbeat_period_s
         self._clock = clock
@@ -182,10 +409,27 @@ class MavlinkEndpoint:
         self._commands: dict[int, _Command] = {}
         self._streams: dict[tuple[int, int, int], int] = {}
         self._param_queue: list[str] = []
+        self._statustext_id = 0
         self.params_per_poll = params_per_poll
         self.custom_mode = 0
         self.system_status = mavlink.MAV_STATE_ACTIVE
         self.stats = Counter()
+
+    def local_address(self) -> tuple[str, int] | None:
+        """(address, port) the socket is bound to, for the start-up line and tests."""
+        sock = getattr(self.conn, "port", None)
+        try:
+            return sock.getsockname()[:2] if isinstance(sock, socket.socket) else None
+        except OSError:
+            return None
+
+    def describe(self) -> str:
+        """One line for a start-up log: where telemetry goes, from which address, which system."""
+        local = self.local_address()
+        frm = f" from {local[0]}:{local[1]}" if local else ""
+        signing = "signed writes only" if self.secret_key is not None else "no signing key: every write refused"
+        return (f"MAVLink {self.url.scheme} {self.url.host}:{self.url.port}{frm}, system {self.system_id} "
+                f"component {self.component_id}, {signing}")
 
     # ------------------------------------------------------------ sending
     def send(self, msg) -> None:
@@ -220,18 +464,30 @@ class MavlinkEndpoint:
             [0.0, 0.0, 0.0, 0.0]))
 
     def send_statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        self.send(self.mav.statustext_encode(severity, text[:50].encode("ascii", "replace")))
+        """STATUSTEXT; a text longer than one message's 50 characters goes in chunks
+        (MAVLink 2 ``id`` / ``chunk_seq``, reassembled by MAVProxy and QGroundControl)."""
+        raw = text.encode("ascii", "replace")[:200]
+        if len(raw) <= 50:
+            self.send(self.mav.statustext_encode(severity, raw))
+            return
+        self._statustext_id = self._statustext_id % 65535 + 1
+        chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)]
+        if len(chunks[-1]) == 50:
+            chunks.append(b"")   # a full last chunk would not say that the text ends
+        for seq, chunk in enumerate(chunks):
+            self.send(self.mav.statustext_encode(severity, chunk, self._statustext_id, seq))
 
     def register_command(self, command: int, handler: CommandHandler,
                          changes_spacecraft: bool = True) -> None:
-        """Serve COMMAND_LONG ``command``; the handler returns a MAV_RESULT."""
+        """Serve ``command`` (COMMAND_LONG and COMMAND_INT; MAV_CMD_DO_SET_MODE also
+        serves SET_MODE); the handler returns a MAV_RESULT, or (MAV_RESULT, reason)."""
         self._commands[command] = _Command(handler, changes_spacecraft)
 
     # ------------------------------------------------------------ receiving
     def poll(self, max_messages: int = 50) -> int:
-        """Non-blocking: handle at most ``max_messages`` received messages,
-        stream up to ``params_per_poll`` queued PARAM_VALUEs, send HEARTBEAT when due.  Returns the
-        number of messages handled."""
+        """Non-blocking: handle at most ``max_messages`` received datagrams (or stream
+        reads), stream up to ``params_per_poll`` queued PARAM_VALUEs, send HEARTBEAT
+        when due.  Returns the number of messages handled."""
         now = self._clock()
         if self.heartbeat_period_s and now >= self._next_heartbeat:
             self.send_heartbeat()
@@ -241,26 +497,127 @@ class MavlinkEndpoint:
                 self._next_heartbeat = now + self.heartbeat_period_s
         n = 0
         for _ in range(max_messages):
-            msg = self.conn.recv_msg()
-            if msg is None:
+            data = self._read()
+            if not data:
                 break
-            n += 1
-            self._handle(msg)
+            n += self.handle_datagram(data)
         for _ in range(min(self.params_per_poll, len(self._param_queue))):
             self._send_param(self._param_queue.pop(0))
         return n
 
+    def _read(self) -> bytes | None:
+        try:
+            if self._peer is None:
+                return bytes(self.conn.recv() or b"")
+            while True:
+                data, addr = self.conn.port.recvfrom(65535)
+                if addr == self._peer:
+                    return data
+                self.stats["foreign_source"] += 1   # not the ground station this run talks to
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:   # e.g. ECONNREFUSED while no ground station listens, a reset TCP peer
+            self.stats["recv_error"] += 1
+            return None
+
+    @staticmethod
+    def _parser():
+        p = mavlink.MAVLink(None)
+        p.robust_parsing = True   # garbage comes back as BAD_DATA instead of raising
+        return p
+
+    def handle_datagram(self, data: bytes) -> int:
+        """Parse and handle one received UDP datagram (or a chunk of a stream); returns
+        the messages handled.  Never raises: what cannot be parsed is counted and dropped."""
+        self.stats["datagrams"] += 1
+        parser = self._stream_parser or self._parser()
+        n = 0
+        try:
+            m = parser.parse_char(bytes(data))
+            while m is not None and n < MAX_MESSAGES_PER_DATAGRAM:
+                if m.get_type() == "BAD_DATA":
+                    self.stats["bad_data"] += 1
+                    if self._datagrams:
+                        return n   # what follows garbage in a datagram is not trusted either
+                else:
+                    n += 1
+                    self._handle_safely(m)
+                m = parser.parse_char(b"")
+            if self._datagrams and parser.buf_len() > 0:
+                self.stats["truncated"] += 1
+        except Exception:   # the parser must never take the flight software down
+            self.stats["bad_data"] += 1
+            if self._stream_parser is not None:
+                self._stream_parser = self._parser()
+        return n
+
+    def _handle_safely(self, msg) -> None:
+        try:
+            self._handle(msg)
+        except Exception:   # a bug in a handler is counted; the flight software goes on
+            self.stats["handler_error"] += 1
+
     def _handle(self, msg) -> None:
         kind = msg.get_type()
         self.stats["received"] += 1
-        if self.tlog is not None and kind != "BAD_DATA":
+        if self.tlog is not None:
             self.tlog.write(msg)
-        if kind == "BAD_DATA":
-            self.stats["bad_data"] += 1
-            return
         target = getattr(msg, "target_system", None)
-        if target not in (None, 0, self.system_id):
+        if target is None:
+            return   # another node's telemetry (HEARTBEAT, ...): nothing to act on
+        component = getattr(msg, "target_component", 0)
+        if target not in (0, self.system_id) or component not in (0, self.component_id):
+            self.stats["not_for_us"] += 1
             return
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            self._handle_command(msg, CommandArgs.of(msg), "cmd")
+        elif kind in READ_ONLY_MESSAGES:
+            self._handle_read(kind, msg)
+        else:
+            verdict = self.check_signature(msg)
+            if verdict != "ok":
+                self._refuse_write(kind, msg, verdict, f"{kind} refused: {_SIGNATURE_TEXT[verdict]}")
+            elif kind == "PARAM_SET":
+                self._param_set(msg)
+            elif kind == "SET_MODE" and mavlink.MAV_CMD_DO_SET_MODE in self._commands:
+                self._handle_command(msg, CommandArgs.of(msg), "set_mode", signed=True)
+            else:
+                self._refuse_write(kind, msg, "unsupported", f"{kind} not served")
+
+    def _count_refusal(self, prefix: str, reason: str) -> None:
+        self.stats["refused"] += 1
+        self.stats[f"refused_{reason}"] += 1
+        self.stats[f"{prefix}_{reason}"] += 1
+
+    def _refuse_write(self, kind: str, msg, reason: str, text: str) -> None:
+        """Refuse a writing message other than a command, answered as its protocol has it."""
+        prefix = {"PARAM_SET": "param_set", "SET_MODE": "set_mode", "PARAM_EXT_SET": "param_ext_set"}.get(
+            kind, "mission" if kind in MISSION_WRITES else kind.lower())
+        self._count_refusal(prefix, reason)
+        src, comp = msg.get_srcSystem(), msg.get_srcComponent()
+        if kind == "PARAM_SET":
+            name = self._param_name(msg)
+            error = (mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST if reason == "unknown" else
+                     mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE if reason == "range" else
+                     mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED)
+            self.send(self.mav.param_error_encode(src, comp, _param_id_bytes(msg.param_id), -1, error))
+            if name is not None:
+                self._send_param(name)   # the unchanged value: a ground station waiting for it sees the truth
+        elif kind == "SET_MODE":
+            # as ArduPilot answers SET_MODE: a COMMAND_ACK for the message id
+            self.send(self.mav.command_ack_encode(mavlink.MAVLINK_MSG_ID_SET_MODE, mavlink.MAV_RESULT_DENIED,
+                                                  0, 0, src, comp))
+        elif kind in MISSION_WRITES:
+            result = mavlink.MAV_MISSION_UNSUPPORTED if reason == "unsupported" else mavlink.MAV_MISSION_DENIED
+            self.send(self.mav.mission_ack_encode(src, comp, result, getattr(msg, "mission_type", 0)))
+        elif kind == "PARAM_EXT_SET":
+            self.send(self.mav.param_ext_ack_encode(_param_id_bytes(msg.param_id), b"", msg.param_type,
+                                                    mavlink.PARAM_ACK_FAILED))
+        else:
+            return   # no answer in its protocol (and e.g. a stream of RC overrides must not flood the link)
+        self.send_statustext(text, mavlink.MAV_SEVERITY_WARNING)
+
+    def _handle_read(self, kind: str, msg) -> None:
         if kind == "PARAM_REQUEST_LIST":
             self._param_queue = self.params.names()
         elif kind == "PARAM_REQUEST_READ":
@@ -269,25 +626,32 @@ class MavlinkEndpoint:
                 name = self.params.names()[msg.param_index]
             if name is not None:
                 self._send_param(name)
-        elif kind == "PARAM_SET":
-            name = self._param_name(msg)
-            if name is None:
-                self.stats["param_set_unknown"] += 1
-                return
-            if self.param_set_requires_signing and self.check_signature(msg) != "ok":
-                self.stats["param_set_refused"] += 1
-            else:
-                self.params.set(name, msg.param_value)
-                self.stats["param_set"] += 1
-            self._send_param(name)   # the current value is the PARAM_SET reply either way
-        elif kind == "COMMAND_LONG":
-            self._handle_command(msg)
+        elif kind == "MISSION_REQUEST_LIST":
+            # no mission storage: an empty list, so a ground station's download ends at once
+            self.send(self.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0,
+                                                    getattr(msg, "mission_type", 0)))
+
+    def _param_set(self, msg) -> None:
+        name = self._param_name(msg)
+        if name is None:
+            self._refuse_write("PARAM_SET", msg, "unknown",
+                               f"PARAM_SET {_param_text(msg.param_id)!r}: no such parameter")
+            return
+        why = self.params.refusal(name, msg.param_value)
+        if why is not None:
+            self._refuse_write("PARAM_SET", msg, "range", why)
+            return
+        try:
+            self.params.set(name, msg.param_value)
+        except Exception:
+            self.stats["handler_error"] += 1
+            self._refuse_write("PARAM_SET", msg, "failed", f"PARAM_SET {name} failed")
+            return
+        self.stats["param_set"] += 1
+        self._send_param(name)   # the PARAM_SET reply is the new value
 
     def _param_name(self, msg) -> str | None:
-        pid = msg.param_id
-        if isinstance(pid, bytes):
-            pid = pid.decode("ascii", "replace")
-        pid = pid.rstrip("\x00")
+        pid = _param_text(msg.param_id)
         return pid if pid in self.params else None
 
     def _send_param(self, name: str) -> None:
@@ -295,28 +659,33 @@ class MavlinkEndpoint:
                                               mavlink.MAV_PARAM_TYPE_REAL32, len(self.params),
                                               self.params.index(name)))
 
-    def _handle_command(self, msg) -> None:
-        cmd = self._commands.get(msg.command)
-        result = mavlink.MAV_RESULT_UNSUPPORTED
+    def _handle_command(self, msg, args: CommandArgs, prefix: str, signed: bool = False) -> None:
+        cmd = self._commands.get(args.command)
+        result, text = mavlink.MAV_RESULT_UNSUPPORTED, ""
+        verdict = "ok" if signed or (cmd is not None and not cmd.changes_spacecraft) else self.check_signature(msg)
         if cmd is None:
-            self.stats["cmd_unsupported"] += 1
+            self._count_refusal(prefix, "unsupported")
+        elif verdict != "ok":
+            result, text = mavlink.MAV_RESULT_DENIED, f"command {args.command} refused: {_SIGNATURE_TEXT[verdict]}"
+            self._count_refusal(prefix, verdict)
         else:
-            verdict = self.check_signature(msg) if cmd.changes_spacecraft else "ok"
-            if verdict != "ok":
-                self.stats[f"cmd_{verdict}"] += 1
-                self.stats["cmd_refused"] += 1
-                result = mavlink.MAV_RESULT_DENIED
-                self.send_statustext(f"command {msg.command} refused: {verdict.replace('_', ' ')}",
-                                     mavlink.MAV_SEVERITY_WARNING)
+            try:
+                outcome = cmd.handler(args)
+                result, text = (outcome if isinstance(outcome, tuple) else (outcome, ""))
+                result = int(result)
+            except Exception:   # a bad handler must not kill the flight software
+                result, text = mavlink.MAV_RESULT_FAILED, f"command {args.command} failed"
+                self.stats["handler_error"] += 1
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                self.stats[f"{prefix}_accepted"] += 1
             else:
-                try:
-                    result = int(cmd.handler(msg))
-                except Exception:  # a bad handler must not kill the flight software
-                    result = mavlink.MAV_RESULT_FAILED
-                    self.stats["cmd_handler_error"] += 1
-                self.stats["cmd_accepted" if result == mavlink.MAV_RESULT_ACCEPTED else "cmd_not_accepted"] += 1
-        self.send(self.mav.command_ack_encode(msg.command, result, 0, 0,
-                                              msg.get_srcSystem(), msg.get_srcComponent()))
+                self._count_refusal(prefix, _RESULT_REASON.get(result, "failed"))
+        if prefix == "cmd" and result not in (mavlink.MAV_RESULT_ACCEPTED,):
+            self.stats["cmd_refused"] += 1
+        ack_for = mavlink.MAVLINK_MSG_ID_SET_MODE if args.source == "SET_MODE" else args.command
+        self.send(self.mav.command_ack_encode(ack_for, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        if text:
+            self.send_statustext(text, mavlink.MAV_SEVERITY_WARNING)
 
     def check_signature(self, msg) -> str:
         """'ok', 'unsigned', 'bad_signature' or 'replay' for a received message.
@@ -327,10 +696,11 @@ class MavlinkEndpoint:
         more than 60 s behind local time (MAVLink 2 message signing spec).
         """
         buf = bytes(msg.get_msgbuf())
-        if self.secret_key is None:
-            return "unsigned" if not (len(buf) > 13 and buf[0] == 0xFD and buf[2] & 0x01) else "bad_signature"
-        if len(buf) < 13 or buf[0] != 0xFD or not (buf[2] & 0x01):
+        signed = len(buf) > 13 and buf[0] == 0xFD and bool(buf[2] & 0x01)
+        if not signed:
             return "unsigned"
+        if self.secret_key is None:
+            return "bad_signature"
         if hashlib.sha256(self.secret_key + buf[:-6]).digest()[:6] != buf[-6:]:
             return "bad_signature"
         link_id = buf[-13]
@@ -348,3 +718,13 @@ class MavlinkEndpoint:
         self.conn.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+def _param_text(pid) -> str:
+    if isinstance(pid, (bytes, bytearray)):
+        pid = pid.decode("ascii", "replace")
+    return str(pid).rstrip("\x00")
+
+
+def _param_id_bytes(pid) -> bytes:
+    return (pid if isinstance(pid, (bytes, bytearray)) else str(pid).encode("ascii", "replace"))[:16]

@@ -93,13 +93,15 @@ def test_ground_station_session(link):
     assert got["ATT_KD"][0] == pytest.approx(2.0) and got["ORB_Q_POS"][0] == pytest.approx(1e-3, rel=1e-6)
     assert all(v[2] == 4 for v in got.values())
 
-    # parameter set (unsigned PARAM_SET accepted by default) with callback
+    # unsigned PARAM_SET: refused (PARAM_ERROR, then the unchanged value), nothing called
     gcs.mav.param_set_send(1, 1, b"WHL_TMAX", 2.5e-3, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    e = gcs.recv_match(type="PARAM_ERROR", blocking=True, timeout=3)
+    assert e is not None and e.error == mavutil.mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED == 3
     m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=3,
                        condition="PARAM_VALUE.param_id=='WHL_TMAX'")
-    assert m.param_value == pytest.approx(2.5e-3, rel=1e-6)
-    assert ep.params.get("WHL_TMAX") == pytest.approx(2.5e-3, rel=1e-6)
-    assert set_calls and set_calls[-1][0] == "WHL_TMAX"
+    assert m.param_value == pytest.approx(3e-3, rel=1e-6)
+    assert ep.params.get("WHL_TMAX") == pytest.approx(3e-3, rel=1e-6) and set_calls == []
+    assert ep.stats["param_set_unsigned"] == 1
 
     # unsigned command: refused
     gcs.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
@@ -115,6 +117,14 @@ def test_ground_station_session(link):
     a = _ack(gcs)
     assert a.result == mavutil.mavlink.MAV_RESULT_ACCEPTED == 0
     assert mode_calls == [(1.0, 4.0)] and ep.stats["cmd_accepted"] == 1
+
+    # signed PARAM_SET: applied, with its callback, the new value read back
+    gcs.mav.param_set_send(1, 1, b"WHL_TMAX", 2.5e-3, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=3,
+                       condition="PARAM_VALUE.param_id=='WHL_TMAX'")
+    assert m.param_value == pytest.approx(2.5e-3, rel=1e-6)
+    assert ep.params.get("WHL_TMAX") == pytest.approx(2.5e-3, rel=1e-6)
+    assert set_calls and set_calls[-1][0] == "WHL_TMAX" and ep.stats["param_set"] == 1
 
     # replay of the same signed packet (old timestamp): refused
     gcs.write(bytes(signed.get_msgbuf()))
