@@ -25,7 +25,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import REPO_ROOT, load_scenario
 
 

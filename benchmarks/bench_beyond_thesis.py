@@ -15,9 +15,9 @@ from pathlib import Path
 
 
 def run() -> dict:
-    from bench.runner import RunOptions, run_scenario
+    from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validate import REPO, SEED000_6DOF, SEED002_6DOF
+    from bench.validation.validate import REPO, SEED000_6DOF, SEED002_6DOF
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -19,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _frames(n_ticks: int):
-    from bench.build import build_plant, build_sensors, fsw_config, spacecraft_of
-    from bench.runner import epoch_config
+    from bench.run.build import build_plant, build_sensors, fsw_config, spacecraft_of
+    from bench.run.links import epoch_config
     from bench.scenario import load_scenario
     from protocols.can_codec import CanCodec
     from protocols.lockstep import ConfigSchedule

@@ -145,7 +145,7 @@ def _many(p, n: int):
 
 
 def _seed000_orbit_plant():
-    from bench.build import build_plant
+    from bench.run.build import build_plant
     from bench.scenario import load_scenario
     return build_plant(load_scenario(ROOT / "scenarios" / "seed000_phase2.toml"))
 

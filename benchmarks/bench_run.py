@@ -28,7 +28,7 @@ REPEATS = 2
 
 
 def _run(out: Path, mode: str, duration_s: float, *extra: str, **options) -> dict:
-    from bench.runner import RunOptions, run_scenario
+    from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import REPO_ROOT, load_scenario
     scn = load_scenario(REPO_ROOT / "scenarios" / "quickstart.toml", ["output.plots=false", *extra])
     s = run_scenario(scn, RunOptions(out_dir=out, mode=mode, duration_s=duration_s, quiet=True, report=False,
@@ -40,7 +40,7 @@ def _run(out: Path, mode: str, duration_s: float, *extra: str, **options) -> dic
 
 def _encode_us() -> float:
     """Codec encoding (compiled packers) of one tick's sample frames (the quickstart's 10 at a GPS tick)."""
-    from bench.build import build_plant, build_sensors, spacecraft_of
+    from bench.run.build import build_plant, build_sensors, spacecraft_of
     from bench.scenario import REPO_ROOT, load_scenario
     from protocols.can_codec import CanCodec
     scn = load_scenario(REPO_ROOT / "scenarios" / "quickstart.toml")

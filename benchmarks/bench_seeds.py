@@ -6,7 +6,7 @@ direct/orbit mode without sensors (1 Hz tick); seed 000 Phase I's whole deorbit
 flown by the flight software in direct mode (`seed000_phase1_wall_s`, target <= 5 min)
 and on the open-loop plant driver; seed 000 Phase II through `run_scenario` in direct/orbit
 mode (GPS, orbit EKF, energy controller at 10 Hz): a 600 s slice with express ticks
-(bench.express) off and on side by side, then the whole mission until the
+(bench.run.express) off and on side by side, then the whole mission until the
 propellant is gone (`seed000_phase2_wall_s`, issue target <= 15 min).
 """
 
@@ -17,9 +17,9 @@ from pathlib import Path
 
 
 def run() -> dict:
-    from bench.runner import RunOptions, run_scenario
+    from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validate import REPO, aoa_override, run_open_loop_burn, seed000_phase2_energy_m2ps2
+    from bench.validation.validate import REPO, aoa_override, run_open_loop_burn, seed000_phase2_energy_m2ps2
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

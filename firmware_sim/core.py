@@ -14,7 +14,7 @@ seed thesis 001), and falls to safe when a sensor goes silent; the controllers
 produce wheel torques, magnetorquer dipoles and the thrust level, which leave as raw
 command signals for the DBC. With `adcs = "external"` a separate attitude unit holds
 the commanded pointing: the cycle runs the orbit EKF and the energy controller only
-(seed thesis 000's assumption; the long-mission express ticks of bench.express
+(seed thesis 000's assumption; the long-mission express ticks of bench.run.express
 reproduce that cycle bit for bit). Ground commands and parameter changes are queued
 and take effect at the start of the next cycle.
 

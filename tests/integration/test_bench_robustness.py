@@ -3,10 +3,10 @@
 `cubesat-bench run` is started as a subprocess on a long quickstart (hil, python-can-remote
 protocol on loopback); once the tick loop is past 30 s of sim time (read from can.log,
 whose timestamps are sim time) the test kills, stops or interrupts a process and checks
-the summary's end_reason against the list in bench/runner.py, the files against their
+the summary's end_reason against the list in bench/run/runner.py, the files against their
 readers (pandas, python-can's log reader), and /proc for leftover processes. Reference
 for the time limits: the task's requirement (a crash ends the run within 5 s), given the
-lockstep's retry budget of 4 x 0.5 s per tick (bench/runner.py, hil mode).
+lockstep's retry budget of 4 x 0.5 s per tick (bench/run/runner.py, hil mode).
 """
 
 import contextlib

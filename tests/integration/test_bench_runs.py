@@ -21,8 +21,8 @@ import pyarrow.parquet as pq
 import pytest
 from pymavlink import mavutil
 
-from bench.replay import replay
-from bench.runner import RunOptions, run_scenario
+from bench.run.replay import replay
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import REPO_ROOT, load_scenario
 from protocols.can_codec import DBC_PATH
 from protocols.transport import best_transport, vcan_available

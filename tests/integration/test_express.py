@@ -1,10 +1,10 @@
-"""Express ticks (bench.express) against the Python path and the hil run, bit for bit.
+"""Express ticks (bench.run.express) against the Python path and the hil run, bit for bit.
 
 The long-mission path runs quiet ticks of an orbit-only `direct` run in one compiled
 loop; issue "make the 83-day mission fast" asks for identical results to a shortened
 `hil` run of the same scenario (bit-identical flight-software outputs over the
 overlap). References: DESIGN.md ("the same scenario and seed must give bit-identical
-flight-software outputs in all three ways"); the Python path of bench.runner
+flight-software outputs in all three ways"); the Python path of bench.run.runner
 (`--no-express`) as the independent implementation of the same tick.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import REPO_ROOT, load_scenario
 
 pytestmark = [pytest.mark.timeout(240)]

@@ -22,8 +22,9 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from bench.build import build_plant, build_sensors, fsw_config, spacecraft_of
-from bench.runner import _apply_commands, epoch_config
+from bench.run.build import build_plant, build_sensors, fsw_config, spacecraft_of
+from bench.run.links import epoch_config
+from bench.run.runner import _apply_commands
 from bench.scenario import load_scenario
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODE_ID

@@ -1,6 +1,6 @@
 """Seed thesis 000, Phase II (energy control on the orbit EKF, B5.3 orbit): slices and the mission.
 
-scenarios/seed000_phase2.toml in direct/orbit mode (express ticks, bench.express),
+scenarios/seed000_phase2.toml in direct/orbit mode (express ticks, bench.run.express),
 against the thesis (Martínez Baquero 2015, §5.2.2, §5.3; seed extract 000 §6.2):
 
 - the EKF on the SGR-05U fixes: the thesis's GPS RMS is 12.34 m and 15.41 cm/s and
@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import REPO, mission_figures, steady_figures
+from bench.validation.validate import REPO, mission_figures, steady_figures
 
 SCENARIO = REPO / "scenarios" / "seed000_phase2.toml"
 GPS_RMS_M, GPS_RMS_MPS = 12.34, 0.1541          # thesis §5.3

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import REPO, SEED001_KNOWLEDGE, alpha_override
+from bench.validation.validate import REPO, SEED001_KNOWLEDGE, alpha_override
 
 SCN = REPO / "scenarios" / "seed001_raan_electric.toml"
 

@@ -1,4 +1,4 @@
-"""Seed thesis 001's error metric on a synthetic burn: bench.metrics.seed001_thrust_figures.
+"""Seed thesis 001's error metric on a synthetic burn: bench.outputs.metrics.seed001_thrust_figures.
 
 Reference: the thesis's Eq. 6.1 (percent error against the orbit-normal component of
 the true thrust) and Eq. 5.9 with the pointing error α about r̂: thrust in LVLH
@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.metrics import seed001_thrust_figures
+from bench.outputs.metrics import seed001_thrust_figures
 from firmware_sim.config import BurnConfig
 
 F, ALPHA = 0.25, math.radians(15.0)

@@ -5,7 +5,7 @@ burn along the orbit normal centred on u = 90 deg, thrust determined from the RA
 change with the J2 correction (Eq. 3.4) on perfect 1 Hz GPS: within 0.14 % with the
 true attitude, within ±3 % with noisy QUEST (σ_mag 1667 nT, σ_sun 1°). The true value
 is the orbit-normal component of the thrust the plant applied (thesis Eq. 6.1),
-bench.metrics.seed001_thrust_figures, in the run's summary.
+bench.outputs.metrics.seed001_thrust_figures, in the run's summary.
 
 The thesis's 0.14 % is not reached by Eq. 3.4 in the thesis's own world (J2 only about
 the GCRF pole, 5.0 kg): the bench gives +0.39 % (+0.32 % from the true states), and seed
@@ -22,9 +22,9 @@ import math
 
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import REPO, SEED001_KNOWLEDGE, alpha_override
+from bench.validation.validate import REPO, SEED001_KNOWLEDGE, alpha_override
 
 SCN = REPO / "scenarios" / "seed001_raan_chemical.toml"
 

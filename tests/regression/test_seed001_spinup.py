@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import _T61, _T62, REPO, SEED001_ELEC_SPINUP
+from bench.validation.validate import _T61, _T62, REPO, SEED001_ELEC_SPINUP
 
 SCN = REPO / "scenarios" / "seed001_spinup.toml"
 

@@ -21,10 +21,10 @@ import math
 import numpy as np
 import pytest
 
-from bench.build import build_plant
-from bench.runner import RunOptions, run_scenario
+from bench.run.build import build_plant
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validate import REPO, aoa_override, fall_time_s
+from bench.validation.validate import REPO, aoa_override, fall_time_s
 from plant import forces
 from plant.environment.gravity import accel_zonal_kernel
 from plant.environment.plates import specular_plate_coefficients

@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-import bench.runner  # noqa: F401 - imported before Popen is watched (a library probes on import)
+import bench.run.runner  # noqa: F401 - imported before Popen is watched (a library probes on import)
 from bench import cli
 from bench.scenario import REPO_ROOT
 from protocols import transport
@@ -64,7 +64,7 @@ def test_bad_scenario_refused_before_anything_starts(case, tmp_path, capsys, no_
 
 def test_default_output_dir_is_runs_name_or_output_dir(tmp_path):
     """docs/scenarios.md [output]: dir absent -> runs/<run.name>; --out wins over both."""
-    from bench.runcmd import default_out_dir
+    from bench.cli.runcmd import default_out_dir
     from bench.scenario import load_scenario
     scn = load_scenario(REPO_ROOT / "scenarios" / "quickstart.toml")
     assert str(default_out_dir(scn)) == "runs/quickstart"
@@ -82,7 +82,7 @@ def test_doctor_names_the_transport_make_run_uses(capsys):
 
 
 def test_replay_refuses_an_unknown_config_field(tmp_path, capsys):
-    """`cubesat-bench replay --set FIELD=VALUE` takes fields of FswConfig only (bench/replay.py)."""
+    """`cubesat-bench replay --set FIELD=VALUE` takes fields of FswConfig only (bench/run/replay.py)."""
     from firmware_sim.config import FswConfig
     (tmp_path / "can.log").write_text("")
     (tmp_path / "fsw_config.json").write_text(FswConfig().to_json())

@@ -1,7 +1,7 @@
 """The user-facing fixture `bench.testing.bench_run` and the runner's failure paths.
 
 References: docs/interface.md ("Testing your flight code with pytest") for the fixture's
-contract; docs/scenarios.md for the override syntax (TOML literals); bench/runner.py's
+contract; docs/scenarios.md for the override syntax (TOML literals); bench/run/runner.py's
 end_reason list for the failure paths; the scenario's own numbers (tick_hz, rates) for
 row counts. Runs are direct mode (no bus) and short, so this file stays fast.
 """

@@ -19,8 +19,9 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 
-from bench.build import build_sensors, environment_of, fsw_config, initial_state, spacecraft_of, tick_us_of
-from bench.runner import _apply_commands, epoch_config
+from bench.run.build import build_sensors, environment_of, fsw_config, initial_state, spacecraft_of, tick_us_of
+from bench.run.links import epoch_config
+from bench.run.runner import _apply_commands
 from bench.scenario import load_scenario
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODE_ID, FswConfig

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.build import spacecraft_of
+from bench.run.build import spacecraft_of
 from firmware_sim.config import BurnConfig
 from plant.plant import quat_to_matrix
 from test_fsw_core import SLOW_TUMBLE, Loop, scenario

@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.progress import Progress, format_line, format_sim_time
-from bench.report import (
+from bench.run.progress import Progress, format_line, format_sim_time
+from bench.outputs.report import (
     MU_EARTH_M3PS2 as MU,
     R_EARTH_EQ_M,
     attitude_error_axes_rad,

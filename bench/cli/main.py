@@ -32,7 +32,8 @@ def _model(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bench import envquery, runcmd, validate
+    from bench.cli import envquery, runcmd
+    from bench.validation import validate
     ap = argparse.ArgumentParser(prog="cubesat-bench", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     runcmd.add_parsers(sub)
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "env":
-        from bench import envquery
+        from bench.cli import envquery
         return envquery.run(args)
     return args.func(args)
 

@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CLI = "cubesat-bench"
 # how the validation cases are run from a shell; "cubesat-bench validate" once the
-# subcommand (add_parser below) is registered in bench/cli.py
+# subcommand (add_parser below) is registered in bench/cli/main.py
 VALIDATE_CMD = "cubesat-bench validate"
 
 
@@ -104,15 +104,15 @@ class CaseResult:
 # ------------------------------------------------------------------------------ metrics
 
 def fall_time_s(summary: dict) -> float:
-    """Seed thesis 002's "orbit time" of a run from its summary (bench.metrics.fall_time_s)."""
-    from bench.metrics import fall_time_s as from_end
+    """Seed thesis 002's "orbit time" of a run from its summary (bench.outputs.metrics.fall_time_s)."""
+    from bench.outputs.metrics import fall_time_s as from_end
     return from_end(summary.get("end_reason", ""), float(summary["sim_time_s"]))
 
 
 def seed000_phase2_energy_m2ps2() -> float:
     """Specific energy (J2-J6, seed thesis 000 Eq. 4) of the Phase II start, the B5.3
     elements of scenarios/seed000_phase2.toml: where Phase I ends."""
-    from bench.build import initial_state
+    from bench.run.build import initial_state
     from bench.scenario import load_scenario
     from plant.environment.gravity import specific_energy_zonal
     r, v = initial_state(load_scenario(REPO / "scenarios" / "seed000_phase2.toml"))
@@ -183,7 +183,7 @@ def mission_figures(out_dir: Path) -> dict:
 def raan_thrust_figures(out_dir: Path) -> dict:
     """Seed thesis 001's thrust-determination figures of a finished run (Eq. 6.1 of the
     thesis, seed extract 001 §5.3), as the run's summary.json reports them: computed by
-    `bench.metrics.seed001_thrust_figures` against the thrust the plant applied, its
+    `bench.outputs.metrics.seed001_thrust_figures` against the thrust the plant applied, its
     actual direction (misalignment included) from the spacecraft spec."""
     metrics = json.loads((Path(out_dir) / "summary.json").read_text()).get("metrics", {})
     return {k: v for k, v in metrics.items() if k.startswith("thrust_") and k != "thrust_on_fraction"}
@@ -204,7 +204,7 @@ def run_open_loop_burn(scn, out_dir: Path, stop_energy_m2ps2: float | None = Non
     books it), propellant_used_kg, altitude_final_km, energy_final_m2ps2."""
     import pandas as pd
 
-    from bench.build import build_plant
+    from bench.run.build import build_plant
     from plant import forces
     from plant.environment.gravity import specific_energy_zonal
 
@@ -466,7 +466,7 @@ _ORBIT_TWIN = ("run.fidelity=orbit", "attitude.q_ib=", "attitude.w_body_degps=",
 # seed 000: with the flight software's roll, and the attitude held by an external unit
 # (no attitude sensors, fsw.adcs = "external", as seed000_phase2.toml): the GPS, its
 # noise stream, the EKF and the energy law are those of the 6dof run, and the run takes
-# the compiled express ticks (bench.express)
+# the compiled express ticks (bench.run.express)
 SEED000_ORBIT_TWIN = _ORBIT_TWIN + ("attitude.pointing_error_rsw_deg=[0.0, 90.0, 0.0]", "fsw.adcs=external",
                                     "sensors.mag.enabled=false", "sensors.css.enabled=false",
                                     "sensors.imu.enabled=false", "sensors.tach.enabled=false")
@@ -590,7 +590,7 @@ PENDING: tuple[tuple[str, str, str, str], ...] = (
 # ------------------------------------------------------------------------------ running
 
 def run_case(case: Case, out_root: Path) -> CaseResult:
-    from bench.runner import RunOptions, run_scenario
+    from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
 
     res = CaseResult(case)
@@ -633,7 +633,7 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
     notes = notes or {}
     lines = ["# Validation against the seed theses", "",
              f"Written by `make validate` (`{VALIDATE_CMD} --out out/validation --doc "
-             "docs/validation.md`, module `bench/validate.py`). Every bench value below comes from "
+             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below comes from "
              "the command on its row, run on this checkout; each run's files are in its "
              "`--out` folder. The tolerances are those of the reproduction issue; "
              "tests/regression/ asserts them on single rows and short slices.", ""]
@@ -691,7 +691,7 @@ SEED_NOTES = {
         "`fsw.gains.ekf.zonal_degree = 2`), fires when its estimated thrust axis is within 2° of ĥ, and "
         "estimates the thrust each second from the RAAN change with the J2 correction (Eq. 3.4, current "
         "osculating r, h, i). The error is against the orbit-normal component of the thrust the plant "
-        "applied (`bench.metrics.seed001_thrust_figures`, in every run's summary: `thrust_error_final_pct`, "
+        "applied (`bench.outputs.metrics.seed001_thrust_figures`, in every run's summary: `thrust_error_final_pct`, "
         "`thrust_error_peak_pct`, `thrust_error_peak_time_s`), from 1 s after thrust-on.",
         "The pointing error α (the angle between where the flight software believes the thrust points and "
         "where it points, about r̂) is a thruster misalignment unknown to the flight software, "
@@ -778,12 +778,12 @@ SEED_NOTES = {
         "(`run.stop_on_target_energy`). Models: the shipped seed-000 density table on spherical altitude, "
         "C_d S = 0.022 m², J2–J6 about the GCRF pole, from 414 km circular at 51.64°. The case "
         "seed000_phase1_open_loop flies the same deorbit open loop on the plant "
-        "(`bench.validate.run_open_loop_burn`, thruster held at T_max), an independent check of the loop.",
+        "(`bench.validation.validate.run_open_loop_burn`, thruster held at T_max), an independent check of the loop.",
         "Phase II: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, the orbit "
         "EKF and the energy controller, until the propellant is gone; its quiet ticks run as compiled express "
-        "ticks (`bench.express`, bit-identical to the Python path and to a shortened hil run, "
+        "ticks (`bench.run.express`, bit-identical to the Python path and to a shortened hil run, "
         "tests/integration/test_express.py), about 13 minutes for the mission. The steady figures are over the "
-        "whole mission after the first half orbit (`bench.validate.steady_figures(out, 2700.0)`); perigee and "
+        "whole mission after the first half orbit (`bench.validation.validate.steady_figures(out, 2700.0)`); perigee and "
         "apogee are the lowest and highest altitude over the first and the last orbit (the thesis's "
         "apogee–perigee band; from the osculating elements averaged over an orbit the changes are +5.1 / "
         "−5.1 km, `perigee_change_elements_km` in the case's metrics). The density model and the gain are part "
@@ -812,7 +812,7 @@ BEYOND_NOTES = {
         "behind the centre of mass (its header gives their stiffness). The twin is the same file on the "
         "orbit fidelity with the attitude given (velocity-aligned, the flight software's roll, held by an "
         "external unit as in `scenarios/seed000_phase2.toml`). \"What the "
-        "attitude loop costs\" is the 6dof figure minus the twin's (`bench.validate.attitude_loop_cost`); "
+        "attitude loop costs\" is the 6dof figure minus the twin's (`bench.validation.validate.attitude_loop_cost`); "
         "both fly the same Eq. 10 law on the same EKF with the same tabs, so the loop costs only through "
         "its pointing error. Against the thesis's model (the first day of `scenarios/seed000_phase2.toml`: "
         "attitude held by an external unit, no tabs) the difference is mostly the tabs' drag; `pytest tests/regression/test_seed000_6dof.py` checks 40 min (energy error "
@@ -826,7 +826,7 @@ BEYOND_NOTES = {
         "face (accommodation 0.93, 300 K wall), NRLMSIS 2.1 (F10.7 = 150, Ap = 15), the co-rotating "
         "atmosphere and every aerodynamic torque, from the Table 3.2 orbit. No attitude controller: the "
         "body starts at α = 25° at rest in the orbit frame and is then free. The held-attitude twins "
-        "(`bench.validate.seed002_held_attitude`) fly the same models on the orbit fidelity at α = 0° and "
+        "(`bench.validation.validate.seed002_held_attitude`) fly the same models on the orbit fidelity at α = 0° and "
         "25°, as the thesis assumes its attitude \"always as commanded\". The rear panels make α = 0 a "
         "stable trim: the free body swings about it (no tumbling), its amplitude shrinking as the air "
         "thickens; a diffuse wing's lift-to-drag ratio is far below the specular cot α, so incidence "

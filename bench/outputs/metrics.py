@@ -304,10 +304,10 @@ def _burn_error_shape(t_rel_s: np.ndarray, err_pct: np.ndarray, burn_s: float) -
 
 def _seed001_figures(truth: pd.DataFrame, fsw: pd.DataFrame, scn, cfg) -> dict:
     """`seed001_thrust_figures` for a run's first planned burn, with the thruster's
-    actual direction from the spacecraft spec (bench.build.spacecraft_of)."""
+    actual direction from the spacecraft spec (bench.run.build.spacecraft_of)."""
     if not cfg.burns:
         return {}
-    from bench.build import spacecraft_of
+    from bench.run.build import spacecraft_of
     spec = spacecraft_of(scn)
     if not spec.thrusters:
         return {}

@@ -12,7 +12,8 @@ def default_out_dir(scn) -> Path:
 
 
 def _run(args) -> int:
-    from bench.runner import END_OK, RunOptions, RunOptionsError, run_scenario
+    from bench.run.options import RunOptionsError
+    from bench.run.runner import END_OK, RunOptions, run_scenario
     from bench.scenario import ScenarioError, load_scenario
     from plant.spacecraft import SpecError
     overrides = list(args.set or [])
@@ -90,7 +91,7 @@ def _version(md, package: str) -> str:
 
 
 def _replay(args) -> int:
-    from bench.replay import replay
+    from bench.run.replay import replay
     try:
         result = replay(Path(args.dir), set_params=args.set or [])
     except (ValueError, OSError) as err:  # a bad --set, an unreadable fsw_config.json
@@ -101,7 +102,7 @@ def _replay(args) -> int:
 
 
 def _report(args) -> int:
-    from bench.report import build_report
+    from bench.outputs.report import build_report
     path = build_report(Path(args.dir))
     print(f"report: {path}")
     return 0

@@ -14,7 +14,7 @@ its results are bit-identical to the Python path (tests/integration/test_express
 compares both, and a shortened `hil` run, column by column).
 
 Only quiet ticks run here; a tick that needs anything else goes through the normal
-Python path of `bench.runner`: the ticks that log a row, the first tick of each 10 s
+Python path of `bench.run.runner`: the ticks that log a row, the first tick of each 10 s
 period (BENCH_CONFIG / BENCH_EPOCH frames and the onboard reference window), a tick
 that needs fresh random numbers (a GPS error block or a thrust-noise block used up),
 a new UTC day, and the plant's cache refreshes (served between ticks, as

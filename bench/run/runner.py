@@ -1,0 +1,419 @@
+"""One run of a scenario: the plant's tick loop, the link to the flight software, the records.
+
+The bench process owns the plant (the clock): each tick it takes the truth, lets the
+sensor emulators produce their frames, hands them to the flight software over one of
+three links, applies the commands that come back and steps the plant.
+
+- `hil`: the flight software is a separate process (`python -m firmware_sim`, or a
+  foreign command given with `--fsw`) on a real python-can bus (SocketCAN vcan0,
+  python-can-remote over loopback, or a real adapter), lockstepped by
+  `protocols.lockstep`; MAVLink telemetry goes to udp 127.0.0.1:14550.
+- `inprocess`: the same flight software in a thread of this process, on python-can's
+  `virtual` bus: same frames, same lockstep.
+- `direct`: the flight-software core is handed the decoded samples without encoding.
+
+All three give bit-identical flight-software outputs for the same scenario and seed
+(sensors emit integers, the wire carries them losslessly). Records are written as
+the run goes (crash-safe Arrow streams finished as Parquet, candump log), so an
+interrupted run still leaves readable files, and `summary.json` says how it ended
+(`end_reason`: completed, reentry, propellant_exhausted, interrupted, fsw_crashed,
+fsw_hung, plant_crashed, bus_failed, bench_crashed). Every process and server the
+run starts is stopped (terminate, then kill) however the run ends.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import shlex
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import can
+import numpy as np
+
+from bench.run import express as express_mod
+from bench.run.build import build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
+from bench.run.progress import Progress
+from bench.scenario import Scenario
+from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
+from bench.run.links import BusLink, DirectPlantLink, RunAborted
+from bench.run.options import RunOptions, check_options, resolve_transport
+from bench.run.processes import fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
+from firmware_sim.config import MODES
+from firmware_sim.core import FlightSoftware
+from firmware_sim.log import RowLog, finish_stream
+from firmware_sim.process import FswRunner, warm_up
+from plant import forces as plant_forces
+from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
+from plant.environment.gravity import specific_energy_zonal_kernel
+from protocols.can_codec import CanCodec
+from protocols.transport import RemoteServer, open_bus
+
+BITRATE = 1_000_000
+END_OK = ("completed", "reentry", "propellant_exhausted")
+
+def _apply_commands(plant, suite, codec: CanCodec, cmds: list) -> None:
+    n = plant.n_wheels
+    mode = plant.wheel_cmd.mode.copy()
+    value = plant.wheel_cmd.value.copy()
+    for name, raw in cmds:
+        if name.startswith("WHEEL_TORQUE_CMD_") or name.startswith("WHEEL_SPEED_CMD_"):
+            base = 3 * int(name[-1])
+            speed = "SPEED" in name
+            p = codec.to_physical(name, raw)
+            mask = int(raw.get("enable_mask", 7))
+            for k in range(3):
+                i = base + k
+                if i < n:
+                    on = (mask >> k) & 1
+                    mode[i] = 1 if speed else 0
+                    value[i] = (p[f"speed_{i}"] if speed else p[f"torque_{i}"]) if on else 0.0
+        elif name == "THRUST_CMD":
+            p = codec.to_physical(name, raw)
+            i = int(raw["thruster_id"])
+            if i < len(plant.spec.thrusters):
+                plant.command_thruster(i, bool(raw["on"]), p["thrust"])
+        elif name == "MTQ_CMD":
+            p = codec.to_physical(name, raw)
+            d = np.array([p["dipole_x"], p["dipole_y"], p["dipole_z"]]) if raw.get("enable", 1) else np.zeros(3)
+            plant.command_dipole(d)
+            try:
+                suite["mag"].set_dipole_Am2(d)
+            except KeyError:
+                pass
+    plant.command_wheels(mode, value)
+
+def _versions() -> dict:
+    import importlib.metadata as md
+    out = {"python": sys.version.split()[0]}
+    for pkg in ("cubesat-bench", "mujoco", "numpy", "python-can", "python-can-remote", "cantools", "pymavlink",
+                "pymsis", "pyerfa"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+# ------------------------------------------------------------------------------ the run
+
+def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
+    """Run a scenario; returns the summary (also written to out_dir/summary.json).
+
+    Raises RunOptionsError (before creating anything) for options that cannot work
+    together; every other failure ends the run with a named end_reason and readable files.
+    """
+    check_options(scn, opts)
+    t_wall0 = time.perf_counter()
+    mode = opts.mode or scn.run.mode
+    duration = opts.duration_s if opts.duration_s is not None else scn.run.duration_s
+    realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
+    spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
+    plant = build_plant(scn, spec)
+    suite = build_sensors(scn, spec)
+    cfg = fsw_config(scn, spec, suite)
+    out = Path(opts.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "fsw_config.json").write_text(cfg.to_json())
+    (out / "scenario.json").write_text(json.dumps(scn.to_dict(), indent=1, default=str))
+    for stale in ("summary.json", "fsw.parquet", "fsw.arrows", "bench_error.txt", "report_error.txt"):
+        (out / stale).unlink(missing_ok=True)  # a reused directory must not mix two runs
+    codec = CanCodec()
+    tick_us = tick_us_of(scn)
+    n_ticks = int(round(duration * 1e6 / tick_us))
+    truth_every = max(1, int(round(scn.run.tick_hz / scn.output.truth_rate_hz)))
+    fsw_every = max(1, int(round(scn.run.tick_hz / scn.output.fsw_rate_hz)))
+    foreign = bool(opts.fsw_command or scn.fsw.command)
+    truth_log = RowLog(out / "truth.parquet")
+    can_log = CanLog(out / "can.log" if scn.output.can_log else None)
+    summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
+               "mode": mode, "fidelity": scn.run.fidelity, "versions": _versions(), "end_reason": "running"}
+    procs: list[subprocess.Popen] = []
+    express = None
+    stop_energy = _target_energy(cfg) if scn.run.stop_on_target_energy else None
+    server = None
+    fsw_thread = None
+    stop_thread = threading.Event()
+    thread_failure: list[str] = []
+    in_fsw = None
+    link = None
+    profile = TickProfile()
+    delta_v = 0.0
+    prop0 = plant.propellant_kg()
+    end_reason, detail = "completed", ""
+    progress = None
+    t_loop0 = t_loop1 = None
+    perf = time.perf_counter
+    signals: list[str] = []
+    in_loop: list = []
+    with signals_as_interrupt(signals, in_loop):
+        try:
+            if mode == "direct":
+                in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
+                link = DirectPlantLink(in_fsw, codec, plant, can_log)
+                summary["transport"] = "none (direct)"
+                warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
+                why_not = express_mod.eligible(plant, suite, in_fsw.fsw) if opts.express else "switched off"
+                if why_not is None and scn.output.can_log:
+                    why_not = "can.log requested (every frame is written from the Python path)"
+                if why_not is None:
+                    express = express_mod.ExpressTicks(plant, suite, in_fsw.fsw, link,
+                                                       stop_alt_km=scn.run.stop_on_reentry_altitude_km,
+                                                       stop_on_propellant=scn.run.stop_on_propellant_exhausted,
+                                                       stop_energy_m2ps2=stop_energy)
+                summary["express"] = "on" if why_not is None else f"off: {why_not}"
+            else:
+                tspec, why, serve = resolve_transport(scn, opts, mode)
+                if serve:
+                    server = RemoteServer(impl=opts.server_impl).start()
+                    tspec = server.spec
+                    why += f" Relay: {'protocols.can_hub' if opts.server_impl == 'hub' else 'python -m can_remote'}."
+                summary["transport"], summary["transport_reason"] = tspec, why
+                fd = opts.fd_pack if opts.fd_pack is not None else (tspec.startswith("remote") and not foreign)
+                summary["fd_pack"] = bool(fd)
+                try:
+                    bus = open_bus(tspec)
+                except (can.CanError, OSError, ValueError) as err:
+                    raise RunAborted("bus_failed", f"cannot open {tspec}: {err}") from err
+                link = BusLink(bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
+                               fd=fd, hang_s=opts.hang_s)
+                if mode == "inprocess":
+                    in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
+                    fsw_thread = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
+                    link.alive = fsw_thread.is_alive
+                    link.describe_death = lambda: thread_failure[0] if thread_failure else "the thread ended"
+                    fsw_thread.start()
+                else:
+                    proc = start_fsw(scn, opts, tspec, out, fsw_every)
+                    procs.append(proc)
+                    summary["fsw_command"] = shlex.join(proc.args) if foreign else "python -m firmware_sim (bundled)"
+                    link.alive = lambda: proc.poll() is None
+                    link.describe_death = lambda: (f"flight-software process exited with code {proc.returncode} "
+                                                   f"(see fsw_stderr.log)")
+                link.wait_for_peer(opts.startup_timeout_s)
+            stop_alt = scn.run.stop_on_reentry_altitude_km
+            # everything built so far lives for the whole run: keep it out of the collector's
+            # scans, which otherwise walk the plant, the flight software and their imports
+            gc.collect()
+            gc.freeze()
+            progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
+            t_loop0 = perf()
+            in_loop.append(True)
+            tick = -1
+            while tick + 1 < n_ticks:
+                tick += 1
+                if signals:
+                    raise KeyboardInterrupt(signals[-1])
+                if express is not None and express.ready():
+                    # express ticks: a tick that logs or starts a 10 s period runs alone (its
+                    # truth row before it, its flight-software row after it), the quiet
+                    # ticks up to the next such tick in one call
+                    t0 = perf()
+                    if tick % truth_every == 0:
+                        truth_log.append(truth_row(plant.truth(), plant))
+                    span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
+                    n_done, code = express.run(tick, span, len(link.link._config.due(plant.t_us)), delta_v)
+                    tick += n_done - 1
+                    in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
+                    delta_v = float(express.F[express_mod.F_DELTA_V])
+                    profile.express_s += perf() - t0
+                    if code == express_mod.STOP_REENTRY:
+                        end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
+                        break
+                    if code == express_mod.STOP_PROPELLANT:
+                        end_reason = "propellant_exhausted"
+                        break
+                    if code == express_mod.STOP_TARGET_ENERGY:
+                        end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                        break
+                    progress.update(plant.t_us * 1e-6)
+                    continue
+                t0 = perf()
+                try:
+                    t_us = plant.t_us
+                    truth = plant.truth()
+                    t1 = perf()
+                    samples = suite.step(truth)
+                except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
+                    raise RunAborted("plant_crashed", f"truth or sensors at tick {tick}: {err!r}") from err
+                t2 = perf()
+                log_truth = (lambda: truth_log.append(truth_row(truth, plant))) if tick % truth_every == 0 else None
+                try:
+                    cmds = link.exchange(tick, t_us, samples, log_truth)
+                except (can.CanError, OSError) as err:
+                    raise RunAborted("bus_failed", f"at tick {tick}: {err!r}") from err
+                t3 = perf()
+                if tick % 50 == 0:
+                    link.check_peer()
+                m_before = plant.P[plant_forces.MASS]
+                try:
+                    _apply_commands(plant, suite, codec, cmds)
+                    plant.step()
+                except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
+                    raise RunAborted("plant_crashed", f"step at tick {tick}: {err!r}") from err
+                delta_v += float(plant.thrusters.thrust_N.sum()) / m_before * plant.dt_s
+                t4 = perf()
+                tp = profile.total_s
+                tp["truth"] += t1 - t0
+                tp["sensors"] += t2 - t1
+                tp["link"] += t3 - t2
+                tp["plant_step"] += t4 - t3
+                profile.ticks += 1
+                if stop_alt is not None and plant.altitude_m < stop_alt * 1e3:
+                    end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
+                    break
+                if scn.run.stop_on_propellant_exhausted and spec.thrusters and plant.propellant_kg() <= 0.0:
+                    end_reason = "propellant_exhausted"
+                    break
+                if stop_energy is not None and _orbit_energy(plant) <= stop_energy:
+                    end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                    break
+                if tick == n_ticks - 1 and isinstance(link, BusLink):
+                    link.finish_pacing(n_ticks)
+                progress.mode = MODES[link.fsw_mode] if 0 <= link.fsw_mode < len(MODES) else f"mode {link.fsw_mode}"
+                progress.update(plant.t_us * 1e-6)
+        except KeyboardInterrupt as err:
+            end_reason, detail = "interrupted", str(err) or "SIGINT"
+        except RunAborted as err:
+            end_reason, detail = ("interrupted", f"{signals[0]} ({err})") if signals else (err.reason, err.detail)
+        except Exception as err:  # noqa: BLE001 - a bench bug must still leave the run's files
+            end_reason, detail = "bench_crashed", repr(err)
+            (out / "bench_error.txt").write_text(traceback.format_exc())
+        finally:
+            with shielded():
+                t_loop1 = perf()
+                gc.unfreeze()
+                _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw,
+                        can_log)
+    with shielded():
+        summary.update(_figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1))
+        summary["end_reason"], summary["end_detail"] = end_reason, detail
+        from bench.outputs.metrics import run_metrics
+        summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
+                                         propellant_used_kg=prop0 - plant.propellant_kg(),
+                                         end_reason=end_reason, sim_time_s=plant.t_us * 1e-6)
+        (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    if opts.report and scn.output.plots:
+        _render_key_instants(out, spec)
+        try:
+            from bench.outputs.report import build_report
+            build_report(out)
+        except Exception as err:  # noqa: BLE001 - a failed plot must not lose the run
+            (out / "report_error.txt").write_text(repr(err))
+    return summary
+
+def _render_key_instants(out: Path, spec) -> None:
+    """MuJoCo pictures of the spacecraft at the start, at each mode change and at the end."""
+    import pandas as pd
+    from plant.render import RenderingUnavailable, render_views
+    try:
+        truth = pd.read_parquet(out / "truth.parquet", columns=["t_s", "q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"])
+    except Exception:  # noqa: BLE001 - no truth, no pictures
+        return
+    if truth.empty:
+        return
+    times = [float(truth["t_s"].iloc[0])]
+    try:
+        fsw = pd.read_parquet(out / "fsw.parquet", columns=["t_s", "mode_name"])
+        change = fsw["mode_name"].ne(fsw["mode_name"].shift())
+        times += [float(t) for t in fsw.loc[change, "t_s"].iloc[1:4]]
+    except Exception:  # noqa: BLE001 - a foreign flight software may log nothing
+        pass
+    times.append(float(truth["t_s"].iloc[-1]))
+    idx = sorted({int((truth["t_s"] - t).abs().idxmin()) for t in times})
+    q = truth.loc[idx, ["q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"]].to_numpy()
+    try:
+        paths = render_views(spec, list(q), out, prefix="render_")
+        (out / "render_times.json").write_text(json.dumps(
+            {p.name: float(truth.loc[i, "t_s"]) for p, i in zip(paths, idx)}))
+    except RenderingUnavailable as err:
+        (out / "render_unavailable.txt").write_text(str(err) + "\n")
+    except Exception as err:  # noqa: BLE001 - pictures never cost a run
+        (out / "render_unavailable.txt").write_text(repr(err) + "\n")
+
+def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw, can_log):
+    """Stop everything the run started and close every record; each step runs even when
+    an earlier one fails (the run is already ending)."""
+    steps = [lambda: progress is not None and progress.close(plant.t_us * 1e-6), stop_thread.set,
+             lambda: fsw_thread is not None and fsw_thread.join(5.0)]
+    steps += [lambda p=p: stop_process(p) for p in procs]
+    steps += [lambda: isinstance(link, BusLink) and link.pipe.bus.shutdown(),
+              lambda: server is not None and server.stop(),
+              truth_log.close,
+              lambda: finish_stream(out / "truth.arrows", out / "truth.parquet"),
+              lambda: in_fsw is not None and in_fsw.close(),
+              lambda: finish_stream(out / "fsw.arrows", out / "fsw.parquet"),  # a killed flight software's log
+              lambda: (out / "fsw.parquet").exists() or write_empty_table(out / "fsw.parquet"),
+              lambda: (out / "truth.parquet").exists() or write_empty_table(out / "truth.parquet"),
+              can_log.close]
+    errors = []
+    for step in steps:
+        try:
+            step()
+        except Exception:  # noqa: BLE001 - keep closing the rest
+            errors.append(traceback.format_exc())
+    if errors:
+        (out / "cleanup_errors.txt").write_text("\n".join(errors))
+
+def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1) -> dict:
+    wall = time.perf_counter() - t_wall0
+    sim = plant.t_us * 1e-6
+    loop = (t_loop1 - t_loop0) if t_loop0 is not None else 0.0
+    stats = link.stats if link is not None else {}
+    fig = {
+        "sim_time_s": sim, "wall_time_s": wall,
+        "startup_wall_s": (t_loop0 - t_wall0) if t_loop0 is not None else wall, "loop_wall_s": loop,
+        # achieved real-time factor of the tick loop (start-up and the final report excluded)
+        "realtime_factor": sim / loop if loop > 0 else 0.0,
+        "ticks": int(plant.tick),
+        "missed_ticks": int(stats.get("ticks", 0) - stats.get("acked", 0)),
+        "lockstep": {k: int(v) for k, v in stats.items()},
+        "can_frames": can_log.frames,
+        "can_bus_load": can_log.bits / (sim * BITRATE) if sim > 0 else 0.0,
+        "mavlink_messages": count_tlog(out / "mavlink.tlog"),
+        "tick_profile_us": profile.means_us(),
+    }
+    express_ticks = int(plant.tick) - profile.ticks
+    if profile.express_s > 0 and express_ticks > 0:
+        fig["express_ticks"] = express_ticks
+        fig["tick_profile_us"]["express_tick_us"] = profile.express_s / express_ticks * 1e6
+    if isinstance(link, DirectPlantLink):  # the flight software's share of link_us
+        fig["tick_profile_us"]["fsw_cycle_us"] = link.cycle_s / max(profile.ticks, 1) * 1e6
+    if realtime:
+        fig["realtime"] = {"requested_factor": realtime, "achieved_factor": fig["realtime_factor"],
+                           "overruns": int(stats.get("overruns", 0)),
+                           **jitter_figures(link.late_s if isinstance(link, BusLink) else [])}
+    return fig
+
+def _target_energy(cfg) -> float:
+    """J2-J6 energy of the flight software's target orbit (plant's zonal model)."""
+    x = np.concatenate([np.asarray(cfg.target_r_eci_m, float), np.asarray(cfg.target_v_eci_mps, float)])
+    return float(specific_energy_zonal_kernel(x, GM_EARTH_M3PS2, R_EQ_EGM96_M, J_ZONAL_EGM96))
+
+def _orbit_energy(plant) -> float:
+    """J2-J6 energy of the truth now (the same kernel the express ticks call)."""
+    r, v = plant.com_state()
+    return float(specific_energy_zonal_kernel(np.concatenate([r, v]), GM_EARTH_M3PS2, R_EQ_EGM96_M,
+                                              J_ZONAL_EGM96))
+
+def _quiet_span(tick: int, n_ticks: int, truth_every: int, fsw_every: int, tick_us: int) -> int:
+    """How many ticks from `tick` on may run as express ticks: up to the next tick that
+    logs a row or starts a 10 s period (BENCH_CONFIG / BENCH_EPOCH, the onboard
+    reference window), which the Python path runs (0 if `tick` is one)."""
+    per = express_mod.CONFIG_PERIOD_US
+    if tick == 0:
+        return 0
+    # first tick of the next period: the first k > tick - 1 with k·tick_us in a later period
+    boundary_us = (((tick - 1) * tick_us) // per + 1) * per
+    next_cfg = -(-boundary_us // tick_us)
+    nxt = min(n_ticks, next_cfg, -(-tick // truth_every) * truth_every, -(-tick // fsw_every) * fsw_every)
+    return max(0, nxt - tick)
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)

@@ -1,0 +1,1 @@
+"""The seed-thesis reproductions and `docs/validation.md` (`cubesat-bench validate`)."""
