@@ -512,9 +512,6 @@ class TargetOrbit(_Spec):
 
 
 
-_MAVLINK_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "/dev/", "COM")
-
-
 class FswSection(_Spec):
     command: Annotated[str | None, Field(min_length=1)] = None  # None = bundled flight software
     mode_sequence: Annotated[list[ModeName], Field(min_length=1)] = ["detumble", "sun_point", "nominal"]
@@ -525,13 +522,33 @@ class FswSection(_Spec):
     burns: list[Burn] = []
     target: TargetOrbit | None = None
     mavlink_url: str = "udp:127.0.0.1:14550"
+    # The port of mavlink_url is instance 0's: a run takes the first instance i no other
+    # run holds (a lock per instance) and uses port + 10 i and system id 1 + i, as PX4
+    # SITL offsets its instances, so two runs never hear each other's ground stations.
+    mavlink_instance: Annotated[int, Field(ge=0, le=254)] | Literal["auto"] = "auto"
+    mavlink_system_id: Annotated[int, Field(ge=1, le=255)] | None = None   # None: 1 + instance
+    # local address of the flight software's MAVLink socket; another only when asked
+    mavlink_bind: str = "127.0.0.1"
 
     @field_validator("mavlink_url")
     @classmethod
     def _mavlink_url(cls, value: str) -> str:
-        if not value.startswith(_MAVLINK_SCHEMES):
-            raise _rule(f"{value!r} is not a pymavlink connection string — expected e.g. "
-                        "\"udp:127.0.0.1:14550\", \"udpout:127.0.0.1:14550\", \"tcp:127.0.0.1:5760\"")
+        from protocols.mavlink_link import parse_mavlink_url
+        try:
+            parse_mavlink_url(value)
+        except ValueError as err:
+            raise _rule(f"{err} (e.g. \"udp:127.0.0.1:14550\", \"tcp:127.0.0.1:5760\")") from None
+        return value
+
+    @field_validator("mavlink_bind")
+    @classmethod
+    def _mavlink_bind(cls, value: str) -> str:
+        import ipaddress
+        try:
+            ipaddress.IPv4Address(value)
+        except ValueError:
+            raise _rule(f"{value!r} is not an IPv4 address — expected \"127.0.0.1\" (this machine only) "
+                        "or the address of one of its interfaces") from None
         return value
 
     @model_validator(mode="after")

@@ -348,7 +348,7 @@ class _Command:
 # the reason a handler's non-accepting MAV_RESULT is counted under
 _RESULT_REASON = {mavlink.MAV_RESULT_DENIED: "invalid", mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "state",
                   mavlink.MAV_RESULT_FAILED: "failed", mavlink.MAV_RESULT_UNSUPPORTED: "unsupported"}
-_SIGNATURE_TEXT = {"unsigned": "unsigned, sign with the run's key", "bad_signature": "bad signature",
+_SIGNATURE_TEXT = {"unsigned": "not signed with the run key", "bad_signature": "bad signature",
                    "replay": "replayed or stale signature"}
 
 

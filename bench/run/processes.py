@@ -8,12 +8,15 @@ software thread, and turning SIGINT/SIGTERM into an orderly end of the run.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import fcntl
 import os
 import secrets
 import shlex
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 from pathlib import Path
 
@@ -75,25 +78,118 @@ def shielded():
         for s, h in old.items():
             signal.signal(s, h)
 
-def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int) -> subprocess.Popen:
-    key = secrets.token_hex(32)
-    (out / "signing_key.hex").write_text(key + "\n")
-    url = scn.fsw.mavlink_url
+MAVLINK_PORT_STRIDE = 10   # PX4 SITL's instance offset
+MAVLINK_INSTANCES = 100    # instances tried before a run gives up
+SIGNING_PASSPHRASE_FILE = "signing_passphrase.txt"
+
+
+@dataclasses.dataclass(frozen=True)
+class MavlinkPlan:
+    """What the flight software of one run uses on MAVLink, and the lock that keeps
+    another run from using it too (an open file descriptor, inherited by the flight
+    software, so the instance stays taken exactly as long as the process lives)."""
+
+    url: str            # as the flight software opens it (udp: becomes udpout:)
+    ground_url: str     # what a ground station opens to talk to this run
+    system_id: int
+    bind: str
+    instance: int
+    lock_fd: int | None
+
+
+def _instance_lock(instance: int) -> int | None:
+    """An fd holding the lock of MAVLink instance ``instance``, or None if another run has it.
+    The lock files live in the shared temporary directory so that every user's runs see
+    each other's (opened read-only: a lock file another user created still locks)."""
+    path = Path(tempfile.gettempdir()) / f"cubesat-bench-mavlink-{instance}.lock"
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _with_port(url: str, port: int) -> str:
+    head, _, _ = url.rpartition(":")
+    return f"{head}:{port}"
+
+
+def plan_mavlink(scn: Scenario) -> MavlinkPlan:
+    """Instance, port, system id and bind address of this run's MAVLink link
+    (docs/interface.md, "MAVLink"): instance i = the scenario's, or the first one no
+    other run holds; port = the URL's port + 10 i; system id = 1 + i unless given."""
+    from protocols.mavlink_link import parse_mavlink_url
+    fs = scn.fsw
+    parsed = parse_mavlink_url(fs.mavlink_url)
+    fixed = fs.mavlink_instance != "auto"
+    candidates = [fs.mavlink_instance] if fixed else range(MAVLINK_INSTANCES)
+    instance, fd = candidates[0], None
+    for i in candidates:
+        if parsed.port and parsed.port + MAVLINK_PORT_STRIDE * i > 65535:
+            raise RuntimeError(f"fsw.mavlink_url: port {parsed.port} + {MAVLINK_PORT_STRIDE} x instance {i} "
+                               "exceeds 65535 — choose a lower port or fsw.mavlink_instance")
+        fd = _instance_lock(i)
+        if fd is not None or fixed:   # a pinned instance is used even when another run holds it
+            instance = i
+            break
+    else:
+        raise RuntimeError(f"fsw.mavlink_instance: all {MAVLINK_INSTANCES} MAVLink instances are taken by "
+                           "other runs — end some, or set fsw.mavlink_instance")
+    url = fs.mavlink_url
+    if parsed.port:
+        url = _with_port(url, parsed.port + MAVLINK_PORT_STRIDE * instance)
+    ground = url
     if url.startswith("udp:"):
-        url = "udpout:" + url[4:]  # the flight software sends to the ground station's port
+        url = "udpout:" + url[4:]   # the flight software sends to the ground station's port
+    if url.startswith("udpout:"):
+        ground = "udpin:" + url[len("udpout:"):]
+    system_id = fs.mavlink_system_id if fs.mavlink_system_id is not None else min(1 + instance, 255)
+    return MavlinkPlan(url, ground, system_id, fs.mavlink_bind, instance, fd)
+
+
+def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int) -> subprocess.Popen:
+    """Start the flight software: the bundled one with this run's MAVLink plan and its
+    signing passphrase in a file only this user can read (never on a command line,
+    which every user sees in ps), or the scenario's command with the same facts as
+    placeholders and environment variables."""
+    from protocols.mavlink_link import write_private_file
+    plan = plan_mavlink(scn)
+    secret = out / SIGNING_PASSPHRASE_FILE
+    with contextlib.suppress(FileNotFoundError):
+        secret.unlink()   # created anew, mode 0600 from the first byte
+    # one word, so that MAVProxy's "signing key PASSPHRASE" takes it as it is
+    write_private_file(secret, secrets.token_urlsafe(32) + "\n")
     env = dict(os.environ, CUBESAT_BENCH_CAN=tspec, CUBESAT_BENCH_CONFIG=str(out / "fsw_config.json"),
-               CUBESAT_BENCH_OUT=str(out), CUBESAT_BENCH_DBC=str(DBC_PATH))
+               CUBESAT_BENCH_OUT=str(out), CUBESAT_BENCH_DBC=str(DBC_PATH), CUBESAT_BENCH_MAVLINK=plan.url,
+               CUBESAT_BENCH_MAVLINK_SYSTEM_ID=str(plan.system_id), CUBESAT_BENCH_SIGNING_PASSPHRASE_FILE=str(secret))
     command = opts.fsw_command or scn.fsw.command
     if command:
-        argv = shlex.split(command.format(can=tspec, config=out / "fsw_config.json", out=out))
+        argv = shlex.split(command.format(can=tspec, config=out / "fsw_config.json", out=out, mavlink=plan.url,
+                                          system_id=plan.system_id, signing_passphrase_file=secret))
     else:
         argv = [sys.executable, "-m", "firmware_sim", "--can", tspec, "--config", str(out / "fsw_config.json"),
-                "--out", str(out), "--log-every", str(fsw_every), "--mavlink", url, "--signing-key", key]
-    with (out / "fsw_stderr.log").open("w") as stderr:
-        # its own session: a Ctrl-C at the terminal reaches the bench only, which then
-        # stops the flight software in order (SIGTERM: it finishes its logs)
-        return subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr, stderr=subprocess.STDOUT,
-                                start_new_session=True, preexec_fn=die_with_parent)
+                "--out", str(out), "--log-every", str(fsw_every), "--mavlink", plan.url,
+                "--mavlink-bind", plan.bind, "--system-id", str(plan.system_id),
+                "--signing-passphrase-file", str(secret)]
+    if not opts.quiet:
+        print(f"MAVLink: flight software system {plan.system_id} on {plan.url} (bound to {plan.bind}, "
+              f"instance {plan.instance}); a ground station opens {plan.ground_url}, signing passphrase in "
+              f"{secret}", file=sys.stderr, flush=True)
+    try:
+        with (out / "fsw_stderr.log").open("w") as stderr:
+            # its own session: a Ctrl-C at the terminal reaches the bench only, which then
+            # stops the flight software in order (SIGTERM: it finishes its logs)
+            return subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr,
+                                    stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent,
+                                    pass_fds=() if plan.lock_fd is None else (plan.lock_fd,))
+    finally:
+        if plan.lock_fd is not None:
+            os.close(plan.lock_fd)   # the flight software holds the instance from here on
 
 def fsw_thread_of(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Event, failure: list):
     """`inprocess`: the bundled flight software answering the lockstep in a thread."""

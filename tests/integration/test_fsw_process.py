@@ -31,6 +31,7 @@ from firmware_sim.config import MODE_ID
 from protocols.can_codec import CanCodec
 from protocols.lockstep import LockstepServer
 from protocols.mavlink import cubesat as dialect
+from protocols.mavlink_link import write_private_file
 from protocols.transport import FramePipe, RemoteServer, open_bus
 
 pytestmark = pytest.mark.bus
@@ -94,6 +95,7 @@ def session(tmp_path):
     try:
         bus = open_bus(server.spec)
         plant = Plant(bus, tmp_path)
+        key_file = write_private_file(tmp_path / "signing_key.hex", key + "\n")
         gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         # the ground station loads the project dialect, as MAVProxy does with --dialect
         gcs.mav = dialect.MAVLink(gcs, srcSystem=255, srcComponent=190)
@@ -101,7 +103,7 @@ def session(tmp_path):
         gcs.first_byte = False   # keep this parser (mavutil swaps in its own on the first MAVLink 2 byte)
         proc = subprocess.Popen(
             [sys.executable, "-m", "firmware_sim", "--can", server.spec, "--config", str(tmp_path / "fsw_config.json"),
-             "--mavlink", f"udpout:127.0.0.1:{port}", "--signing-key", key, "--out", str(tmp_path)],
+             "--mavlink", f"udpout:127.0.0.1:{port}", "--signing-key-file", str(key_file), "--out", str(tmp_path)],
             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=(tmp_path / "fsw_stderr.log").open("w"))
         plant.wait_for_fsw(proc)
         yield plant, gcs, bytes.fromhex(key), proc, tmp_path
@@ -171,7 +173,8 @@ def test_flight_software_process_lockstep_mavlink_session(session):
     assert got["ATT_KP"][0] == pytest.approx(plant.cfg.kp_Nm, rel=1e-6)
     assert got["ATT_KP"][1] == 0 and got["ATT_KP"][2] == len(fsw_params.PARAMS)
 
-    # a parameter set changes the running flight software (read back in PARAM_VALUE)
+    # a signed parameter set changes the running flight software (read back in PARAM_VALUE)
+    gcs.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=lambda mav, msg_id: True, link_id=1)
     gcs.mav.param_set_send(1, 1, b"MODE_HOLD_S", 7.5, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
     m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5, condition="PARAM_VALUE.param_id=='MODE_HOLD_S'")
     assert m is not None and m.param_value == pytest.approx(7.5)
@@ -181,6 +184,7 @@ def test_flight_software_process_lockstep_mavlink_session(session):
     assert any(m.get_type() == "STATUSTEXT" and "hold_s = 7.5" in m.text for m in msgs)
 
     # unsigned DO_SET_MODE: refused, the mode stays
+    gcs.mav.signing.sign_outgoing = False
     target = MODE_ID["sun_point"]
     gcs.mav.command_long_send(1, 1, 176, 0, 1, target, 0, 0, 0, 0, 0)
     assert _ack(gcs).result == mavutil.mavlink.MAV_RESULT_DENIED == 2
