@@ -7,7 +7,10 @@ sends FSW_HEALTH once a second of sim time, and over MAVLink sends HEARTBEAT
 (custom_mode = mode), SYS_STATUS, ATTITUDE_QUATERNION and every message of the project
 dialect at 1 Hz of sim time, STATUSTEXT for every event, serves every float gain and
 limit of FswConfig as a parameter (firmware_sim.params) and takes signed commands:
-MAV_CMD_DO_SET_MODE and a burn (MAV_CMD_USER_1). Parameter sets and commands are
+MAV_CMD_DO_SET_MODE and a burn (MAV_CMD_USER_1). Every value is checked against its
+range, and a command against the state it would be applied in, before its one answer;
+the signing key comes from a file only its user can read (never the command line), and
+the MAVLink socket binds 127.0.0.1 unless told otherwise. Parameter sets and commands are
 queued into the flight software and take effect at the start of its next cycle, so a
 run depends on the cycles at which they arrived and on nothing else of the MAVLink
 traffic. Between ticks it keeps serving the ground station (and a wall-clock heartbeat
