@@ -44,7 +44,8 @@ DEFAULT_URL = "udpout:127.0.0.1:14550"   # like PX4 SITL's telemetry to a ground
 DEFAULT_BIND = "127.0.0.1"               # nothing leaves the machine unless a scenario asks
 SIGNING_EPOCH_UNIX_S = 1420070400        # MAVLink 2 signing timestamps: 10 us since 2015-01-01
 NEW_STREAM_WINDOW = 6_000_000            # 60 s in 10 us units (MAVLink signing spec)
-MAX_MESSAGES_PER_DATAGRAM = 64           # a 65 507-byte datagram holds at most ~230 packets
+MAX_MESSAGES_PER_DATAGRAM = 64           # packets handled from one datagram (senders put one)
+MAX_DATAGRAM_BYTES = MAX_MESSAGES_PER_DATAGRAM * 280   # 280: the longest signed MAVLink 2 packet
 
 # Addressed messages that only read (or acknowledge a read): accepted unsigned.  Any
 # other message carrying a target_system aimed at this system writes.
@@ -369,7 +370,7 @@ class MavlinkEndpoint:
     DENIED, TEMPORARILY_REJECTED or FAILED), ``unsupported``.  Accepted:
     ``cmd_accepted``, ``param_set``.  Input dropped: ``bad_data`` (garbage, the rest
     of its datagram dropped with it), ``truncated`` (a datagram ending inside a
-    packet), ``not_for_us`` (another target system), ``handler_error`` (an exception
+    packet), ``excess_messages`` (more than 64 packets in a datagram), ``not_for_us`` (another target system), ``handler_error`` (an exception
     caught: a bug, never a crash).
     """
 
@@ -498,22 +499,25 @@ class MavlinkEndpoint:
         n = 0
         for _ in range(max_messages):
             data = self._read()
-            if not data:
+            if data is None:
                 break
-            n += self.handle_datagram(data)
+            if data:
+                n += self.handle_datagram(data)
         for _ in range(min(self.params_per_poll, len(self._param_queue))):
             self._send_param(self._param_queue.pop(0))
         return n
 
     def _read(self) -> bytes | None:
+        """The next datagram (or stream chunk); b"" for one dropped unread, None when
+        nothing is waiting."""
         try:
             if self._peer is None:
-                return bytes(self.conn.recv() or b"")
-            while True:
-                data, addr = self.conn.port.recvfrom(65535)
-                if addr == self._peer:
-                    return data
-                self.stats["foreign_source"] += 1   # not the ground station this run talks to
+                return bytes(self.conn.recv() or b"") or None
+            data, addr = self.conn.port.recvfrom(65535)
+            if addr != self._peer:   # not the ground station this run talks to
+                self.stats["foreign_source"] += 1
+                return b""
+            return data
         except (BlockingIOError, InterruptedError):
             return None
         except OSError:   # e.g. ECONNREFUSED while no ground station listens, a reset TCP peer
@@ -530,6 +534,11 @@ class MavlinkEndpoint:
         """Parse and handle one received UDP datagram (or a chunk of a stream); returns
         the messages handled.  Never raises: what cannot be parsed is counted and dropped."""
         self.stats["datagrams"] += 1
+        if self._datagrams and (not data or data[0] not in (0xFD, 0xFE) or len(data) > MAX_DATAGRAM_BYTES):
+            # a datagram is message-aligned: one that does not start with a packet, or is
+            # longer than the packets it may hold, is garbage, dropped without a scan
+            self.stats["bad_data"] += 1
+            return 0
         parser = self._stream_parser or self._parser()
         n = 0
         try:
@@ -543,7 +552,9 @@ class MavlinkEndpoint:
                     n += 1
                     self._handle_safely(m)
                 m = parser.parse_char(b"")
-            if self._datagrams and parser.buf_len() > 0:
+            if m is not None:
+                self.stats["excess_messages"] += 1   # more packets than one datagram may carry
+            elif self._datagrams and parser.buf_len() > 0:
                 self.stats["truncated"] += 1
         except Exception:   # the parser must never take the flight software down
             self.stats["bad_data"] += 1
