@@ -88,6 +88,10 @@ class Sender:
 
     def pack(self, how: str, build) -> bytes:
         t = self.tx[how]
+        if t.signing.secret_key is not None:
+            # a ground station's clock: never behind the wall clock, so a stream the
+            # endpoint meets anew (after a reset) is fresh however slow the machine
+            t.signing.timestamp = max(t.signing.timestamp, signing_timestamp())
         return bytes(build(t).pack(t))
 
 

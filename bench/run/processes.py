@@ -97,7 +97,7 @@ class MavlinkPlan:
     lock_fd: int | None
 
 
-def _instance_lock(instance: int) -> int | None:
+def instance_lock(instance: int) -> int | None:
     """An fd holding the lock of MAVLink instance ``instance``, or None if another run has it.
     The lock files live in the shared temporary directory so that every user's runs see
     each other's (opened read-only: a lock file another user created still locks)."""
@@ -133,7 +133,7 @@ def plan_mavlink(scn: Scenario) -> MavlinkPlan:
         if parsed.port and parsed.port + MAVLINK_PORT_STRIDE * i > 65535:
             raise RuntimeError(f"fsw.mavlink_url: port {parsed.port} + {MAVLINK_PORT_STRIDE} x instance {i} "
                                "exceeds 65535 — choose a lower port or fsw.mavlink_instance")
-        fd = _instance_lock(i)
+        fd = instance_lock(i)
         if fd is not None or fixed:   # a pinned instance is used even when another run holds it
             instance = i
             break

@@ -18,7 +18,7 @@ import pytest
 
 from bench.run.build import build_sensors, fsw_config, spacecraft_of
 from bench.run.options import RunOptions
-from bench.run.processes import SIGNING_PASSPHRASE_FILE, _instance_lock, plan_mavlink, start_fsw, stop_process
+from bench.run.processes import SIGNING_PASSPHRASE_FILE, instance_lock, plan_mavlink, start_fsw, stop_process
 from bench.scenario import load_scenario
 from protocols.mavlink_link import load_signing_key
 
@@ -42,7 +42,7 @@ def test_two_runs_take_distinct_instances():
         for p in (a, b):
             assert p.url == f"udpout:127.0.0.1:{14550 + 10 * p.instance}" and p.system_id == 1 + p.instance
             assert p.ground_url == f"udpin:127.0.0.1:{14550 + 10 * p.instance}" and p.bind == "127.0.0.1"
-        assert _instance_lock(a.instance) is None          # held while the run lives
+        assert instance_lock(a.instance) is None          # held while the run lives
     finally:
         _close(a, b)
     c = plan_mavlink(scn)
@@ -87,7 +87,7 @@ def test_bundled_flight_software_gets_its_secret_privately(tmp_path, capsys):
         assert len(load_signing_key(secret, passphrase=True)) == 32
         cmdline = " ".join(psutil.Process(proc.pid).cmdline())
         assert passphrase not in cmdline and str(secret) in cmdline
-        assert _instance_lock(instance) is None
+        assert instance_lock(instance) is None
         deadline = time.monotonic() + 60
         udp = []
         while not udp and time.monotonic() < deadline and proc.poll() is None:
@@ -96,6 +96,6 @@ def test_bundled_flight_software_gets_its_secret_privately(tmp_path, capsys):
         assert udp and all(c.laddr.ip == "127.0.0.1" for c in udp)
     finally:
         stop_process(proc, timeout_s=10)
-    fd = _instance_lock(instance)   # released with the process
+    fd = instance_lock(instance)   # released with the process
     assert fd is not None
     os.close(fd)
