@@ -5,7 +5,7 @@ VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 OUT     ?= runs/quickstart
 
-.PHONY: setup run test test-fast bench-perf validate vcan clean lint-imports
+.PHONY: setup run test test-fast bench-perf peers validate vcan clean lint-imports
 
 $(STAMP): pyproject.toml
 	test -x $(VPY) || $(PY) -m venv $(VENV)
@@ -23,6 +23,11 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(VPY) -m pytest -q
+
+# Basilisk for the side-by-side plant benchmark (optional; see pyproject.toml's peers extra)
+peers: $(STAMP)
+	$(VPY) -m pip install --quiet --no-deps bsk==2.12.1
+	$(VPY) -m pip install --quiet colorama==0.4.6 pooch==1.9.0
 
 bench-perf: $(STAMP)
 	$(VPY) -m benchmarks.run --out benchmarks/results.json

@@ -17,7 +17,7 @@ from pathlib import Path
 def run() -> dict:
     from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validation.validate import REPO, SEED000_6DOF, SEED002_6DOF
+    from bench.validation.cases import REPO, SEED000_6DOF, SEED002_6DOF
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

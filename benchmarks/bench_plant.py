@@ -315,7 +315,7 @@ def _side_by_side() -> dict:
         advance = _basilisk_setup()
         stretches["basilisk_6dof"] = (lambda: advance(SIM_6DOF_S), n6)
     except ImportError as err:
-        out["basilisk_note"] = f"Basilisk not importable ({err}); install the 'peers' extra to compare"
+        out["basilisk_note"] = f"Basilisk not importable ({err}); run `make peers` to compare"
     except Exception as err:  # noqa: BLE001 - the plant's figures stand without the peer
         out["basilisk_note"] = f"Basilisk run failed: {type(err).__name__}: {err}"
     for run, _ in stretches.values():          # warm-up: numba caches, MuJoCo, first MSIS calls

@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 
 from bench.run.progress import Progress
-from bench.outputs.report import MU_EARTH_M3PS2, R_EARTH_EQ_M, build_report
+from bench.outputs.figures import MU_EARTH_M3PS2, R_EARTH_EQ_M
+from bench.outputs.report import build_report
 from bench.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]

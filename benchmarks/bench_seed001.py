@@ -17,7 +17,7 @@ from pathlib import Path
 def run() -> dict:
     from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validation.validate import REPO
+    from bench.validation.cases import REPO
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -19,7 +19,8 @@ from pathlib import Path
 def run() -> dict:
     from bench.run.runner import RunOptions, run_scenario
     from bench.scenario import load_scenario
-    from bench.validation.validate import REPO, aoa_override, run_open_loop_burn, seed000_phase2_energy_m2ps2
+    from bench.validation.cases import REPO, aoa_override
+    from bench.validation.measures import run_open_loop_burn, seed000_phase2_energy_m2ps2
 
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.outputs.figures import attitude_error_deg, compute_figures, rms
 from plant.constants import OMEGA_EARTH_RADPS
 from plant.environment.gravity import specific_energy_zonal
 
@@ -27,17 +28,6 @@ def _read(path: Path) -> pd.DataFrame | None:
         return pd.read_parquet(path)
     except Exception:  # noqa: BLE001 - a missing or unreadable file gives no figures
         return None
-
-
-def _quat_angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    d = np.abs(np.sum(q1 * q2, axis=1)).clip(0.0, 1.0)
-    return np.degrees(2.0 * np.arccos(d))
-
-
-def _rms(x) -> float:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
 
 
 def fall_time_s(end_reason: str, sim_time_s: float) -> float:
@@ -98,15 +88,11 @@ def wind_angles_deg(truth: pd.DataFrame, corotating: bool = True) -> tuple[np.nd
 
 
 def _body_figures(truth: pd.DataFrame, scn) -> dict:
-    """What the body did, from the truth alone: the thrust duty, the wheels' peak speed
-    and, for the lifting-surface runs (environment.lift), the angle of attack and
+    """What the body did, from the truth alone: the thrust duty and, for the lifting-surface runs (environment.lift), the angle of attack and
     sideslip in the relative wind (`wind_angles_deg`) and the peak body rate."""
     out: dict = {}
     if "thrust_N_0" in truth:
         out["thrust_on_fraction"] = float(np.mean(truth["thrust_N_0"].to_numpy() > 0.0))
-    ws = truth[[c for c in truth.columns if c.startswith("wheel_speed_radps_")]].to_numpy()
-    if ws.size:
-        out["wheel_speed_max_radps"] = float(np.max(np.abs(ws)))
     if scn.environment.lift:
         alpha, beta = wind_angles_deg(truth, scn.environment.corotating_atmosphere)
         out["aoa_mean_deg"] = float(np.mean(alpha))
@@ -139,11 +125,12 @@ def run_metrics(out: Path, scn, cfg, delta_v_mps: float, propellant_used_kg: flo
     t = truth["t_s"].to_numpy()
     m["duration_days"] = float(t[-1] / 86400.0)
     m["altitude_final_km"] = float(truth["altitude_m"].iloc[-1] / 1e3)
+    e_t = None
     if cfg.target_r_eci_m is not None:
         e_t = float(specific_energy_zonal(np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps)))
-        de = truth["energy_m2ps2"].to_numpy() - e_t
-        m["energy_error_mean_m2ps2"] = float(np.mean(de))
-        m["energy_error_rms_m2ps2"] = _rms(de)
+        m["energy_target_m2ps2"] = e_t
+    # the figures read from the logs alone: the same function the report states them with
+    m.update(compute_figures(truth, fsw, energy_target_m2ps2=e_t))
     m.update(_body_figures(truth, scn))
     if fsw is None or fsw.empty:
         return m
@@ -151,39 +138,15 @@ def run_metrics(out: Path, scn, cfg, delta_v_mps: float, propellant_used_kg: flo
     if j.empty:
         return m
     q_true = j[["q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"]].to_numpy()
-    if "q_est_w" in j:
-        q_est = j[["q_est_w", "q_est_x", "q_est_y", "q_est_z"]].to_numpy()
-        ok = np.isfinite(q_est).all(axis=1)
-        if ok.any():
-            err = _quat_angle_deg(q_true[ok], q_est[ok])
-            m["attitude_filter_error_rms_deg"] = _rms(err)
-            m["attitude_filter_error_final_deg"] = float(err[-1])
-    if "q_quest_w" in j:
-        q_q = j[["q_quest_w", "q_quest_x", "q_quest_y", "q_quest_z"]].to_numpy()
-        ok = np.isfinite(q_q).all(axis=1)
-        if ok.any():
-            m["quest_error_rms_deg"] = _rms(_quat_angle_deg(q_true[ok], q_q[ok]))
-    if "r_est_eci_m_x" in j:
-        r_t = j[["r_eci_m_x", "r_eci_m_y", "r_eci_m_z"]].to_numpy()
-        v_t = j[["v_eci_mps_x", "v_eci_mps_y", "v_eci_mps_z"]].to_numpy()
-        r_e = j[["r_est_eci_m_x", "r_est_eci_m_y", "r_est_eci_m_z"]].to_numpy()
-        v_e = j[["v_est_eci_mps_x", "v_est_eci_mps_y", "v_est_eci_mps_z"]].to_numpy()
-        ok = np.isfinite(r_e).all(axis=1)
-        if ok.any():
-            # steady state: the second half of the run
-            k = np.nonzero(ok)[0]
-            k = k[len(k) // 2:]
-            m["ekf_pos_rms_m"] = _rms(np.linalg.norm(r_e[k] - r_t[k], axis=1))
-            m["ekf_vel_rms_mps"] = _rms(np.linalg.norm(v_e[k] - v_t[k], axis=1))
     if "q_target_w" in j:
         q_t = j[["q_target_w", "q_target_x", "q_target_y", "q_target_z"]].to_numpy()
         ok = np.isfinite(q_t).all(axis=1)
         if ok.any():
             # the attitude loop's error: the true attitude against the flight software's
             # target at the same tick (its estimate's error included)
-            err = _quat_angle_deg(q_true[ok], q_t[ok])
+            err = attitude_error_deg(q_true[ok], q_t[ok])
             m["pointing_error_mean_deg"] = float(np.mean(err))
-            m["pointing_error_rms_deg"] = _rms(err)
+            m["pointing_error_rms_deg"] = rms(err)
             m["pointing_error_p99_deg"] = float(np.percentile(err, 99.0))
             m["pointing_error_max_deg"] = float(np.max(err))
     m.update(_seed001_figures(truth, fsw, scn, cfg))

@@ -1,15 +1,12 @@
 """The run report: report.html and its PNG plots, built from a run's output directory.
 
 This module owns what a person looks at first after a run: a header table from
-``summary.json``, the figures of merit computed here from ``truth.parquet`` and
-``fsw.parquet`` (osculating perigee and apogee, attitude-error statistics, orbit-EKF
-errors, energy error), and one PNG per plot beside a self-contained ``report.html``
+``summary.json``, the figures of merit of ``truth.parquet`` and ``fsw.parquet``
+(``bench.outputs.figures``, the same function the summary's metrics come from), and one PNG per plot beside a self-contained ``report.html``
 (relative links, inline CSS, no scripts). It reads only the files of the run, so it
 can be rebuilt at any time (``build_report(out_dir)``) and works on the files a
 crashed run left behind: a plot whose columns are missing is skipped with a note, a
-plot that fails is noted, and the report is still written. The small computing
-functions (:func:`osculating_perigee_apogee`, :func:`attitude_error_deg`, ...) are
-public so that tests and campaign scripts use the same arithmetic as the report.
+plot that fails is noted, and the report is still written.
 """
 
 from __future__ import annotations
@@ -26,216 +23,13 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter, ScalarFormatter
 
-# WGS-84 Earth gravitational parameter (NIMA TR8350.2, Table 3.1); the value the run
-# loop's energy columns are specified with.
-MU_EARTH_M3PS2 = 3.986004418e14
-# WGS-84 equatorial radius (NIMA TR8350.2): perigee/apogee altitudes are radii minus this.
-R_EARTH_EQ_M = 6378137.0
+from bench.outputs.figures import (R_EARTH_EQ_M, attitude_error_axes_rad, attitude_error_deg, compute_figures,
+                                    indexed_columns, merge_on_time, osculating_perigee_apogee, quat_columns,
+                                    vec_columns)
+
 
 _MAX_PLOT_POINTS = 20000  # per line; a long mission is thinned by a stride for drawing only
 _AXES = ("x", "y", "z")
-
-
-# --------------------------------------------------------------------------- arithmetic
-
-def osculating_perigee_apogee(r_eci_m: np.ndarray, v_eci_mps: np.ndarray,
-                              mu_m3ps2: float = MU_EARTH_M3PS2) -> tuple[np.ndarray, np.ndarray]:
-    """Osculating perigee and apogee radii (m) of ECI states, shape (N, 3) or (3,).
-
-    From the two-body conic r = p / (1 + e cos ν) with p = h²/μ, h = r × v and the
-    eccentricity vector e = (v × h)/μ − r/|r| (Bate, Mueller & White 1971, ch. 1):
-    r_p = p/(1 + e), r_a = p/(1 − e); an unbound state (e >= 1) has r_a = inf.
-    """
-    r = np.asarray(r_eci_m, dtype=float)
-    v = np.asarray(v_eci_mps, dtype=float)
-    h = np.cross(r, v)
-    e = np.linalg.norm(np.cross(v, h) / mu_m3ps2 - r / np.linalg.norm(r, axis=-1, keepdims=True), axis=-1)
-    p = np.sum(h * h, axis=-1) / mu_m3ps2
-    r_p = p / (1.0 + e)
-    with np.errstate(divide="ignore"):
-        r_a = np.where(e < 1.0, p / np.where(e < 1.0, 1.0 - e, 1.0), np.inf)
-    return r_p, r_a
-
-
-def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton product p ⊗ q of scalar-first quaternions, shape (..., 4)."""
-    pw, px, py, pz = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
-    qw, qx, qy, qz = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    ], axis=-1)
-
-
-def quat_error(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
-    """δq = q_true* ⊗ q_est, normalised, sign chosen with δq_w >= 0 (the shorter rotation)."""
-    qt = np.asarray(q_true, dtype=float)
-    qe = np.asarray(q_est, dtype=float)
-    qt = qt / np.linalg.norm(qt, axis=-1, keepdims=True)
-    qe = qe / np.linalg.norm(qe, axis=-1, keepdims=True)
-    conj = qt * np.array([1.0, -1.0, -1.0, -1.0])
-    dq = quat_multiply(conj, qe)
-    return dq * np.where(dq[..., :1] < 0, -1.0, 1.0)
-
-
-def attitude_error_deg(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
-    """Attitude error angle 2 acos(|δq_w|) in degrees, δq = q_true* ⊗ q_est.
-
-    Evaluated as 2 atan2(|δq_vec|, |δq_w|), the same angle without acos's loss of
-    precision near zero error.
-    """
-    dq = quat_error(q_true, q_est)
-    return np.degrees(2.0 * np.arctan2(np.linalg.norm(dq[..., 1:], axis=-1), np.abs(dq[..., 0])))
-
-
-def attitude_error_axes_rad(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
-    """Per-axis error in the body frame, 2 δq_vec (small-angle rotation vector, rad).
-
-    The same parameterisation as a multiplicative EKF's attitude error, δϑ = 2 δq_vec
-    (Markley & Crassidis 2014, ch. 6), so it compares with the filter's 1σ.
-    """
-    return 2.0 * quat_error(q_true, q_est)[..., 1:]
-
-
-def specific_energy_kepler(r_eci_m: np.ndarray, v_eci_mps: np.ndarray,
-                           mu_m3ps2: float = MU_EARTH_M3PS2) -> np.ndarray:
-    """Two-body specific energy v²/2 − μ/r (vis-viva; Bate, Mueller & White 1971, ch. 1), m²/s²."""
-    r = np.asarray(r_eci_m, dtype=float)
-    v = np.asarray(v_eci_mps, dtype=float)
-    return 0.5 * np.sum(v * v, axis=-1) - mu_m3ps2 / np.linalg.norm(r, axis=-1)
-
-
-def rms(x: np.ndarray) -> float:
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
-
-
-# --------------------------------------------------------------------------- column access
-
-def _vec(df: pd.DataFrame | None, prefix: str, axes: tuple[str, ...] = _AXES) -> np.ndarray | None:
-    """Columns prefix_x, prefix_y, ... as an (N, k) array, or None if any is missing."""
-    if df is None:
-        return None
-    names = [f"{prefix}_{a}" for a in axes]
-    if not all(n in df.columns for n in names):
-        return None
-    return df[names].to_numpy(dtype=float)
-
-
-def _quat(df: pd.DataFrame | None, prefix: str) -> np.ndarray | None:
-    return _vec(df, prefix, ("w", "x", "y", "z"))
-
-
-def _indexed(df: pd.DataFrame | None, prefix: str) -> list[str]:
-    """Columns prefix_0 .. prefix_n in numeric order."""
-    if df is None:
-        return []
-    found = []
-    for name in df.columns:
-        tail = name[len(prefix) + 1:] if name.startswith(prefix + "_") else ""
-        if tail.isdigit():
-            found.append((int(tail), name))
-    return [name for _, name in sorted(found)]
-
-
-def merge_on_time(fsw: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame:
-    """fsw rows joined with the truth row at the same sim time (pandas merge_asof on t_s).
-
-    Exact instants first (both logs are written on plant ticks); if the two logs share
-    no instants, the nearest truth row within half a truth sample interval.
-    """
-    # merge_asof needs one key dtype: a log written with integer seconds still joins
-    left = fsw.assign(t_s=fsw["t_s"].astype("float64")).sort_values("t_s").reset_index(drop=True)
-    right = truth.drop(columns=[c for c in ("tick",) if c in truth.columns and c in fsw.columns])
-    right = right.assign(t_s=right["t_s"].astype("float64")).sort_values("t_s").reset_index(drop=True)
-    merged = pd.merge_asof(left, right, on="t_s", direction="nearest", tolerance=1e-6,
-                           suffixes=("", "_truth"))
-    probe = right.columns.drop("t_s")
-    matched = merged[probe[0]].notna() if len(probe) else pd.Series(False, index=merged.index)
-    if matched.sum() < 2 and len(right) > 1:
-        half = 0.5 * float(np.median(np.diff(right["t_s"].to_numpy())))
-        merged = pd.merge_asof(left, right, on="t_s", direction="nearest", tolerance=half,
-                               suffixes=("", "_truth"))
-        matched = merged[probe[0]].notna()
-    return merged[matched.to_numpy()].reset_index(drop=True)
-
-
-# --------------------------------------------------------------------------- figures of merit
-
-def compute_figures(truth: pd.DataFrame | None, fsw: pd.DataFrame | None) -> dict[str, float]:
-    """The numbers the report states, from whatever columns exist (missing -> not stated)."""
-    out: dict[str, float] = {}
-    r, v = _vec(truth, "r_eci_m"), _vec(truth, "v_eci_mps")
-    if r is not None and v is not None and len(r):
-        r_p, r_a = osculating_perigee_apogee(r, v)
-        out["perigee_altitude_min_km"] = float(np.nanmin(r_p) - R_EARTH_EQ_M) / 1e3
-        out["apogee_altitude_max_km"] = float(np.nanmax(r_a) - R_EARTH_EQ_M) / 1e3
-        out["perigee_altitude_final_km"] = float(r_p[-1] - R_EARTH_EQ_M) / 1e3
-        out["apogee_altitude_final_km"] = float(r_a[-1] - R_EARTH_EQ_M) / 1e3
-    if truth is not None and {"energy_m2ps2", "energy_target_m2ps2"} <= set(truth.columns):
-        de = (truth["energy_m2ps2"] - truth["energy_target_m2ps2"]).to_numpy(dtype=float)
-        out["energy_error_mean_m2ps2"] = float(np.nanmean(de))
-        out["energy_error_rms_m2ps2"] = rms(de)
-    if truth is not None and "mass_kg" in truth.columns and len(truth):
-        out["mass_used_kg"] = float(truth["mass_kg"].iloc[0] - truth["mass_kg"].iloc[-1])
-    thrust_cols = _indexed(truth, "thrust_N")
-    if thrust_cols and "t_s" in truth.columns and len(truth) > 1:
-        total = truth[thrust_cols].sum(axis=1).to_numpy(dtype=float)
-        out["thrust_mean_mN"] = float(np.mean(total) * 1e3)
-        out["total_impulse_Ns"] = float(np.trapezoid(total, truth["t_s"].to_numpy(dtype=float)))
-    if truth is not None and "sun_fraction" in truth.columns and len(truth):
-        out["umbra_time_frac"] = float(np.mean(truth["sun_fraction"].to_numpy(dtype=float) <= 0.0))
-    wheel_cols = _indexed(truth, "wheel_speed_radps")
-    if wheel_cols:
-        out["wheel_speed_max_rpm"] = float(np.nanmax(np.abs(truth[wheel_cols].to_numpy(dtype=float)))
-                                           * 60.0 / (2.0 * math.pi))
-    if fsw is not None and "energy_error_m2ps2" in fsw.columns:
-        out["fsw_energy_error_rms_m2ps2"] = rms(fsw["energy_error_m2ps2"].to_numpy())
-    if fsw is not None and "thrust_cmd_N" in fsw.columns:
-        out["thrust_cmd_mean_mN"] = float(np.nanmean(fsw["thrust_cmd_N"].to_numpy(dtype=float)) * 1e3)
-    if truth is None or fsw is None or "t_s" not in truth.columns or "t_s" not in fsw.columns:
-        return out
-    both = merge_on_time(fsw, truth)
-    if not len(both):
-        return out
-    q_true = _quat(both, "q_ib")
-    nominal = (both["mode_name"] == "nominal").to_numpy() if "mode_name" in both.columns else None
-    for label, prefix in (("quest", "q_quest"), ("filter", "q_est")):
-        q = _quat(both, prefix)
-        if q_true is None or q is None:
-            continue
-        ok = np.all(np.isfinite(q), axis=1)
-        err = attitude_error_deg(q_true[ok], q[ok])
-        if not err.size:
-            continue
-        out[f"attitude_error_{label}_rms_deg"] = rms(err)
-        out[f"attitude_error_{label}_max_deg"] = float(np.max(err))
-        if nominal is not None and nominal[ok].any():
-            out[f"attitude_error_{label}_rms_nominal_deg"] = rms(err[nominal[ok]])
-    sigma = _vec(both, "att_sigma_rad")
-    q_est = _quat(both, "q_est")
-    if q_true is not None and q_est is not None and sigma is not None:
-        axes = attitude_error_axes_rad(q_true, q_est)
-        ok = np.all(np.isfinite(axes), axis=1) & np.all(np.isfinite(sigma), axis=1)
-        if ok.any():
-            out["attitude_within_3sigma_frac"] = float(np.mean(np.all(np.abs(axes[ok]) <= 3 * sigma[ok], axis=1)))
-    for name, est, tru, sig, scale in (("pos", "r_est_eci_m", "r_eci_m", "pos_sigma_m", 1.0),
-                                       ("vel", "v_est_eci_mps", "v_eci_mps", "vel_sigma_mps", 1.0)):
-        e_est, e_true = _vec(both, est), _vec(both, tru)
-        if e_est is None or e_true is None:
-            continue
-        err = e_est - e_true
-        unit = "m" if name == "pos" else "mps"
-        out[f"{name}_error_rms_{unit}"] = rms(np.linalg.norm(err, axis=1)) * scale
-        s = _vec(both, sig)
-        if s is not None:
-            ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(s), axis=1)
-            if ok.any():
-                out[f"{name}_within_3sigma_frac"] = float(np.mean(np.all(np.abs(err[ok]) <= 3 * s[ok], axis=1)))
-    return out
 
 
 # --------------------------------------------------------------------------- plots
@@ -305,17 +99,33 @@ def _figure(rows: int = 1, height: float = 3.6) -> tuple[Figure, list]:
 
 
 def _log_y(ax) -> None:
-    """Log scale with plain numbers (0.1, 1, 10) and no clutter of minor labels."""
+    """Log scale; plain numbers (0.1, 1, 10) where the data sit within 0.01..1000, else
+    matplotlib's 10^k labels (plain ones would round small decades to "0.00")."""
     ax.set_yscale("log")
-    ax.yaxis.set_major_formatter(ScalarFormatter())
-    ax.yaxis.set_minor_formatter(NullFormatter())
+    lo, hi = ax.get_ylim()
+    if lo >= 0.01 and hi <= 1000.0:
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _finite(x) -> bool:
+    """Whether a column has any finite value to draw (an all-NaN line is no data)."""
+    return bool(np.isfinite(np.asarray(x, dtype=float)).any())
+
+
+def _robust_limit(values: np.ndarray, q: float = 99.0, margin: float = 1.3) -> float | None:
+    """A symmetric axis limit that shows the bulk of |values| (percentile q, with a
+    margin) instead of letting one start-up transient flatten the rest; None if no data."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    return float(np.percentile(v, q) * margin) if v.size and np.percentile(v, q) > 0 else None
 
 
 def _plot_altitude(run: _Run) -> tuple[Figure, str]:
     truth = run.need_truth("t_s", *(f"r_eci_m_{a}" for a in _AXES), *(f"v_eci_mps_{a}" for a in _AXES))
     sl = _thin(len(truth))
     t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float)[sl])
-    r, v = _vec(truth, "r_eci_m")[sl], _vec(truth, "v_eci_mps")[sl]
+    r, v = vec_columns(truth, "r_eci_m")[sl], vec_columns(truth, "v_eci_mps")[sl]
     r_p, r_a = osculating_perigee_apogee(r, v)
     fig, (ax,) = _figure(height=4.0)
     ax.plot(t, (np.linalg.norm(r, axis=1) - R_EARTH_EQ_M) / 1e3, lw=0.8, label="|r| − R_E")
@@ -330,30 +140,41 @@ def _plot_altitude(run: _Run) -> tuple[Figure, str]:
 
 
 def _plot_energy(run: _Run) -> tuple[Figure, str]:
-    have_truth = run.truth is not None and {"t_s", "energy_m2ps2", "energy_target_m2ps2"} <= set(run.truth.columns)
-    have_fsw = run.fsw is not None and {"t_s", "energy_error_m2ps2"} <= set(run.fsw.columns)
-    if not (have_truth or have_fsw):
-        raise _Skip("neither truth energy_m2ps2/energy_target_m2ps2 nor fsw energy_error_m2ps2 is logged")
+    """E − E_t of the truth (its energy column against the target energy: a truth column,
+    or the summary's metrics.energy_target_m2ps2) and the flight software's estimate."""
+    truth, fsw = run.truth, run.fsw
+    target = (run.summary.get("metrics") or {}).get("energy_target_m2ps2")
+    de_truth = None
+    if truth is not None and {"t_s", "energy_m2ps2"} <= set(truth.columns):
+        if "energy_target_m2ps2" in truth.columns:
+            de_truth = (truth["energy_m2ps2"] - truth["energy_target_m2ps2"]).to_numpy(dtype=float)
+        elif isinstance(target, (int, float)) and math.isfinite(target):
+            de_truth = truth["energy_m2ps2"].to_numpy(dtype=float) - float(target)
+    de_fsw = None
+    if fsw is not None and {"t_s", "energy_error_m2ps2"} <= set(fsw.columns) and _finite(fsw["energy_error_m2ps2"]):
+        de_fsw = fsw["energy_error_m2ps2"].to_numpy(dtype=float)
+    if (de_truth is None or not _finite(de_truth)) and de_fsw is None:
+        raise _Skip("no target energy: energy control did not run (no fsw target orbit, and the flight "
+                    "software's energy_error_m2ps2 is empty)")
     fig, (ax,) = _figure()
-    source = run.truth if have_truth else run.fsw
-    _, xlabel = _time_axis(source["t_s"].to_numpy(dtype=float))
-    if have_truth:
-        sl = _thin(len(run.truth))
-        t, _ = _time_axis(run.truth["t_s"].to_numpy(dtype=float))
-        de = (run.truth["energy_m2ps2"] - run.truth["energy_target_m2ps2"]).to_numpy(dtype=float)
-        ax.plot(t[sl], de[sl], lw=0.8, label="truth E − E_t")
-    if have_fsw:
-        sl = _thin(len(run.fsw))
-        t, _ = _time_axis(run.fsw["t_s"].to_numpy(dtype=float))
-        ax.plot(t[sl], run.fsw["energy_error_m2ps2"].to_numpy(dtype=float)[sl], lw=0.8, label="flight software estimate")
+    xlabel = ""
+    if de_truth is not None and _finite(de_truth):
+        sl = _thin(len(truth))
+        t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float))
+        ax.plot(t[sl], de_truth[sl], lw=0.8, label="truth E − E_t")
+    if de_fsw is not None:
+        sl = _thin(len(fsw))
+        t, xlabel = _time_axis(fsw["t_s"].to_numpy(dtype=float))
+        ax.plot(t[sl], de_fsw[sl], lw=0.8, label="flight-software estimate")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set(xlabel=xlabel, ylabel="E − E_t [m²/s²]", title="Specific orbital energy error (J2–J6)")
     ax.legend(loc="best", fontsize=8)
-    return fig, "Sign as in seed extract 000: E − E_t, negative = below the target energy."
+    return fig, ("Specific orbital energy E against the target E_t, m²/s², both in the J2–J6 model; sign as in "
+                 "seed extract 000: negative = below the target energy.")
 
 
 def _plot_thrust(run: _Run) -> tuple[Figure, str]:
-    cols = _indexed(run.truth, "thrust_N")
+    cols = indexed_columns(run.truth, "thrust_N")
     have_cmd = run.fsw is not None and {"t_s", "thrust_cmd_N"} <= set(run.fsw.columns)
     if not cols and not have_cmd:
         raise _Skip("neither truth thrust_N_k nor fsw thrust_cmd_N is logged")
@@ -381,15 +202,15 @@ def _plot_thrust(run: _Run) -> tuple[Figure, str]:
 
 def _plot_attitude(run: _Run) -> tuple[Figure, str]:
     both = run.both()
-    q_true = _quat(both, "q_ib")
+    q_true = quat_columns(both, "q_ib")
     if q_true is None:
         raise _Skip("truth.parquet has no q_ib_w/x/y/z")
-    estimates = [(label, _quat(both, p)) for label, p in (("QUEST", "q_quest"), ("attitude filter", "q_est"))]
+    estimates = [(label, quat_columns(both, p)) for label, p in (("QUEST", "q_quest"), ("attitude filter", "q_est"))]
     estimates = [(label, q) for label, q in estimates if q is not None]
     if not estimates:
         raise _Skip("fsw.parquet has neither q_quest_* nor q_est_*")
-    sigma = _vec(both, "att_sigma_rad")
-    q_est = _quat(both, "q_est")
+    sigma = vec_columns(both, "att_sigma_rad")
+    q_est = quat_columns(both, "q_est")
     per_axis = sigma is not None and q_est is not None
     fig, axes = _figure(rows=2 if per_axis else 1)
     sl = _thin(len(both))
@@ -402,23 +223,32 @@ def _plot_attitude(run: _Run) -> tuple[Figure, str]:
     ax.set(xlabel=xlabel, ylabel="error angle [deg]", title="Attitude error against truth")
     _log_y(ax)
     ax.legend(loc="best", fontsize=8)
+    note = ""
     if per_axis:
         err = np.degrees(attitude_error_axes_rad(q_true, q_est))
         three = np.degrees(3 * sigma)
+        lim = _robust_limit(np.concatenate([err.ravel(), three.ravel()]))
+        if lim is not None:
+            axes[1].set_ylim(-lim, lim)
+            clipped = int(np.sum(np.any(np.abs(np.nan_to_num(err)) > lim, axis=1)))
+            if clipped:
+                note = (f" Per-axis panel: y range at 1.3 × the 99th percentile of |error| and 3σ "
+                        f"({lim:.3g}°); {clipped} samples (the filter's start-up) lie off the axis.")
         for k, a in enumerate(_AXES):
             line, = axes[1].plot(t[sl], err[sl, k], lw=0.8, label=f"{a}")
             axes[1].plot(t[sl], three[sl, k], lw=0.5, ls="--", color=line.get_color())
             axes[1].plot(t[sl], -three[sl, k], lw=0.5, ls="--", color=line.get_color())
         axes[1].set(xlabel=xlabel, ylabel="filter error [deg]", title="Filter error per body axis with ±3σ")
         axes[1].legend(loc="best", fontsize=8, ncols=3)
-    return fig, "Error angle 2·acos|(q_truth* ⊗ q_est)_w|; per-axis error 2·δq_vec in the body frame."
+    return fig, ("Error angle 2·acos|(q_truth* ⊗ q_est)_w| in degrees, log scale; per-axis error 2·δq_vec in the "
+                 "body frame, degrees, with the filter's ±3σ." + note)
 
 
 def _plot_rates(run: _Run) -> tuple[Figure, str]:
     truth = run.need_truth("t_s", *(f"w_body_radps_{a}" for a in _AXES))
     sl = _thin(len(truth))
     t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float))
-    w = np.degrees(_vec(truth, "w_body_radps"))
+    w = np.degrees(vec_columns(truth, "w_body_radps"))
     fig, (ax,) = _figure()
     for k, a in enumerate(_AXES):
         ax.plot(t[sl], w[sl, k], lw=0.8, label=a)
@@ -430,11 +260,11 @@ def _plot_rates(run: _Run) -> tuple[Figure, str]:
 
 def _plot_wheels(run: _Run) -> tuple[Figure, str]:
     truth = run.need_truth("t_s")
-    speeds = _indexed(truth, "wheel_speed_radps")
+    speeds = indexed_columns(truth, "wheel_speed_radps")
     if not speeds:
         raise _Skip("truth.parquet has no wheel_speed_radps_n")
-    torques = _indexed(truth, "wheel_torque_Nm")
-    cmds = _indexed(run.fsw, "wheel_torque_cmd_Nm") if run.fsw is not None and "t_s" in run.fsw.columns else []
+    torques = indexed_columns(truth, "wheel_torque_Nm")
+    cmds = indexed_columns(run.fsw, "wheel_torque_cmd_Nm") if run.fsw is not None and "t_s" in run.fsw.columns else []
     fig, axes = _figure(rows=2 if (torques or cmds) else 1)
     sl = _thin(len(truth))
     t, xlabel = _time_axis(truth["t_s"].to_numpy(dtype=float))
@@ -460,10 +290,11 @@ def _plot_wheels(run: _Run) -> tuple[Figure, str]:
 
 def _plot_residuals(run: _Run) -> tuple[Figure, str]:
     fsw = run.need_fsw("t_s")
-    cols = [c for c in fsw.columns if "resid" in c]
-    have_loss = "quest_loss" in fsw.columns
+    cols = [c for c in fsw.columns if "resid" in c and _finite(fsw[c])]
+    loss = fsw["quest_loss"].to_numpy(dtype=float) if "quest_loss" in fsw.columns else np.array([])
+    have_loss = bool((np.isfinite(loss) & (loss > 0)).any())
     if not cols and not have_loss:
-        raise _Skip("fsw.parquet has no *resid* columns and no quest_loss")
+        raise _Skip("fsw.parquet has no residual column with data and no positive quest_loss")
     fig, axes = _figure(rows=int(bool(cols)) + int(have_loss))
     sl = _thin(len(fsw))
     t, xlabel = _time_axis(fsw["t_s"].to_numpy(dtype=float))
@@ -475,25 +306,32 @@ def _plot_residuals(run: _Run) -> tuple[Figure, str]:
         axes[0].legend(loc="best", fontsize=7, ncols=3)
         k = 1
     if have_loss:
-        axes[k].plot(t[sl], fsw["quest_loss"].to_numpy(dtype=float)[sl], lw=0.6)
-        axes[k].set(xlabel=xlabel, ylabel="loss", title="QUEST loss function (Wahba)")
+        shown = np.where(loss > 0, loss, np.nan)
+        axes[k].plot(t[sl], shown[sl], lw=0.6)
+        axes[k].set(xlabel=xlabel, ylabel="loss [-]", title="QUEST loss function (Wahba), dimensionless")
         _log_y(axes[k])
-    return fig, "Measurement residuals as logged by the flight software (columns named *resid*)."
+    parts = []
+    if cols:
+        parts.append("residuals logged by the flight software (" + ", ".join(cols) + ")")
+    if have_loss:
+        parts.append("QUEST's Wahba loss L(A) = ½ Σ aᵢ|bᵢ − A rᵢ|² (column quest_loss; Shuster & Oh 1981), "
+                     "log scale, drawn where positive")
+    return fig, "; ".join(parts).capitalize() + "."
 
 
 def _plot_orbit_ekf(run: _Run) -> tuple[Figure, str]:
     both = run.both()
-    r_est, r_true = _vec(both, "r_est_eci_m"), _vec(both, "r_eci_m")
-    v_est, v_true = _vec(both, "v_est_eci_mps"), _vec(both, "v_eci_mps")
+    r_est, r_true = vec_columns(both, "r_est_eci_m"), vec_columns(both, "r_eci_m")
+    v_est, v_true = vec_columns(both, "v_est_eci_mps"), vec_columns(both, "v_eci_mps")
     if r_est is None or r_true is None:
         raise _Skip("need r_est_eci_m_* (fsw) and r_eci_m_* (truth)")
     rows = 2 if (v_est is not None and v_true is not None) else 1
     fig, axes = _figure(rows=rows)
     sl = _thin(len(both))
     t, xlabel = _time_axis(both["t_s"].to_numpy(dtype=float))
-    panels = [(axes[0], r_est - r_true, _vec(both, "pos_sigma_m"), "position error [m]")]
+    panels = [(axes[0], r_est - r_true, vec_columns(both, "pos_sigma_m"), "position error [m]")]
     if rows == 2:
-        panels.append((axes[1], v_est - v_true, _vec(both, "vel_sigma_mps"), "velocity error [m/s]"))
+        panels.append((axes[1], v_est - v_true, vec_columns(both, "vel_sigma_mps"), "velocity error [m/s]"))
     for ax, err, sigma, ylabel in panels:
         for k, a in enumerate(_AXES):
             line, = ax.plot(t[sl], err[sl, k], lw=0.7, label=a)
@@ -507,21 +345,41 @@ def _plot_orbit_ekf(run: _Run) -> tuple[Figure, str]:
 
 
 def _plot_bus(run: _Run) -> tuple[Figure, str]:
-    latency = run.summary.get("bus_latency_ms")
+    """Frames per second of sim time on the bus, by the node the DBC says sends each id,
+    read from can.log (candump format, sim-time stamps)."""
+    path = run.out_dir / "can.log"
+    if not path.is_file() or path.stat().st_size == 0:
+        raise _Skip("can.log was not written (output.can_log = false, or no frame was sent)")
+    from protocols.can_codec import CanCodec
+    codec = CanCodec()
+    plant_ids = set(codec.ids_sent_by("PLANT"))
+    t_s, from_plant = [], []
+    with path.open() as f:
+        for line in f:
+            try:
+                stamp, _, frame = line.split()
+                t_s.append(float(stamp.strip("()")))
+                from_plant.append(int(frame.split("#", 1)[0], 16) in plant_ids)
+            except ValueError:
+                continue  # a torn last line of a killed run
+    if not t_s:
+        raise _Skip("can.log has no readable frame")
+    t = np.asarray(t_s)
+    plant = np.asarray(from_plant)
+    edges = np.arange(math.floor(t.min()), math.floor(t.max()) + 2.0)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    tc, xlabel = _time_axis(centres)
+    n_plant, _ = np.histogram(t[plant], edges)
+    n_fsw, _ = np.histogram(t[~plant], edges)
+    fig, (ax,) = _figure(height=3.2)
+    sl = _thin(len(centres))
+    ax.step(tc[sl], n_plant[sl], where="mid", lw=0.8, label="plant (sync, sensors)")
+    ax.step(tc[sl], n_fsw[sl], where="mid", lw=0.8, label="flight software (commands, acks, health)")
+    ax.set(xlabel=xlabel, ylabel="frames per s", title="CAN traffic per second of sim time")
+    ax.legend(loc="best", fontsize=8)
     load = run.summary.get("can_bus_load")
-    if not isinstance(latency, dict) and not isinstance(load, (int, float)):
-        raise _Skip("summary.json has no bus_latency_ms and no can_bus_load")
-    stats = {k: float(v) for k, v in (latency or {}).items() if isinstance(v, (int, float))}
-    fig, axes = _figure(rows=1, height=3.2)
-    ax = axes[0]
-    if stats:
-        ax.bar(list(stats), list(stats.values()), color="tab:blue")
-        ax.set(ylabel="latency [ms]", title="CAN bus latency (wall clock)")
-    else:
-        ax.set_axis_off()
-    if isinstance(load, (int, float)):
-        ax.text(0.99, 0.95, f"bus load {100 * float(load):.1f} %", transform=ax.transAxes, ha="right", va="top")
-    return fig, "Latency statistics and bus load as measured by the run loop (summary.json)."
+    tail = f" Mean bus load {100 * float(load):.2f} % of 1 Mbit/s (summary.json)." if isinstance(load, (int, float)) else ""
+    return fig, f"Frames per second of sim time from can.log ({t.size:,} frames), by sender per the DBC.{tail}"
 
 
 def _plot_ground_track(run: _Run) -> tuple[Figure, str]:
@@ -571,7 +429,7 @@ PLOTS: tuple[tuple[str, str, Callable[[_Run], tuple[Figure, str]]], ...] = (
     ("wheels", "Reaction wheels", _plot_wheels),
     ("residuals", "Sensor residuals", _plot_residuals),
     ("orbit_ekf", "Orbit EKF", _plot_orbit_ekf),
-    ("bus", "Bus load and latency", _plot_bus),
+    ("bus", "CAN traffic", _plot_bus),
     ("ground_track", "Ground track", _plot_ground_track),
     ("modes", "Modes", _plot_modes),
 )
@@ -658,7 +516,7 @@ def build_report(out_dir: Path) -> Path:
                _read_parquet(out_dir / "fsw.parquet", notes), notes)
 
     try:
-        figures = compute_figures(run.truth, run.fsw)
+        figures = compute_figures(run.truth, run.fsw, (summary.get("metrics") or {}).get("energy_target_m2ps2"))
     except Exception as exc:
         figures = {}
         notes.append(f"figures of merit could not be computed ({type(exc).__name__}: {exc}).")

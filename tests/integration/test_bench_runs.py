@@ -139,3 +139,22 @@ def test_replay_changed_bdot_gain_reports_first_divergence(hil_dir):
                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert cli.returncode == 1
     assert "first divergence at t = 0.1 s: MTQ_CMD.dipole_" in cli.stdout
+
+
+def test_report_and_summary_state_one_set_of_figures(hil_dir, tmp_path):
+    """A figure named in both the summary's metrics and the report's table has one value
+    (both come from bench.outputs.figures.compute_figures): the attitude-error and
+    wheel figures of the quick-start's first seconds, to the last bit of the HTML's repr."""
+    import re
+    import shutil
+
+    from bench.outputs.report import build_report
+    for name in ("summary.json", "truth.parquet", "fsw.parquet"):
+        shutil.copy(hil_dir / name, tmp_path / name)
+    text = build_report(tmp_path).read_text()
+    in_report = {k: float(v) for k, v in re.findall(r'data-figure="([^"]+)" data-value="([^"]+)"', text)}
+    metrics = json.loads((tmp_path / "summary.json").read_text())["metrics"]
+    shared = sorted(set(in_report) & {k for k, v in metrics.items() if isinstance(v, float)})
+    assert {"wheel_speed_max_radps", "attitude_error_filter_rms_deg"} <= set(shared)
+    for key in shared:
+        assert in_report[key] == pytest.approx(metrics[key], rel=0, abs=0, nan_ok=True), key

@@ -31,7 +31,7 @@ import pytest
 
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, SEED000_6DOF, SEED000_ORBIT_TWIN, attitude_loop_cost
+from bench.validation.cases import REPO, SEED000_6DOF, SEED000_ORBIT_TWIN, attitude_loop_cost
 from plant.environment.gravity import specific_energy_zonal
 
 SCENARIO = REPO / SEED000_6DOF

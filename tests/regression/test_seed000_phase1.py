@@ -3,7 +3,7 @@
 The full Phase I (25.21 days in the thesis, §5.2.1) runs in `cubesat-bench validate`
 only; this test runs the first day of scenarios/seed000_phase1.toml, flown by the
 flight software (energy controller, thruster against the velocity) and open loop on
-the plant (bench.validation.validate.run_open_loop_burn, thruster held at T_max), and checks:
+the plant (bench.validation.measures.run_open_loop_burn, thruster held at T_max), and checks:
 
 - the rocket equation and the mass flow of the thruster data (0.175 mN, Isp 500 s,
   g0 = 9.80665 m/s^2, seed 000 §5.2.1 and Eq. 33: "0.036 mg/s"): dV and propellant of
@@ -28,7 +28,8 @@ import pytest
 
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, run_open_loop_burn
+from bench.validation.cases import REPO
+from bench.validation.measures import run_open_loop_burn
 from plant.environment import atmosphere
 
 DAY_S = 86400.0

@@ -25,7 +25,8 @@ import pytest
 
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, mission_figures, steady_figures
+from bench.validation.cases import REPO
+from bench.validation.measures import mission_figures, steady_figures
 
 SCENARIO = REPO / "scenarios" / "seed000_phase2.toml"
 GPS_RMS_M, GPS_RMS_MPS = 12.34, 0.1541          # thesis §5.3

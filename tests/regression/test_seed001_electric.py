@@ -20,7 +20,7 @@ import pytest
 
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, SEED001_KNOWLEDGE, alpha_override
+from bench.validation.cases import REPO, SEED001_KNOWLEDGE, alpha_override
 
 SCN = REPO / "scenarios" / "seed001_raan_electric.toml"
 

@@ -17,7 +17,7 @@ import pytest
 
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import _T61, _T62, REPO, SEED001_ELEC_SPINUP
+from bench.validation.cases import _T61, _T62, REPO, SEED001_ELEC_SPINUP
 
 SCN = REPO / "scenarios" / "seed001_spinup.toml"
 

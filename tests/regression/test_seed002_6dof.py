@@ -35,7 +35,7 @@ from scipy import integrate
 from bench.outputs.metrics import wind_angles_deg
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, seed002_held_attitude
+from bench.validation.cases import REPO, seed002_held_attitude
 
 SCENARIO = REPO / "scenarios" / "seed002_lift_6dof.toml"
 K_B = 1.380649e-23

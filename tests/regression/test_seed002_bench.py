@@ -24,7 +24,8 @@ import pytest
 from bench.run.build import build_plant
 from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import load_scenario
-from bench.validation.validate import REPO, aoa_override, fall_time_s
+from bench.validation.cases import REPO, aoa_override
+from bench.validation.measures import fall_time_s
 from plant import forces
 from plant.environment.gravity import accel_zonal_kernel
 from plant.environment.plates import specular_plate_coefficients

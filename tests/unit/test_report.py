@@ -19,17 +19,17 @@ import pandas as pd
 import pytest
 
 from bench.run.progress import Progress, format_line, format_sim_time
-from bench.outputs.report import (
+from bench.outputs.figures import (
     MU_EARTH_M3PS2 as MU,
     R_EARTH_EQ_M,
     attitude_error_axes_rad,
     attitude_error_deg,
-    build_report,
     compute_figures,
     merge_on_time,
     osculating_perigee_apogee,
     quat_multiply,
 )
+from bench.outputs.report import build_report
 
 
 def axis_angle(axis, angle_rad) -> np.ndarray:
@@ -146,6 +146,15 @@ def write_run(out: Path, *, drop_truth=(), drop_fsw=(), fsw=True) -> None:
         for k in range(3):
             f[f"wheel_torque_cmd_Nm_{k}"] = np.full_like(tf, 1e-4)
         pd.DataFrame(f).drop(columns=list(drop_fsw)).to_parquet(out / "fsw.parquet")
+    # can.log in candump format on the sim clock: per 0.1 s tick a SYNC (id 0x010, sent by
+    # the plant per protocols/cubesat.dbc) and a TICK_ACK (0x011, by the flight software);
+    # and, in the first 100 s only, a MAG sample (0x110, plant)
+    with (out / "can.log").open("w") as log:
+        for k in range(DURATION_S * 10):
+            log.write(f"({k / 10:.6f}) can0 010#0000000000000000\n")
+            if k < 1000:
+                log.write(f"({k / 10:.6f}) can0 110#0000000000000000\n")
+            log.write(f"({k / 10:.6f}) can0 011#0000000000000000\n")
 
     summary = {"scenario": {"run": {"name": "synthetic", "description": "analytic test run"}}, "seed": 5,
                "versions": {"numpy": np.__version__}, "end_reason": "duration", "sim_time_s": float(DURATION_S),
@@ -171,7 +180,7 @@ def test_report_states_the_analytic_figures(tmp_path: Path):
     """Circular 500 km orbit -> perigee = apogee = 500 km; constant 2 deg filter and 5 deg
     QUEST errors -> RMS 2 and 5 deg (only common instants are compared: a 0.5 s mismatch
     would add 0.5 deg); 10 m position offset; E - E_t = -20 m^2/s^2; 100 µN for 1200 s
-    = 0.12 N s; fastest wheel 100 rad/s = 954.93 rpm; umbra for 400 of 1201 samples."""
+    = 0.12 N s; fastest wheel 100 rad/s; umbra for 400 of 1201 samples."""
     write_run(tmp_path)
     report = build_report(tmp_path)
     text = report.read_text()
@@ -191,7 +200,7 @@ def test_report_states_the_analytic_figures(tmp_path: Path):
     assert figs["total_impulse_Ns"] == pytest.approx(0.12, rel=1e-9)
     assert figs["thrust_mean_mN"] == pytest.approx(0.1, rel=1e-9)
     assert figs["mass_used_kg"] == pytest.approx(1.2e-4, rel=1e-9)
-    assert figs["wheel_speed_max_rpm"] == pytest.approx(100 * 60 / (2 * math.pi), rel=1e-12)
+    assert figs["wheel_speed_max_radps"] == pytest.approx(100.0, rel=1e-12)
     assert figs["umbra_time_frac"] == pytest.approx(401 / 1201, abs=1e-12)
     # the same numbers as the public function, and the header table from summary.json
     assert figs == pytest.approx(compute_figures(pd.read_parquet(tmp_path / "truth.parquet"),
@@ -226,7 +235,7 @@ def test_missing_columns_skip_plots_with_a_note(tmp_path: Path):
     assert not (tmp_path / "wheels.png").exists() and not (tmp_path / "orbit_ekf.png").exists()
     assert {Path(i).stem for i in images_in(text)} == EXPECTED_PLOTS - {"wheels", "orbit_ekf"}
     figs = figures_in(text)
-    assert "pos_error_rms_m" not in figs and "wheel_speed_max_rpm" not in figs
+    assert "pos_error_rms_m" not in figs and "wheel_speed_max_radps" not in figs
     assert figs["attitude_error_filter_rms_deg"] == pytest.approx(FILTER_ERR_DEG, abs=1e-9)
 
 
@@ -286,3 +295,62 @@ def test_progress_is_rate_limited_and_quiet_off_a_tty():
         q.update(k * 0.1)
     q.close(100.0)
     assert silent.getvalue() == "" and q.enabled is False
+
+
+def test_bus_plot_counts_frames_by_sender(tmp_path: Path):
+    """The CAN traffic plot reads can.log: 12 000 ticks x (SYNC + TICK_ACK) + 1000 MAG
+    samples = 25 000 frames, split by the DBC's sender; without can.log it is skipped."""
+    write_run(tmp_path)
+    text = build_report(tmp_path).read_text()
+    assert "from can.log (25,000 frames)" in text
+    (tmp_path / "can.log").unlink()
+    text = build_report(tmp_path).read_text()
+    assert 'data-skipped="bus"' in text and "can.log was not written" in text
+
+
+def test_plots_without_data_are_skipped_with_the_reason(tmp_path: Path):
+    """No energy target and an all-NaN flight-software energy error (energy control never
+    ran), and an all-NaN QUEST loss: both plots are skipped with a line saying why,
+    never drawn on empty axes."""
+    write_run(tmp_path, drop_truth=["energy_target_m2ps2"])
+    fsw = pd.read_parquet(tmp_path / "fsw.parquet")
+    fsw["energy_error_m2ps2"] = np.nan
+    fsw["quest_loss"] = np.nan
+    fsw.to_parquet(tmp_path / "fsw.parquet")
+    text = build_report(tmp_path).read_text()
+    assert 'data-skipped="energy"' in text and "energy control did not run" in text
+    assert 'data-skipped="residuals"' in text
+    assert not (tmp_path / "energy.png").exists() and not (tmp_path / "residuals.png").exists()
+
+
+def test_energy_plot_takes_the_target_from_the_summary(tmp_path: Path):
+    """A truth log without a target column draws E - E_t against the summary's
+    metrics.energy_target_m2ps2 (what bench.outputs.metrics writes) and states it."""
+    write_run(tmp_path, drop_truth=["energy_target_m2ps2"])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary["metrics"]["energy_target_m2ps2"] = -MU / (2 * A_M) + 20.0
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    text = build_report(tmp_path).read_text()
+    assert (tmp_path / "energy.png").exists() and 'data-skipped="energy"' not in text
+    figs = figures_in(text)
+    assert figs["energy_error_mean_m2ps2"] == pytest.approx(-20.0, abs=1e-6)
+
+
+def test_filter_axis_range_is_not_set_by_a_start_up_spike(tmp_path: Path):
+    """A 30 deg filter error in the first 20 s (start-up) and 2 deg afterwards: the
+    per-axis panel's range follows the 99th percentile (the caption says how many
+    samples lie off the axis), so the steady 2 deg error is not drawn flat."""
+    write_run(tmp_path)
+    fsw = pd.read_parquet(tmp_path / "fsw.parquet")
+    spike = fsw["t_s"] < 20.0
+    q = quat_multiply(fsw[["q_est_w", "q_est_x", "q_est_y", "q_est_z"]].to_numpy(),
+                      axis_angle([1, 0, 0], np.radians(28.0)))
+    for k, a in enumerate("wxyz"):
+        fsw.loc[spike, f"q_est_{a}"] = q[spike.to_numpy(), k]
+    fsw.to_parquet(tmp_path / "fsw.parquet")
+    text = build_report(tmp_path).read_text()
+    m = re.search(r"y range at 1.3 × the 99th percentile of \|error\| and 3σ \(([0-9.]+)°\); (\d+) samples", text)
+    assert m is not None
+    # the bulk is the 2 deg error and the 3 deg 3σ: limit 1.3 x 3 = 3.9 deg
+    assert float(m.group(1)) == pytest.approx(3.9, rel=1e-3)
+    assert int(m.group(2)) == 20   # the common instants (truth at 1 Hz) of the first 20 s

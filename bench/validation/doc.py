@@ -1,0 +1,230 @@
+"""docs/validation.md from the results: the tables, and the notes written beside each seed's rows."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+
+from bench.validation.cases import BEYOND, PENDING, VALIDATE_CMD, CaseResult
+
+
+
+
+
+def _fmt(x: float, digits: int = 6) -> str:
+    if not math.isfinite(x):
+        return "—"
+    return f"{x:.{digits}g}" if abs(x) < 1e6 else f"{x:.0f}"
+
+
+def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None) -> None:
+    """docs/validation.md from the results (every number from the listed command)."""
+    notes = notes or {}
+    lines = ["# Validation against the seed theses", "",
+             f"Written by `make validate` (`{VALIDATE_CMD} --out out/validation --doc "
+             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below comes from "
+             "the command on its row, run on this checkout; each run's files are in its "
+             "`--out` folder. The tolerances are those of the reproduction issue; "
+             "tests/regression/ asserts them on single rows and short slices.", ""]
+    by_seed: dict[str, list[CaseResult]] = {}
+    for r in results:
+        by_seed.setdefault(r.case.seed, []).append(r)
+    titles = {"000": "Seed 000 — Martínez Baquero 2015, orbital life extension at 210 km",
+              "001": "Seed 001 — Watson 2019, attitude errors and micropropulsion thrust determination",
+              "002": "Seed 002 — Bickett 2019, lifting surfaces in VLEO"}
+    for seed in sorted(set(by_seed) | {p[0] for p in PENDING}):
+        lines += [f"## {titles.get(seed, 'Seed ' + seed)}", ""]
+        rs = by_seed.get(seed, [])
+        if rs:
+            lines += ["| figure | thesis | bench | difference | tolerance | within | wall (s) | command |",
+                      "|---|---|---|---|---|---|---|---|"]
+            for r in rs:
+                for f in r.case.figures:
+                    v = float(r.metrics.get(f.metric, math.nan))
+                    ok = f.within(v)
+                    if r.error:
+                        bench, diff, mark = f"failed: {r.error}", "—", "no"
+                    else:
+                        bench = f"{_fmt(v * f.scale)} {f.unit}".strip()
+                        d = v - f.thesis
+                        d = 0.0 if abs(d) < 1e-9 * max(1.0, abs(f.thesis)) else d
+                        rel = d / abs(f.thesis) * 100 if f.thesis else math.nan
+                        diff = "—" if f.bound or not math.isfinite(f.thesis) else \
+                            f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
+                        mark = {True: "yes", False: "**no**", None: "—"}[ok]
+                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else BEYOND
+                    lines.append(f"| {f.label} | {thesis} | {bench} | {diff} | "
+                                 f"{f.tolerance_text()} | {mark} | {r.wall_time_s:.1f} | "
+                                 f"`{r.case.command(out_root)}` |")
+            lines.append("")
+        for text in notes.get(seed, ()):
+            lines += [text, ""]
+        pend = [p for p in PENDING if p[0] == seed]
+        if pend:
+            lines += ["Not yet reproduced:", ""]
+            for _, what, value, why in pend:
+                lines.append(f"- **{what}** (thesis: {value}) — {why.format(**notes.get('_fmt', {}))}")
+            lines.append("")
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text("\n".join(lines))
+
+
+SEED_NOTES = {
+    "001": [
+        "How the bench flies it: `scenarios/seed001_raan_chemical.toml` (10 Hz) and "
+        "`scenarios/seed001_raan_electric.toml` (1 Hz, the thesis's step) on the orbit fidelity with "
+        "`spacecraft/seed001_apex.toml` (5.0 kg, the thesis's centre of mass and inertia, thruster along body "
+        "+x, which the velocity-aligned attitude puts on the orbit normal: the thesis's A_ideal), the thesis's "
+        "world (J2 only about the GCRF pole, static exponential atmosphere, SRP, cylindrical shadow), ideal "
+        "1 Hz GPS. The bundled flight software plans the burn on its orbit EKF (J2 only too, "
+        "`fsw.gains.ekf.zonal_degree = 2`), fires when its estimated thrust axis is within 2° of ĥ, and "
+        "estimates the thrust each second from the RAAN change with the J2 correction (Eq. 3.4, current "
+        "osculating r, h, i). The error is against the orbit-normal component of the thrust the plant "
+        "applied (`bench.outputs.metrics.seed001_thrust_figures`, in every run's summary: `thrust_error_final_pct`, "
+        "`thrust_error_peak_pct`, `thrust_error_peak_time_s`), from 1 s after thrust-on.",
+        "The pointing error α (the angle between where the flight software believes the thrust points and "
+        "where it points, about r̂) is a thruster misalignment unknown to the flight software, "
+        "`actuators.thruster.misalignment_deg = α` (thrust in LVLH F [0, sin α, cos α], Eq. 5.9); its burn "
+        "gate opens and the thrust leaves α off ĥ. The EKF's burn process noise "
+        "(`fsw.gains.ekf.burn_q_frac = 2`) lets it follow the perfect GPS through a burn whose direction it "
+        "does not know. Attitude knowledge: noise-free magnetometer and Sun sensors stand for the thesis's "
+        "true attitude and noise-free QUEST (the thesis found them \"nearly identical\"; the flight software "
+        "has no truth channel), the seed001_noisy / seed001 parameter sets for its noisy QUEST. The bench "
+        "applies the thrust along the true attitude, so knowledge enters only through the burn gate and the "
+        "EKF's thrust model and the noisy rows equal the noise-free ones to 0.001 %; the thesis propagated "
+        "its orbit with the estimated attitude (extract §8 item 13), the likely source of its ±3 %.",
+        "Electric mode at θ = 90°: reproduced within 1.1 percentage points for every α (54.6–56.8 % against "
+        "55.66–57.62 %, rising with α as in the thesis); the peak is flat (within 0.1 point over 700–760 s) "
+        "and the bench centres the burn exactly on 90° (the thesis's start state, θ_i = 44.0°, is 2.5° late), "
+        "so its time is 727–750 s against 705 s, as the extract's independent integration (734 s).",
+        "Chemical mode, not reproduced: Eq. 3.4 ends at +0.29 to +0.40 % for every α and knowledge against the "
+        "thesis's 0.14 %. Eq. 3.4 on the plant's true states gives +0.32 %, independent of α, and seed "
+        "extract 001 §9's independent Gauss-VOP integration +0.318 %: the thesis's own formula in its own "
+        "world does not reach 0.14 %. Suspects (extract §8): the thesis's attitude drift during the burn "
+        "(item 4), its orbit propagated along the estimated attitude (item 13), an unstated mass. The peak "
+        "rows are the first estimates (1–1.5 s after thrust-on, the RAAN change still tiny). The bench's "
+        "coast-referenced estimate (`firmware_sim.thrust.raan_thrust_coast_referenced`, J2 drift from a "
+        "coasting copy of the onboard model) meets the thesis's bound: +0.02 % (tests/regression/"
+        "test_seed001_raan.py).",
+        "Electric mode at θ = 180°, not reproduced: the Eq. 3.4 denominator cos θ_i − cos θ_f vanishes at the "
+        "end of a burn centred on the node (extract §8 item 14), and the estimate diverges there; the error "
+        "stays within ±25 % only for the first 540 s (−39.5 % half-way). The thesis's ±25 % must come from a "
+        "shorter window or a different handling.",
+        "Spin-up (Tables 6.1/6.2) on `scenarios/seed001_spinup.toml`: 6-DOF (MuJoCo) with the thesis's full "
+        "inertia and centre of mass, the thruster on the −x panel offset along +z, gravity-gradient, drag and "
+        "SRP torques. The flight software fires with its thrust axis on ĥ and its wheels keeping the body "
+        "turning about the torque axis only (`firmware_sim.manoeuvre.spinup_hold_torque`), so Eq. 3.9 on "
+        "the momentum about that axis, â·(J ω + h_w), holds; the lever includes the centre-of-mass offset. "
+        "From 0.05 m the chemical spin-up passes the gyro's range (±0.328 rad/s, DBC GYRO i16 × 1e-5) "
+        "within the burn; the estimate then uses the unsaturated part. Offset 0 is not reproduced: the "
+        "bench's −0.06 % (chemical) matches the extract's idealised rigid body (−0.071 %, §9), not the "
+        "table's −0.57 %, which needs the thesis's unstated controller and disturbances (extract §9). "
+        "In the electric mode the bench's error grows where the lever passes through the centre of mass "
+        "(0.01–0.04 m: ℓ = |z − z_CM| down to 3.7 mm, where the drag, SRP and gravity-gradient torques count), "
+        "while the thesis's errors fall steadily with the offset: its ℓ seems to grow with the offset from "
+        "the start (offset + |z_CM|, the thruster on the far side of the centre of mass), which the extract "
+        "lists as ambiguous (§5.4): with the thruster at z = −0.02 m (ℓ = 36.6 mm) the electric spin-up "
+        "gives −0.13 %, within 0.3 points of the 0.02 m row.",
+        "Beyond the thesis (rows `seed001_beyond_*`): the same burns with a flight-like GPS (dual-frequency "
+        "class, 1.5 m) and IMU (ADIS16505 class), and the thrust from the accelerometer and from an "
+        "along-track burn's energy change, each with the 1σ budget its estimator propagates from the "
+        "data-sheet errors. Chemical mode: the accelerometer gives the thrust within about 0.1 % (its "
+        "bias sets the error; the budget's 0.02 % misses the turn-on bias), the coast-referenced RAAN "
+        "burn within 0.1 % (1σ 1.5 %), the along-track burn within 6 % (1σ 9 %). Electric mode: the "
+        "coast-referenced RAAN burn gives −2.5 % (1σ 2.6 %); the accelerometer's bias (about 1e-5 m/s² "
+        "against a 5e-5 m/s² signal) and, for the along-track burn, the drag the onboard model misses (about "
+        "4 % of the thrust at 409 km: the flight software's drag area and density are seed 000's) give −8 to "
+        "−16 %. So: characterise a chemical thruster with the accelerometer, an electric one with a RAAN "
+        "burn centred on θ = 90° and the coast-referenced estimate; an along-track burn only where the drag "
+        "is known to a small fraction of the thrust.",
+    ],
+    "002": [
+        "How the bench flies it: `scenarios/seed002_lift.toml` on the orbit fidelity with "
+        "`spacecraft/seed002_wing.toml` (1 kg, a 72-facet specular prism about the pitch axis giving the "
+        "thesis's constant body drag C_D0 A = 0.8 × 0.0288 m², and a 0.0648 m² two-sided specular wing), "
+        "the seed-002 atmosphere on spherical altitude, J2 about GCRF z, no co-rotating atmosphere, "
+        "hyperthermal plate coefficients, dt = 1 s; the angle of attack is the pitch pointing error "
+        "`attitude.pointing_error_rsw_deg = [0, 0, -α]`. The fall time is the run's `sim_time_s` when it "
+        "ends on reentry below 50 km (summary.json `end_reason = \"reentry\"`; `metrics.fall_time_s`, "
+        "added by validate), a whole number of steps as the thesis counts it.",
+        "Where a row is outside 1 %: the bench applies the wing's force along the plate normal, so lift is "
+        "normal to the velocity; the thesis applies lift along the local vertical (seed extract 002 §2.7, "
+        "§7.1 item 8). When the orbit steepens in the last minutes of the fall the two differ, and the "
+        "bench's times are longer, more so at high α. With the thesis's radial lift and the same models, "
+        "`pytest tests/regression/test_seed002_fall_time.py` reproduces every row of Table 3.3 within 5 s "
+        "and the dt = 10, 5, 0.5 s rows of Table 3.1 exactly, and with lift normal to the velocity the same "
+        "independent integration agrees with the bench within 5 s at α = 0, 10 and 25° "
+        "(`pytest tests/regression/test_seed002_bench.py`): the models are the thesis's, the lift direction "
+        "is not.",
+    ],
+    "000": [
+        "Phase I is flown by the bundled flight software (`scenarios/seed000_phase1.toml`, direct/orbit mode, "
+        "1 s ticks, SGR-05U GPS at 1 Hz and the orbit EKF): the energy controller of Eq. 10 with the thruster "
+        "against the velocity (`fsw.gains.energy.direction = -1`, a 180° pointing error about the orbit normal "
+        "held by the external attitude unit) lowers the energy towards that of the Phase II start (the B5.3 "
+        "elements, `[fsw.target]`); far above it the law saturates at T_max = 0.175 mN, the thesis's full "
+        "thrust, and the run ends when the orbit's J2–J6 energy is down to the target "
+        "(`run.stop_on_target_energy`). Models: the shipped seed-000 density table on spherical altitude, "
+        "C_d S = 0.022 m², J2–J6 about the GCRF pole, from 414 km circular at 51.64°. The case "
+        "seed000_phase1_open_loop flies the same deorbit open loop on the plant "
+        "(`bench.validation.measures.run_open_loop_burn`, thruster held at T_max), an independent check of the loop.",
+        "Phase II: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, the orbit "
+        "EKF and the energy controller, until the propellant is gone; its quiet ticks run as compiled express "
+        "ticks (`bench.run.express`, bit-identical to the Python path and to a shortened hil run, "
+        "tests/integration/test_express.py), about 13 minutes for the mission. The steady figures are over the "
+        "whole mission after the first half orbit (`bench.validation.measures.steady_figures(out, 2700.0)`); perigee and "
+        "apogee are the lowest and highest altitude over the first and the last orbit (the thesis's "
+        "apogee–perigee band; from the osculating elements averaged over an orbit the changes are +5.1 / "
+        "−5.1 km, `perigee_change_elements_km` in the case's metrics). The density model and the gain are part "
+        "of the result: the shipped 1-D table calibrated to the thesis's drag range, and C = 6e5 on ΔE/|E_t| "
+        "(the printed C = 40 cannot hold the orbit, seed extract 000 §5); on the first orbit "
+        "`--set fsw.gains.energy.c=8.0e5` gives −12.9 / 16.7 m²/s² (mean / RMS) and `c=5.2e5` −23.6 / 26.0: "
+        "the mean scales as 1/C.",
+        "The EKF's position error was 2.09 m on the first orbit (against 1.19 m) while the onboard Earth "
+        "orientation was IAU 1976 precession with four nutation terms: that model is off the plant's "
+        "IAU 2006/2000A by 0.03–0.06″, 1–2 m at orbit radius, a bias every GPS fix carried into the filter. "
+        "The onboard frames now use IAU 2006/2000A through ERFA (as flight code on the SOFA library does, "
+        "firmware_sim/onboard/frames.py), and the error is 0.98 m on the first orbit and 0.95 m over the "
+        "mission.",
+    ],
+}
+
+BEYOND_NOTES = {
+    "000": [
+        "Beyond the thesis (cases seed000_6dof_*): one day of the Phase II "
+        "mission, `scenarios/seed000_phase2_6dof.toml`, in the `6dof` fidelity with the real attitude "
+        "loop: the flight software points the thruster along its EKF velocity with the wheels, dumps their "
+        "momentum with the magnetorquers and thrusts only within 10° of its target; the plant turns the "
+        "body under the aerodynamic, gravity-gradient, magnetorquer and thrust torques. "
+        "`spacecraft/seed000_3u.toml` alone is not weathercock-stable (its single specular plate pushes "
+        "along the body axis at any incidence: neutral), so the scenario adds four small diffuse tabs "
+        "behind the centre of mass (its header gives their stiffness). The twin is the same file on the "
+        "orbit fidelity with the attitude given (velocity-aligned, the flight software's roll, held by an "
+        "external unit as in `scenarios/seed000_phase2.toml`). \"What the "
+        "attitude loop costs\" is the 6dof figure minus the twin's (`bench.validation.cases.attitude_loop_cost`); "
+        "both fly the same Eq. 10 law on the same EKF with the same tabs, so the loop costs only through "
+        "its pointing error. Against the thesis's model (the first day of `scenarios/seed000_phase2.toml`: "
+        "attitude held by an external unit, no tabs) the difference is mostly the tabs' drag; `pytest tests/regression/test_seed000_6dof.py` checks 40 min (energy error "
+        "within 1.5× the quasi-steady error of Eq. 10 at the perigee drag peak, pointing inside the 10° "
+        "limit) and, marked slow, the cost over 2 h.",
+    ],
+    "002": [
+        "Beyond the thesis (cases seed002_6dof_*): `scenarios/seed002_lift_6dof.toml` flies the wing on a "
+        "rigid body (`spacecraft/seed002_wing_6dof.toml`: 1 kg, a 24 × 12 × 36 cm box, the 0.0648 m² of "
+        "wing as two rear panels 9 cm behind the centre of mass) with Sentman's diffuse model on every "
+        "face (accommodation 0.93, 300 K wall), NRLMSIS 2.1 (F10.7 = 150, Ap = 15), the co-rotating "
+        "atmosphere and every aerodynamic torque, from the Table 3.2 orbit. No attitude controller: the "
+        "body starts at α = 25° at rest in the orbit frame and is then free. The held-attitude twins "
+        "(`bench.validation.cases.seed002_held_attitude`) fly the same models on the orbit fidelity at α = 0° and "
+        "25°, as the thesis assumes its attitude \"always as commanded\". The rear panels make α = 0 a "
+        "stable trim: the free body swings about it (no tumbling), its amplitude shrinking as the air "
+        "thickens; a diffuse wing's lift-to-drag ratio is far below the specular cot α, so incidence "
+        "costs more drag than its lift gives back and the fall is shortest when α is held at 25°. "
+        "`pytest tests/regression/test_seed002_6dof.py` checks the held α = 0 fall against an independent "
+        "point mass (Sentman's closed form, pymsis), the free swing's period against the closed-form wing "
+        "moment, and the trim.",
+    ],
+}
+
+
