@@ -1,11 +1,12 @@
 """Three-axis magnetometer emulator (CAN message MAG).
 
 Takes the truth geomagnetic field in the body frame (``TruthSample.b_body_nT``), adds
-the spacecraft's own fields at the sensor (a bias proportional to the commanded
-magnetorquer dipole, and one proportional to each wheel's motor torque, a proxy of its
-current), turns it into the sensor frame (mounting ``q_sensor_body`` and axis
-misalignment), applies scale factor, bias, drift and white noise, and quantises to the
-4 nT LSB of a 16-bit signed signal (±131 µT), flagging saturation.
+the spacecraft's own fields at the sensor (a bias proportional to the magnetorquer
+dipole, as the driver `sensors.mtq_driver` applies it, and one proportional to each
+wheel's motor torque, a proxy of its current), turns it into the sensor frame
+(mounting ``q_sensor_body`` and axis misalignment), applies scale factor, bias, drift
+and white noise, and quantises to the 4 nT LSB of a 16-bit signed signal (±131 µT),
+flagging saturation.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ class Magnetometer(Sensor):
     def __init__(self, spec: MagnetometerSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
-        self.dipole_body_Am2 = np.zeros(3)  # commanded magnetorquer dipole, set by the bench
+        self.dipole_body_Am2 = np.zeros(3)  # the rods' dipole, set by the magnetorquer driver (sensors.mtq_driver)
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> Magnetometer:
@@ -61,7 +62,8 @@ class Magnetometer(Sensor):
         return cls(spec, run_seed)
 
     def set_dipole_Am2(self, dipole_body_Am2: np.ndarray) -> None:
-        """Commanded magnetorquer dipole (body frame), for the sensor's disturbance field."""
+        """The rods' dipole (body frame) for the sensor's disturbance field; the
+        magnetorquer driver calls this with every dipole it applies."""
         self.dipole_body_Am2 = np.asarray(dipole_body_Am2, dtype=float).copy()
 
     def _error_states(self) -> dict:

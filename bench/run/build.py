@@ -1,7 +1,8 @@
-"""From a validated scenario to the objects of a run: plant, sensor suite, flight-software config.
+"""From a validated scenario to the objects of a run: plant, sensor and actuator suites, flight-software config.
 
-The bench is the only place that sees both sides: it builds the truth plant and the
-sensor emulators from the scenario and the spacecraft file, and writes the flight
+The bench is the only place that sees both sides: it builds the truth plant, the
+sensor emulators and the actuator devices from the scenario and the spacecraft file,
+and writes the flight
 software's own configuration table (`FswConfig`), the way a flight team would fill
 it from the vehicle's data sheets. The flight software gets nothing else.
 """
@@ -20,6 +21,8 @@ from plant.constants import GM_EARTH_M3PS2
 from plant.environment.time import Epoch
 from plant.plant import EnvironmentConfig, Plant, quat_from_matrix, velocity_pointing_matrix
 from plant.spacecraft import SpacecraftSpec, load_spacecraft
+from protocols.can_codec import CanCodec
+from sensors.actuator_suite import ActuatorSuite
 from sensors.params import resolve_params
 from sensors.suite import SensorSuite
 
@@ -151,6 +154,14 @@ def sensor_config(scn: Scenario, spec: SpacecraftSpec) -> list[dict]:
 
 def build_sensors(scn: Scenario, spec: SpacecraftSpec) -> SensorSuite:
     return SensorSuite(sensor_config(scn, spec), scn.run.seed, tick_us_of(scn))
+
+
+def build_actuators(spec: SpacecraftSpec, plant: Plant, sensors: SensorSuite | None, codec: CanCodec,
+                    options: dict | None = None) -> ActuatorSuite:
+    """The actuator devices (wheel drive, thruster unit, magnetorquer driver) of the
+    spacecraft, driving `plant`; every magnetometer of `sensors` hears the rods' dipole.
+    `options`: per device name, ``latency_ticks`` / ``watchdog_s`` (defaults 0 and 1 s)."""
+    return ActuatorSuite.from_spec(spec, plant, codec, plant.tick_us, sensors=sensors, options=options)
 
 
 def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:

@@ -2,7 +2,8 @@
 
 The bench process owns the plant (the clock): each tick it takes the truth, lets the
 sensor emulators produce their frames, hands them to the flight software over one of
-three links, applies the commands that come back and steps the plant.
+three links, passes the command frames that come back to the actuator devices
+(`sensors.actuator_suite`, which decode them) and steps the plant.
 
 - `hil`: the flight software is a separate process (`python -m firmware_sim`, or a
   foreign command given with `--fsw`) on a real python-can bus (SocketCAN vcan0,
@@ -37,7 +38,7 @@ import can
 import numpy as np
 
 from bench.run import express as express_mod
-from bench.run.build import build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
+from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
 from bench.run.progress import Progress
 from bench.scenario import Scenario
 from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
@@ -56,37 +57,6 @@ from protocols.transport import RemoteServer, open_bus
 
 BITRATE = 1_000_000
 END_OK = ("completed", "reentry", "propellant_exhausted")
-
-def _apply_commands(plant, suite, codec: CanCodec, cmds: list) -> None:
-    n = plant.n_wheels
-    mode = plant.wheel_cmd.mode.copy()
-    value = plant.wheel_cmd.value.copy()
-    for name, raw in cmds:
-        if name.startswith("WHEEL_TORQUE_CMD_") or name.startswith("WHEEL_SPEED_CMD_"):
-            base = 3 * int(name[-1])
-            speed = "SPEED" in name
-            p = codec.to_physical(name, raw)
-            mask = int(raw.get("enable_mask", 7))
-            for k in range(3):
-                i = base + k
-                if i < n:
-                    on = (mask >> k) & 1
-                    mode[i] = 1 if speed else 0
-                    value[i] = (p[f"speed_{i}"] if speed else p[f"torque_{i}"]) if on else 0.0
-        elif name == "THRUST_CMD":
-            p = codec.to_physical(name, raw)
-            i = int(raw["thruster_id"])
-            if i < len(plant.spec.thrusters):
-                plant.command_thruster(i, bool(raw["on"]), p["thrust"])
-        elif name == "MTQ_CMD":
-            p = codec.to_physical(name, raw)
-            d = np.array([p["dipole_x"], p["dipole_y"], p["dipole_z"]]) if raw.get("enable", 1) else np.zeros(3)
-            plant.command_dipole(d)
-            try:
-                suite["mag"].set_dipole_Am2(d)
-            except KeyError:
-                pass
-    plant.command_wheels(mode, value)
 
 def _versions() -> dict:
     import importlib.metadata as md
@@ -123,6 +93,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     for stale in ("summary.json", "fsw.parquet", "fsw.arrows", "bench_error.txt", "report_error.txt"):
         (out / stale).unlink(missing_ok=True)  # a reused directory must not mix two runs
     codec = CanCodec()
+    actuators = build_actuators(spec, plant, suite, codec)  # each device decodes its own command frames
     tick_us = tick_us_of(scn)
     n_ticks = int(round(duration * 1e6 / tick_us))
     truth_every = max(1, int(round(scn.run.tick_hz / scn.output.truth_rate_hz)))
@@ -251,7 +222,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     link.check_peer()
                 m_before = plant.P[plant_forces.MASS]
                 try:
-                    _apply_commands(plant, suite, codec, cmds)
+                    actuators.apply(cmds, t_us)
                     plant.step()
                 except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
                     raise RunAborted("plant_crashed", f"step at tick {tick}: {err!r}") from err

@@ -22,9 +22,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from bench.run.build import build_plant, build_sensors, fsw_config, spacecraft_of
+from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of
 from bench.run.links import epoch_config
-from bench.run.runner import _apply_commands
 from bench.scenario import load_scenario
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODE_ID
@@ -56,6 +55,7 @@ class Plant:
         self.cfg = fsw_config(self.scn, spec, self.suite)
         (out / "fsw_config.json").write_text(self.cfg.to_json())
         self.codec = CanCodec()
+        self.actuators = build_actuators(spec, self.plant, self.suite, self.codec)
         self.pipe = FramePipe(bus, ignore_ids=self.codec.ids_sent_by("PLANT"))
         day, tod = epoch_config(self.plant)
         self.server = LockstepServer(self.pipe, self.codec, tick_us=self.plant.tick_us, epoch_mjd_day=day,
@@ -76,8 +76,7 @@ class Plant:
         truth = self.plant.truth()
         frames = [self.codec.encode(n, raw) for n, raw in self.suite.step(truth)]
         res = self.server.step(self.tick, self.plant.t_us, frames)
-        _apply_commands(self.plant, self.suite, self.codec, [(d.name, dict(d.signals))
-                                                             for d in res.commands.values()])
+        self.actuators.apply([(d.name, dict(d.signals)) for d in res.commands.values()], self.plant.t_us)
         self.plant.step()
         self.tick += 1
         return res

@@ -45,4 +45,5 @@ def test_firmware_imports_only_protocols():
 def test_plant_and_protocols_import_nothing_in_project():
     assert _in_project_imports("plant") <= {"plant"}
     assert _in_project_imports("protocols") <= {"protocols"}
-    assert _in_project_imports("sensors") <= {"sensors", "plant"}
+    # a device speaks the wire contract: sensors (both directions) may use the codec
+    assert _in_project_imports("sensors") <= {"sensors", "plant", "protocols"}

@@ -19,9 +19,9 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 
-from bench.run.build import build_sensors, environment_of, fsw_config, initial_state, spacecraft_of, tick_us_of
+from bench.run.build import (build_actuators, build_sensors, environment_of, fsw_config, initial_state, spacecraft_of,
+                             tick_us_of)
 from bench.run.links import epoch_config
-from bench.run.runner import _apply_commands
 from bench.scenario import load_scenario
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODE_ID, FswConfig
@@ -56,6 +56,7 @@ class Loop:
         self.suite = build_sensors(scn, self.spec)
         self.cfg = replace(fsw_config(scn, self.spec, self.suite), **(cfg_changes or {}))
         self.codec = CanCodec()
+        self.actuators = build_actuators(self.spec, self.plant, self.suite, self.codec)
         self.fsw = FlightSoftware(self.cfg, self.codec)
         day, tod = epoch_config(self.plant)
         self.link = DirectLink(self.codec, self._on_tick, tick_us=self.plant.tick_us, epoch_mjd_day=day,
@@ -77,7 +78,7 @@ class Loop:
         self.truths.append(truth)
         samples = [(n, raw) for n, raw in self.suite.step(truth) if n not in self.dropped]
         res = self.link.step(self.tick, self.plant.t_us, samples)
-        _apply_commands(self.plant, self.suite, self.codec, [(d.name, d.signals) for d in res.commands.values()])
+        self.actuators.apply([(d.name, d.signals) for d in res.commands.values()], self.plant.t_us)
         self.plant.step()
         self.tick += 1
 

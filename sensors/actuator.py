@@ -1,0 +1,165 @@
+"""What every emulated actuator device shares: its own command messages, latency, watchdog, counts.
+
+The hardware emulators work in both directions: sensors turn truth into frames, and
+actuator devices (the wheel drive electronics, the thruster valve / power-processing
+unit, the magnetorquer driver) read their own command messages, as Basilisk's
+reactionWheelStateEffector reads its own rwMotorCmdInMsg, and drive the plant. This
+module owns the part they have in common: the message names a device answers to
+(declared at construction, so a suite routes frames by a table), the conversion of
+raw counts to physical values through the wire contract's codec (the DBC's LSB is the
+device's quantisation; the codec's rounding is the only one), the check of a command
+against the device's rating, counted in raw counts, the command latency in plant
+ticks, the watchdog that returns the device to its safe output when it hears no
+accepted command for its watchdog time, and the counters and last-applied values a
+device reports. What a command means is the subclass's business (`_decode`,
+`_apply`, `_safe`); every output reaches the plant through its public command methods.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping
+
+from protocols.can_codec import CanCodec
+
+# A drive watchdog of 1 s: the flight software sends every actuator command every
+# cycle (one cycle per plant tick in all three run modes), so a clean run never
+# leaves a drive silent for one tick, let alone 1 s; only a flight software that
+# stops answering (missed ticks, a crash, a foreign one that never sends the
+# message after a first one) trips it.
+DEFAULT_WATCHDOG_S = 1.0
+
+REFUSAL_REASONS = ("unknown_index", "out_of_rating", "malformed")
+
+
+class CommandRefused(Exception):
+    """A command the device will not apply; `reason` is one of `REFUSAL_REASONS`."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class ActuatorTiming:
+    """When a device acts: a command received at tick k acts at tick k + latency_ticks;
+    with no accepted command for watchdog_s the device goes to its safe output."""
+
+    tick_us: int
+    latency_ticks: int = 0
+    watchdog_s: float = DEFAULT_WATCHDOG_S
+
+    def __post_init__(self):
+        if int(self.tick_us) <= 0:
+            raise ValueError(f"actuator timing: tick_us must be > 0, got {self.tick_us}")
+        if int(self.latency_ticks) != self.latency_ticks or self.latency_ticks < 0:
+            raise ValueError(f"actuator timing: latency_ticks must be a whole number >= 0, got {self.latency_ticks}")
+        if not (math.isfinite(self.watchdog_s) and self.watchdog_us > self.latency_us):
+            raise ValueError(f"actuator timing: watchdog_s ({self.watchdog_s}) must exceed the command latency "
+                             f"({self.latency_ticks} ticks of {self.tick_us} us): raise watchdog_s")
+
+    @property
+    def latency_us(self) -> int:
+        return int(self.latency_ticks) * int(self.tick_us)
+
+    @property
+    def watchdog_us(self) -> int:
+        return int(round(self.watchdog_s * 1e6))
+
+
+def timing_from_options(device: str, options: Mapping[str, Any] | None, tick_us: int) -> ActuatorTiming:
+    """`ActuatorTiming` from a device's options (``latency_ticks``, ``watchdog_s``); any other
+    key is refused by name (a misspelt option would silently do nothing)."""
+    options = dict(options or {})
+    unknown = set(options) - {"latency_ticks", "watchdog_s"}
+    if unknown:
+        raise ValueError(f"{device}: unknown options {sorted(unknown)}; known: ['latency_ticks', 'watchdog_s']")
+    return ActuatorTiming(int(tick_us), options.get("latency_ticks", 0), float(options.get("watchdog_s",
+                                                                                         DEFAULT_WATCHDOG_S)))
+
+
+def rating_counts(codec: CanCodec, message: str, signal: str, rating: float) -> int:
+    """The largest raw count of `signal` a command within `rating` can carry: the codec's
+    own rounding of the rating (clamped to the signal's range), so a request at the
+    rating that the quantisation rounds up is still accepted."""
+    return abs(codec.from_physical(message, {signal: float(rating)})[signal])
+
+
+class ActuatorDevice:
+    """Base of the actuator devices. Subclasses set ``device_class``, declare their
+    ``messages`` and implement `_decode` (raw signals -> a command, or raise
+    `CommandRefused`), `_apply` (a command -> the plant) and `_safe` (the watchdog's
+    output). `receive` takes one message, `tick` acts once per plant tick."""
+
+    device_class: ClassVar[str] = ""
+
+    def __init__(self, name: str, messages: tuple[str, ...], timing: ActuatorTiming, codec: CanCodec, plant):
+        unknown = [m for m in messages if m not in codec.messages]
+        if unknown:
+            raise ValueError(f"{name}: messages {unknown} are not in the CAN database")
+        self.name = name
+        self.messages = tuple(messages)
+        self.timing = timing
+        self.codec = codec
+        self.plant = plant
+        # received, accepted, applied, refused, refused_<reason>, timeouts
+        self.stats: Counter = Counter()
+        self.last_heard_us: int | None = None   # sim time of the last accepted command
+        self.timed_out = False
+        self._pending: deque = deque()           # (due t_us, command), in arrival order
+
+    def receive(self, message: str, raw: Mapping[str, int], t_us: int) -> bool:
+        """Take one command message heard at sim time t_us; False if refused (counted)."""
+        st = self.stats
+        st["received"] += 1
+        try:
+            command = self._decode(message, raw)
+        except CommandRefused as why:
+            st["refused"] += 1
+            st[f"refused_{why.reason}"] += 1
+            return False
+        except (KeyError, TypeError, ValueError):  # a signal missing or not a number
+            st["refused"] += 1
+            st["refused_malformed"] += 1
+            return False
+        st["accepted"] += 1
+        self.last_heard_us = int(t_us)
+        self._pending.append((int(t_us) + self.timing.latency_us, command))
+        return True
+
+    def tick(self, t_us: int) -> None:
+        """Act at sim time t_us: apply the commands now due, then the watchdog."""
+        pending = self._pending
+        while pending and pending[0][0] <= t_us:
+            self._apply(pending.popleft()[1])
+            self.stats["applied"] += 1
+            self.timed_out = False
+        heard = self.last_heard_us
+        if not self.timed_out and heard is not None and t_us - heard >= self.timing.watchdog_us:
+            self._safe()
+            self.timed_out = True
+            self.stats["timeouts"] += 1
+
+    def telemetry(self) -> dict[str, Any]:
+        """Counts and what the device applies now (plain Python values)."""
+        out = {k: int(self.stats.get(k, 0)) for k in ("received", "accepted", "applied", "refused", "timeouts")}
+        out.update({f"refused_{r}": int(self.stats.get(f"refused_{r}", 0)) for r in REFUSAL_REASONS})
+        out["timed_out"] = bool(self.timed_out)
+        out["pending"] = len(self._pending)
+        out.update(self._applied())
+        return out
+
+    # -- subclass hooks ---------------------------------------------------------------
+    def _decode(self, message: str, raw: Mapping[str, int]) -> Any:
+        raise NotImplementedError
+
+    def _apply(self, command: Any) -> None:
+        raise NotImplementedError
+
+    def _safe(self) -> None:
+        raise NotImplementedError
+
+    def _applied(self) -> dict[str, Any]:
+        raise NotImplementedError

@@ -1,0 +1,103 @@
+"""Reaction-wheel drive electronics emulator (CAN messages WHEEL_TORQUE_CMD_0/1, WHEEL_SPEED_CMD_0/1).
+
+One drive unit for all the spacecraft's wheels, as on a CubeSat ADCS board: it reads
+its own torque and speed command frames (slots 0..2 in ``*_CMD_0``, 3..5 in
+``*_CMD_1``; bit k of ``enable_mask`` switches slot k on), converts the counts with the
+codec (the DBC LSB, 1e-7 N·m and 0.05 rad/s, is the command quantisation), and holds
+per wheel a mode (0 torque, 1 speed) and a set value, which it hands to the plant
+(`Plant.command_wheels`; the motor loop, the torque clamp and resolution and the
+speed limit of the wheel itself are the plant's `actuators.wheel_torque_kernel`). A
+slot switched off drives its wheel at zero torque. A frame that switches on a slot
+with no wheel fitted, or asks for more than a wheel's rating (max_torque_Nm in torque
+mode, max_speed_radps in speed mode, in raw counts: the codec's rounding of the
+rating is the last accepted count) is refused as a whole and counted; a value the
+quantisation rounded just past the rating saturates at it. With no accepted command
+for its watchdog time the drive returns every wheel to zero torque.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from protocols.can_codec import CanCodec
+
+from .actuator import ActuatorDevice, ActuatorTiming, CommandRefused, rating_counts
+
+MODE_TORQUE, MODE_SPEED = 0, 1
+MAX_WHEELS = 6
+SLOTS_PER_FRAME = 3
+
+# message -> (first wheel index, mode, value signal prefix)
+_LAYOUT = {
+    "WHEEL_TORQUE_CMD_0": (0, MODE_TORQUE, "torque_"),
+    "WHEEL_TORQUE_CMD_1": (3, MODE_TORQUE, "torque_"),
+    "WHEEL_SPEED_CMD_0": (0, MODE_SPEED, "speed_"),
+    "WHEEL_SPEED_CMD_1": (3, MODE_SPEED, "speed_"),
+}
+
+
+class WheelDrive(ActuatorDevice):
+    device_class = "wheel_drive"
+
+    def __init__(self, name: str, max_torque_Nm, max_speed_radps, timing: ActuatorTiming, codec: CanCodec, plant):
+        super().__init__(name, tuple(_LAYOUT), timing, codec, plant)
+        self.max_torque_Nm = np.asarray(max_torque_Nm, dtype=float).reshape(-1)
+        self.max_speed_radps = np.asarray(max_speed_radps, dtype=float).reshape(-1)
+        n = self.max_torque_Nm.shape[0]
+        if n > MAX_WHEELS or self.max_speed_radps.shape[0] != n:
+            raise ValueError(f"{name}: one max_torque_Nm and max_speed_radps per wheel, at most {MAX_WHEELS} wheels")
+        self.n_wheels = n
+        # per message, per slot of a fitted wheel: (wheel, signal, rating, largest accepted raw count)
+        self._slots: dict[str, tuple] = {}
+        for message, (base, mode, prefix) in _LAYOUT.items():
+            rating = self.max_torque_Nm if mode == MODE_TORQUE else self.max_speed_radps
+            self._slots[message] = tuple(
+                (base + k, f"{prefix}{base + k}", float(rating[base + k]),
+                 rating_counts(codec, message, f"{prefix}{base + k}", rating[base + k]))
+                if base + k < n else (base + k, f"{prefix}{base + k}", None, None)
+                for k in range(SLOTS_PER_FRAME))
+        self.mode = np.zeros(n, dtype=np.int8)     # applied now, per wheel
+        self.value = np.zeros(n)                   # N·m (torque mode) or rad/s (speed mode)
+
+    @classmethod
+    def from_spec(cls, spacecraft, timing: ActuatorTiming, codec: CanCodec, plant,
+                  name: str = "wheel_drive") -> WheelDrive:
+        wheels = spacecraft.wheels
+        return cls(name, [w.max_torque_Nm for w in wheels], [w.max_speed_radps for w in wheels], timing, codec, plant)
+
+    def _decode(self, message: str, raw: Mapping[str, int]) -> tuple:
+        mode = _LAYOUT[message][1]
+        mask = int(raw["enable_mask"])
+        physical = self.codec.to_physical(message, raw)
+        command = []
+        for k, (wheel, signal, rating, limit) in enumerate(self._slots[message]):
+            on = (mask >> k) & 1
+            if rating is None:
+                if on:
+                    raise CommandRefused("unknown_index", f"{message} enables wheel {wheel}, "
+                                                          f"{self.n_wheels} fitted")
+                continue
+            if not on:
+                command.append((wheel, MODE_TORQUE, 0.0))
+                continue
+            if abs(int(raw[signal])) > limit:
+                raise CommandRefused("out_of_rating", f"{message}.{signal} beyond {rating}")
+            value = physical[signal]
+            command.append((wheel, mode, min(max(value, -rating), rating)))
+        return tuple(command)
+
+    def _apply(self, command: tuple) -> None:
+        for wheel, mode, value in command:
+            self.mode[wheel] = mode
+            self.value[wheel] = value
+        self.plant.command_wheels(self.mode, self.value)
+
+    def _safe(self) -> None:
+        self.mode[:] = MODE_TORQUE
+        self.value[:] = 0.0
+        self.plant.command_wheels(self.mode, self.value)
+
+    def _applied(self) -> dict[str, Any]:
+        return {"mode": [int(m) for m in self.mode], "value": [float(v) for v in self.value]}
