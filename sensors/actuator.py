@@ -104,48 +104,61 @@ class ActuatorDevice:
         self.timing = timing
         self.codec = codec
         self.plant = plant
-        # received, accepted, applied, refused, refused_<reason>, timeouts
-        self.stats: Counter = Counter()
-        self.last_heard_us: int | None = None   # sim time of the last accepted command
+        self.latency_us = timing.latency_us      # read every tick: plain ints, not properties
+        self.watchdog_us = timing.watchdog_us
+        self.n_received = self.n_accepted = self.n_applied = self.n_timeouts = 0
+        self.refused: Counter = Counter()        # by reason (REFUSAL_REASONS)
+        self.last_heard_us: int | None = None    # sim time of the last accepted command
         self.timed_out = False
         self._pending: deque = deque()           # (due t_us, command), in arrival order
 
     def receive(self, message: str, raw: Mapping[str, int], t_us: int) -> bool:
-        """Take one command message heard at sim time t_us; False if refused (counted)."""
-        st = self.stats
-        st["received"] += 1
+        """Take one command message heard at sim time t_us; False if refused (counted).
+        With no latency the command acts at once (this tick, before the plant steps)."""
+        self.n_received += 1
         try:
             command = self._decode(message, raw)
         except CommandRefused as why:
-            st["refused"] += 1
-            st[f"refused_{why.reason}"] += 1
+            self.refused[why.reason] += 1
             return False
         except (KeyError, TypeError, ValueError):  # a signal missing or not a number
-            st["refused"] += 1
-            st["refused_malformed"] += 1
+            self.refused["malformed"] += 1
             return False
-        st["accepted"] += 1
-        self.last_heard_us = int(t_us)
-        self._pending.append((int(t_us) + self.timing.latency_us, command))
+        self.n_accepted += 1
+        self.last_heard_us = t_us
+        if self.latency_us:
+            self._pending.append((t_us + self.latency_us, command))
+        else:
+            self._act(command)
         return True
 
     def tick(self, t_us: int) -> None:
         """Act at sim time t_us: apply the commands now due, then the watchdog."""
         pending = self._pending
         while pending and pending[0][0] <= t_us:
-            self._apply(pending.popleft()[1])
-            self.stats["applied"] += 1
-            self.timed_out = False
+            self._act(pending.popleft()[1])
         heard = self.last_heard_us
-        if not self.timed_out and heard is not None and t_us - heard >= self.timing.watchdog_us:
+        if heard is not None and not self.timed_out and t_us - heard >= self.watchdog_us:
             self._safe()
             self.timed_out = True
-            self.stats["timeouts"] += 1
+            self.n_timeouts += 1
+
+    def _act(self, command: Any) -> None:
+        self._apply(command)
+        self.n_applied += 1
+        self.timed_out = False
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """The counts: received, accepted, applied, refused (and by reason), timeouts."""
+        out = {"received": self.n_received, "accepted": self.n_accepted, "applied": self.n_applied,
+               "refused": sum(self.refused.values()), "timeouts": self.n_timeouts}
+        out.update({f"refused_{r}": int(self.refused.get(r, 0)) for r in REFUSAL_REASONS})
+        return out
 
     def telemetry(self) -> dict[str, Any]:
         """Counts and what the device applies now (plain Python values)."""
-        out = {k: int(self.stats.get(k, 0)) for k in ("received", "accepted", "applied", "refused", "timeouts")}
-        out.update({f"refused_{r}": int(self.stats.get(f"refused_{r}", 0)) for r in REFUSAL_REASONS})
+        out = self.stats
         out["timed_out"] = bool(self.timed_out)
         out["pending"] = len(self._pending)
         out.update(self._applied())

@@ -33,7 +33,8 @@ class MtqDriver(ActuatorDevice):
         self.max_dipole_Am2 = np.asarray(max_dipole_Am2, dtype=float).reshape(3)
         if np.any(self.max_dipole_Am2 < 0):
             raise ValueError(f"{name}: max_dipole_Am2 must be >= 0 per axis")
-        self._limit = tuple(rating_counts(codec, MESSAGE, a, m) for a, m in zip(AXES, self.max_dipole_Am2))
+        # per axis: (signal, largest accepted raw count, rating)
+        self._axes = tuple((a, rating_counts(codec, MESSAGE, a, m), float(m)) for a, m in zip(AXES, self.max_dipole_Am2))
         self.dipole_body_Am2 = np.zeros(3)    # applied now
         self._listeners: list[Callable[[np.ndarray], None]] = []
 
@@ -50,12 +51,14 @@ class MtqDriver(ActuatorDevice):
     def _decode(self, message: str, raw: Mapping[str, int]) -> np.ndarray:
         if not raw["enable"]:
             return np.zeros(3)
-        for axis, limit in zip(AXES, self._limit):
-            if abs(int(raw[axis])) > limit:
-                raise CommandRefused("out_of_rating", f"{message}.{axis} beyond the rod's max_dipole_Am2")
-        physical = self.codec.to_physical(message, {a: raw[a] for a in AXES})
-        m = self.max_dipole_Am2
-        return np.array([min(max(physical[a], -m[k]), m[k]) for k, a in enumerate(AXES)])
+        physical = self.codec.to_physical(message, raw)
+        dipole = []
+        for axis, limit, m in self._axes:
+            if abs(raw[axis]) > limit:
+                raise CommandRefused("out_of_rating", f"{message}.{axis} beyond the rod's max_dipole_Am2 {m}")
+            value = physical[axis]
+            dipole.append(m if value > m else (-m if value < -m else value))
+        return np.array(dipole)
 
     def _apply(self, dipole_body_Am2: np.ndarray) -> None:
         self.dipole_body_Am2 = dipole_body_Am2

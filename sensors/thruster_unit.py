@@ -36,7 +36,9 @@ class ThrusterUnit(ActuatorDevice):
         if self.thrust_min_N.shape != self.thrust_max_N.shape or np.any(self.thrust_min_N > self.thrust_max_N):
             raise ValueError(f"{name}: one thrust_min_N <= thrust_max_N per thruster")
         self.n_thrusters = self.thrust_max_N.shape[0]
-        self._limit = tuple(rating_counts(codec, MESSAGE, "thrust", t) for t in self.thrust_max_N)
+        # per thruster: (thrust_min_N, thrust_max_N, largest accepted raw count)
+        self._ratings = tuple((float(lo), float(hi), rating_counts(codec, MESSAGE, "thrust", hi))
+                              for lo, hi in zip(self.thrust_min_N, self.thrust_max_N))
         self.on = np.zeros(self.n_thrusters, dtype=bool)     # valve open, as applied now
         self.level_N = np.zeros(self.n_thrusters)             # thrust level, as applied now
 
@@ -47,16 +49,19 @@ class ThrusterUnit(ActuatorDevice):
         return cls(name, [t.thrust_min_N for t in ths], [t.thrust_max_N for t in ths], timing, codec, plant)
 
     def _decode(self, message: str, raw: Mapping[str, int]) -> tuple[int, bool, float]:
-        i = int(raw["thruster_id"])
+        i = raw["thruster_id"]
         if not 0 <= i < self.n_thrusters:
             raise CommandRefused("unknown_index", f"thruster {i}, {self.n_thrusters} fitted")
-        if int(raw["thrust"]) > self._limit[i]:
-            raise CommandRefused("out_of_rating", f"thrust beyond {self.thrust_max_N[i]} N")
+        t_min, t_max, limit = self._ratings[i]
+        if raw["thrust"] > limit:
+            raise CommandRefused("out_of_rating", f"thrust beyond {t_max} N")
         on = bool(raw["on"])
-        level = min(self.codec.to_physical(message, {"thrust": raw["thrust"]})["thrust"], self.thrust_max_N[i])
-        if on:
-            level = max(level, self.thrust_min_N[i])
-        return i, on, float(level)
+        level = self.codec.to_physical(message, raw)["thrust"]
+        if level > t_max:
+            level = t_max
+        if on and level < t_min:
+            level = t_min
+        return i, on, level
 
     def _apply(self, command: tuple[int, bool, float]) -> None:
         i, on, level = command

@@ -49,15 +49,16 @@ class WheelDrive(ActuatorDevice):
         if n > MAX_WHEELS or self.max_speed_radps.shape[0] != n:
             raise ValueError(f"{name}: one max_torque_Nm and max_speed_radps per wheel, at most {MAX_WHEELS} wheels")
         self.n_wheels = n
-        # per message, per slot of a fitted wheel: (wheel, signal, rating, largest accepted raw count)
+        # per message: its mode, and per slot (wheel, signal, rating, largest accepted raw
+        # count), rating None for a slot with no wheel fitted
         self._slots: dict[str, tuple] = {}
         for message, (base, mode, prefix) in _LAYOUT.items():
             rating = self.max_torque_Nm if mode == MODE_TORQUE else self.max_speed_radps
-            self._slots[message] = tuple(
+            self._slots[message] = (mode, tuple(
                 (base + k, f"{prefix}{base + k}", float(rating[base + k]),
                  rating_counts(codec, message, f"{prefix}{base + k}", rating[base + k]))
                 if base + k < n else (base + k, f"{prefix}{base + k}", None, None)
-                for k in range(SLOTS_PER_FRAME))
+                for k in range(SLOTS_PER_FRAME)))
         self.mode = np.zeros(n, dtype=np.int8)     # applied now, per wheel
         self.value = np.zeros(n)                   # N·m (torque mode) or rad/s (speed mode)
 
@@ -67,28 +68,29 @@ class WheelDrive(ActuatorDevice):
         wheels = spacecraft.wheels
         return cls(name, [w.max_torque_Nm for w in wheels], [w.max_speed_radps for w in wheels], timing, codec, plant)
 
-    def _decode(self, message: str, raw: Mapping[str, int]) -> tuple:
-        mode = _LAYOUT[message][1]
-        mask = int(raw["enable_mask"])
+    def _decode(self, message: str, raw: Mapping[str, int]) -> list:
+        mode, slots = self._slots[message]
+        mask = raw["enable_mask"]
         physical = self.codec.to_physical(message, raw)
         command = []
-        for k, (wheel, signal, rating, limit) in enumerate(self._slots[message]):
-            on = (mask >> k) & 1
+        for k, (wheel, signal, rating, limit) in enumerate(slots):
+            if not (mask >> k) & 1:
+                if rating is not None:
+                    command.append((wheel, MODE_TORQUE, 0.0))
+                continue
             if rating is None:
-                if on:
-                    raise CommandRefused("unknown_index", f"{message} enables wheel {wheel}, "
-                                                          f"{self.n_wheels} fitted")
-                continue
-            if not on:
-                command.append((wheel, MODE_TORQUE, 0.0))
-                continue
-            if abs(int(raw[signal])) > limit:
+                raise CommandRefused("unknown_index", f"{message} enables wheel {wheel}, {self.n_wheels} fitted")
+            if abs(raw[signal]) > limit:
                 raise CommandRefused("out_of_rating", f"{message}.{signal} beyond {rating}")
             value = physical[signal]
-            command.append((wheel, mode, min(max(value, -rating), rating)))
-        return tuple(command)
+            if value > rating:
+                value = rating
+            elif value < -rating:
+                value = -rating
+            command.append((wheel, mode, value))
+        return command
 
-    def _apply(self, command: tuple) -> None:
+    def _apply(self, command: list) -> None:
         for wheel, mode, value in command:
             self.mode[wheel] = mode
             self.value[wheel] = value
