@@ -21,12 +21,26 @@ and take effect at the start of the next cycle.
 Bounded work per cycle, no I/O, no randomness, no clock: the same frames (and the
 same commands at the same cycles) give the same commands, bit for bit, which is what
 regression of flight code needs.
+
+The flight software never dies of its input. Every decoded sample is checked against
+a physical band before a driver stores it (a GPS fix inside the LEO band and on the
+clock, a field no stronger than the Earth's, a Sun direction above the sensor's
+horizon, a wheel within its rating, a bench configuration that agrees with the one in
+force); a refused frame is counted by message and reason in `rejected`, the stale
+sample is kept, and the device shows stale in FSW_HEALTH for sensor_timeout_s. Each
+stage of the cycle runs guarded (`_stage`): an exception or a non-finite estimate
+puts the estimator back to its state before the stage, is counted (`estimator_faults`
+for numerical failures, `software_errors` for anything else, which is also written to
+`events` with its type and place) and leaves the cycle degraded; a controller that
+cannot produce finite commands sends zeros and goes safe.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import traceback
+from collections import Counter
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -44,7 +58,7 @@ from firmware_sim.onboard import time as onboard_time
 from firmware_sim.onboard import wmm as onboard_wmm
 from firmware_sim.orbit import ekf as orbit_ekf
 from firmware_sim.orbit.energy import EnergyControllerSpec, energy_thrust, target_energy
-from firmware_sim.orbit.models import ForceModelSpec, specific_energy
+from firmware_sim.orbit.models import MU_EARTH_M3PS2, OMEGA_EARTH_RADPS, ForceModelSpec, specific_energy
 from protocols.can_codec import GPS_GROUP, IMU_GROUP, CSS_GROUP, CanCodec, DecodedFrame, GroupAssembler
 
 TT_MINUS_UTC_S = 69.184  # 37 s leap seconds (since 2017) + 32.184 s; valid for the mission epochs
@@ -52,6 +66,41 @@ THRUST_HOLD_US = 100_000  # thrust level recomputed at 10 Hz, held in between (s
 GPS_UPDATE_S = 1.0        # orbit EKF takes at most one fix per second (seed 000 §3.2, 1 Hz receiver)
 # FSW_HEALTH.stale_sensor_mask bit of each driver (protocols/cubesat.dbc)
 STALE_BIT = {"gps": 0, "mag": 1, "css": 2, "fss": 3, "gyro": 4, "accel": 5, "tach": 6}
+# --- the physical bands a decoded value must fall in before the flight software uses it
+# a GPS fix below the Earth's surface (WGS-84 polar radius) is no spacecraft's
+R_SURFACE_MIN_M = 6_356_752.3
+# the top of the LEO band the flight code is written for: 2000 km over the equator
+R_LEO_MAX_M = 6_378_137.0 + 2_000_000.0
+# slower than this (ECEF) nothing stays up above the re-entry altitudes the runs stop at
+V_ECEF_MIN_MPS = 3_000.0
+# the strongest geomagnetic field anywhere at the surface is about 67 000 nT (WMM2025):
+# 70 000 nT plus margin for the sensor's bias and scale error
+B_FIELD_MAX_NT = 80_000.0
+# the weakest field in the LEO band is ~10 000 nT (2000 km over the South Atlantic
+# anomaly); a vector much shorter has no direction worth using
+B_FIELD_MIN_NT = 1_000.0
+# a Sun sensor angle atan2(s_x, s_z) of the Sun in view has |angle| < 90 deg (s_z > 0)
+FSS_ANGLE_MAX_DEG = 90.0
+# a tachometer reading beyond twice the wheel's rated speed is no wheel's
+TACH_RATING_MARGIN = 2.0
+# bench tick periods the flight code runs at: 0.1 Hz .. 1000 Hz (the scenario's range)
+TICK_US_MIN, TICK_US_MAX = 1_000, 10_000_000
+# epochs the onboard time scales cover: the leap-second table (onboard.time) starts on
+# 2012-07-01 (MJD 56109) and the calendar on which it rests ends in 2100 (MJD 88069)
+EPOCH_MJD_MIN, EPOCH_MJD_MAX = 56_109, 88_069
+TOD_US_MAX = 86_401_000_000       # a UTC day with a leap second
+GPS_S_MIN = (56_109 - 44_244) * 86400.0 + 16.0       # 2012-07-01 in GPS seconds
+GPS_S_MAX = (88_069 - 44_244) * 86400.0              # 2100-01-01
+GPS_WEEK_MS = 604_800_000
+# a receiver's fix time and the bench clock (BENCH_CONFIG/EPOCH + SYNC) agree within
+# the latency the drivers undo (epoch_mod, at most 255 ticks) and the receiver's own
+# rounding; a fix further off belongs to another time
+GPS_CLOCK_TOLERANCE_S = 1.0
+# below this sine of the angle between Sun and field (in either frame) QUEST's
+# covariance is singular to working precision: a single-vector update instead
+QUEST_MIN_SIN = 1e-6
+# consecutive faulted cycles after which an estimator is started again from its sensors
+FAULTS_TO_RESET = 10
 # the signals of each sensor message the drivers read, in the order they use them
 _SIGNALS_USED = {
     "MAG": ("bx", "by", "bz"), "FSS": ("alpha", "beta"),
@@ -100,7 +149,19 @@ class FlightSoftware:
         self.samples: dict[str, Sample] = {}
         self.last_valid_t: dict[str, float] = {}
         self.counters = {"frames": 0, "stale": 0, "invalid": 0, "gps_fixes": 0, "gps_updates": 0, "cycles": 0,
-                         "commands": 0, "commands_rejected": 0, "param_sets": 0, "burns": 0, "burns_aborted": 0}
+                         "commands": 0, "commands_rejected": 0, "param_sets": 0, "burns": 0, "burns_aborted": 0,
+                         "frames_rejected": 0, "estimator_faults": 0, "software_errors": 0, "nonfinite_state": 0}
+        # refused input, "MESSAGE:reason" -> frames; and when each device last sent one
+        self.rejected: Counter = Counter()
+        self.last_rejected_t: dict[str, float] = {}
+        # (stage, kind) -> count of guarded failures; consecutive faulted cycles per stage
+        self.faults: Counter = Counter()
+        self._fault_run: dict[str, int] = {}
+        self.last_fault_t = -math.inf
+        self.last_error: str | None = None   # the traceback of the last software error
+        # the BENCH_CONFIG / BENCH_EPOCH values in force (the first ones accepted)
+        self._bench_config: tuple | None = None
+        self._bench_epoch: tuple | None = None
         self.wmm = onboard_wmm.load_wmm()
         self.energy_spec: EnergyControllerSpec | None = None
         self._configure(cfg)
@@ -197,11 +258,31 @@ class FlightSoftware:
         return self.epoch_jd_utc + t_s / 86400.0
 
     def _set_epoch(self, name: str, raw: dict) -> None:
+        """Take the bench timing: the first BENCH_CONFIG / BENCH_EPOCH inside the bands
+        is the one in force for the run; one that disagrees with it is refused."""
         if name == "BENCH_CONFIG":
-            self.tick_us = int(raw["tick_us"]) or self.tick_us
-            self._epoch_parts[0] = int(raw["epoch_mjd_day"])
+            value = (int(raw["tick_us"]), int(raw["epoch_mjd_day"]))
+            if not TICK_US_MIN <= value[0] <= TICK_US_MAX:
+                return self._reject("bench", name, "tick_period_out_of_range")
+            if not EPOCH_MJD_MIN <= value[1] <= EPOCH_MJD_MAX:
+                return self._reject("bench", name, "epoch_outside_onboard_time_table")
+            if self._bench_config is not None:
+                if value != self._bench_config:
+                    self._reject("bench", name, "disagrees_with_config_in_force")
+                return
+            self._bench_config = value
+            self.tick_us = value[0]
+            self._epoch_parts[0] = value[1]
         else:
-            self._epoch_parts[1] = int(raw["epoch_tod_us"])
+            value = (int(raw["epoch_tod_us"]), int(raw["run_id"]))
+            if not 0 <= value[0] < TOD_US_MAX:
+                return self._reject("bench", name, "time_of_day_beyond_day")
+            if self._bench_epoch is not None:
+                if value != self._bench_epoch:
+                    self._reject("bench", name, "disagrees_with_epoch_in_force")
+                return
+            self._bench_epoch = value
+            self._epoch_parts[1] = value[0]
         if None not in self._epoch_parts:
             self.epoch_jd_utc = 2400000.5 + self._epoch_parts[0] + self._epoch_parts[1] / 86400e6
 
@@ -226,17 +307,20 @@ class FlightSoftware:
         for f in frames:
             counters["frames"] += 1
             name = f.name
-            if name in ("BENCH_CONFIG", "BENCH_EPOCH"):
-                self._set_epoch(name, f.signals)
-                continue
-            # a frame goes only to the assembler of its group (the others ignore it)
-            for asm in route.get(name, ()):
-                done = asm.push(f)
-                if done is not None:
-                    self._group(done.group, done.frames, t_us, now8)
-            driver = drivers.get(name)
-            if driver is not None:
-                driver(name, f.signals, t_us, now8)
+            try:
+                if name in ("BENCH_CONFIG", "BENCH_EPOCH"):
+                    self._set_epoch(name, f.signals)
+                    continue
+                # a frame goes only to the assembler of its group (the others ignore it)
+                for asm in route.get(name, ()):
+                    done = asm.push(f)
+                    if done is not None:
+                        self._group(done.group, done.frames, t_us, now8)
+                driver = drivers.get(name)
+                if driver is not None:
+                    driver(name, f.signals, t_us, now8)
+            except Exception as err:  # noqa: BLE001 - one frame never ends the cycle; counted in _fault
+                self._fault("drivers", None, None, err)
 
     def _physical(self, name: str, raw) -> list[float]:
         """The physical values of the signals of `name` the drivers use, in the order of
@@ -244,25 +328,64 @@ class FlightSoftware:
         CanCodec.to_physical, bit for bit, without building a dict per message."""
         return [float(raw[key]) * factor + offset for key, factor, offset in self._conv[name]]
 
+    def _reject(self, key: str, name: str, reason: str) -> None:
+        """Refuse one decoded frame (or group): counted by message and reason, the
+        device's stale sample kept, the device shown stale for sensor_timeout_s. The
+        first refusal of each kind, and every tenfold after, goes to the events."""
+        self.counters["frames_rejected"] += 1
+        tag = f"{name}:{reason}"
+        self.rejected[tag] += 1
+        self.last_rejected_t[key] = self.t_s
+        n = self.rejected[tag]
+        if n == 10 ** (len(str(n)) - 1):
+            self.events.append((self.t_s, f"input refused x{n}: {tag}"))
+
     def _mag(self, name: str, raw, t_us: int, now8: int) -> None:
         b = np.array(self._physical(name, raw))
         ok = raw["valid"] == 1 and raw["saturated"] == 0 and raw["fault"] == 0
+        if ok and not B_FIELD_MIN_NT <= mu.norm3(b) <= B_FIELD_MAX_NT:
+            return self._reject("mag", name, "field_magnitude_not_geomagnetic")
         self._store("mag", self._epoch_of(t_us, now8, raw["epoch_mod"]), self.c_body_mag @ b * 1e-9, ok)
 
     def _fss(self, name: str, raw, t_us: int, now8: int) -> None:
         alpha, beta = self._physical(name, raw)
         ok = raw["valid"] == 1 and raw["in_fov"] == 1 and raw["eclipse"] == 0 and raw["fault"] == 0
+        if ok and not (abs(alpha) < FSS_ANGLE_MAX_DEG and abs(beta) < FSS_ANGLE_MAX_DEG):
+            return self._reject("fss", name, "sun_angle_beyond_sensor_horizon")
         s = np.array([math.tan(math.radians(alpha)), math.tan(math.radians(beta)), 1.0])
         self._store("fss", self._epoch_of(t_us, now8, raw["epoch_mod"]), self.c_body_fss @ (s / mu.norm3(s)), ok)
 
     def _tach(self, name: str, raw, t_us: int, now8: int) -> None:
         base = 0 if name == "TACH_0" else 3
+        speeds = self._physical(name, raw)
+        w_max = TACH_RATING_MARGIN * self.cfg.wheel_max_speed_radps
+        if raw["valid"] == 1 and not all(abs(x) <= w_max for x in speeds[:max(0, self.n_wheels - base)]):
+            return self._reject("tach", name, "wheel_speed_beyond_rating")
         prev = self.samples.get("tach")
         w = prev.value.copy() if prev is not None else np.zeros(self.n_wheels)
-        for k, value in enumerate(self._physical(name, raw)):
+        for k, value in enumerate(speeds):
             if base + k < self.n_wheels:
                 w[base + k] = value
         self._store("tach", self._epoch_of(t_us, now8, raw["epoch_mod"]), w, raw["valid"] == 1)
+
+    def _gps_check(self, raw_t, rv: np.ndarray, t_sample_s: float) -> str | None:
+        """Why a valid GPS fix is refused (None: it is a fix of this spacecraft, now)."""
+        if raw_t["tow_ms"] >= GPS_WEEK_MS:
+            return "time_of_week_beyond_week"
+        gps_s = rv[6]
+        if not GPS_S_MIN <= gps_s < GPS_S_MAX:
+            return "gps_time_outside_onboard_time_table"
+        r_m = mu.norm3(rv[0:3])
+        if not R_SURFACE_MIN_M <= r_m <= R_LEO_MAX_M:
+            return "position_outside_leo_band"
+        # bound to the Earth: below escape speed, plus the frame's rotation at |r|
+        v_max = math.sqrt(2.0 * MU_EARTH_M3PS2 / r_m) + OMEGA_EARTH_RADPS * r_m
+        if not V_ECEF_MIN_MPS <= mu.norm3(rv[3:6]) <= v_max:
+            return "speed_outside_orbit_band"
+        if self.epoch_jd_utc is not None and abs(
+                (onboard_time.jd_utc_from_gps(gps_s) - self.jd_utc(t_sample_s)) * 86400.0) > GPS_CLOCK_TOLERANCE_S:
+            return "gps_time_disagrees_with_bench_clock"
+        return None
 
     def _group(self, group: str, fr, t_us: int, now8: int) -> None:
         phys = self._physical
@@ -273,7 +396,11 @@ class FlightSoftware:
             rv = np.array([*phys("GPS_POS_XY", fr["GPS_POS_XY"].signals),
                            *phys("GPS_POS_Z_VX", fr["GPS_POS_Z_VX"].signals),
                            *phys("GPS_VEL_YZ", fr["GPS_VEL_YZ"].signals), gps_s])
-            self._store("gps", self._epoch_of(t_us, now8, raw_t["epoch_mod"]), rv, ok)
+            t_sample_s = self._epoch_of(t_us, now8, raw_t["epoch_mod"])
+            why = self._gps_check(raw_t, rv, t_sample_s) if ok else None
+            if why is not None:
+                return self._reject("gps", "GPS_TIME", why)
+            self._store("gps", t_sample_s, rv, ok)
             if ok:
                 self.counters["gps_fixes"] += 1
         elif group == "IMU":
@@ -410,6 +537,13 @@ class FlightSoftware:
             return
         b_body = np.array([sun.value, mag.value / b_norm])
         r_ref = np.array([s_ref, b_ref / mu.norm3(b_ref)])
+        if min(mu.norm3(mu.cross3(b_body[0], b_body[1])), mu.norm3(mu.cross3(r_ref[0], r_ref[1]))) < QUEST_MIN_SIN:
+            # Sun and field (nearly) parallel: the rotation about them is unobservable and
+            # QUEST's covariance singular; the field alone still fixes two axes
+            self.faults[("attitude", "collinear_vectors")] += 1
+            if self.att is not None:
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+            return
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
         self.q_quest, self.quest_loss = res.q_ib, res.loss
         self.quest_sigma_rad = np.sqrt(np.maximum(np.diag(res.cov_rad2), 0.0))
@@ -443,10 +577,14 @@ class FlightSoftware:
             self._enter(self.sequence[self.seq_index], t_s, why)
 
     def _sensor_health(self, t_s: float) -> None:
-        """Stale mask: a fitted sensor without a valid sample for sensor_timeout_s."""
+        """Stale mask: a fitted sensor without a valid sample for sensor_timeout_s, or
+        any device whose frames were refused within sensor_timeout_s."""
         mask = 0
         for key in self.cfg.sensors_fitted:
             if key in STALE_BIT and self._silent(key, t_s):
+                mask |= 1 << STALE_BIT[key]
+        for key, t_rej in self.last_rejected_t.items():
+            if key in STALE_BIT and t_s - t_rej < self.cfg.sensor_timeout_s:
                 mask |= 1 << STALE_BIT[key]
         self.stale_mask = mask
 
@@ -456,7 +594,8 @@ class FlightSoftware:
         gyro = self.fresh("gyro", t_s, max_age_s=1.0)
         mag = self.fresh("mag", t_s, max_age_s=1.0)
         self.degraded = ((c.adcs != "external" and (gyro is None or mag is None))
-                         or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0)
+                         or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0
+                         or self._troubled(t_s))
         silent = ("gyro" in c.sensors_fitted and self._silent("gyro", t_s)) or \
             ("mag" in c.sensors_fitted and self._silent("mag", t_s))
         if name != "safe" and silent:
@@ -477,6 +616,11 @@ class FlightSoftware:
             if self._held(ok, t_s) and self.ekf is not None:
                 self._advance(t_s, "Sun acquired")
         self._burn_logic(t_s)
+
+    def _troubled(self, t_s: float) -> bool:
+        """A guarded stage failed, or bench timing was refused, within sensor_timeout_s."""
+        timeout = self.cfg.sensor_timeout_s
+        return t_s - self.last_fault_t < timeout or t_s - self.last_rejected_t.get("bench", -math.inf) < timeout
 
     def _silent(self, key: str, t_s: float) -> bool:
         """No valid sample for sensor_timeout_s (from the start, for one never heard)."""
@@ -747,25 +891,126 @@ class FlightSoftware:
     # ------------------------------------------------------------------ the cycle
 
     def cycle(self, t_us: int, tick_mod: int, frames: Sequence[DecodedFrame]) -> list[tuple[str, dict[str, int]]]:
-        """One flight-software cycle; returns the actuator commands as raw DBC signals."""
+        """One flight-software cycle; returns the actuator commands as raw DBC signals.
+        Never raises: each stage runs guarded (`_stage`)."""
         t_s = t_us * 1e-6
         self.t_s = t_s
         self.counters["cycles"] += 1
-        self._apply_pending(t_s)
+        self._stage("commands_in", None, self._apply_pending, t_s)
         self._ingest(t_us, tick_mod, frames)
         for asm in self.assemblers.values():
             asm.push(_SYNC)  # the tick is over: an unfinished group is incomplete
-        gps_updated = self._estimate_orbit(t_s)
+        gps_updated = self._stage("orbit", "ekf", self._estimate_orbit, t_s) is True
         if self.cfg.adcs != "external":
-            self._estimate_attitude(t_s)
+            self._stage("attitude", "att", self._estimate_attitude, t_s)
         self._sensor_health(t_s)
-        self._mode_logic(t_s)
-        w, h_w = self._control(t_s, t_us)
+        self._stage("modes", None, self._mode_logic, t_s)
+        w, h_w = self._stage("control", "outputs", self._control, t_s, t_us) or (None, None)
         if w is not None:
             self.w_body_radps = w
             self.wheel_speed_radps = h_w / self.cfg.wheel_rotor_inertia_kgm2
-        self._burn_estimates(t_s, gps_updated, w, h_w)
-        return self._commands(tick_mod)
+        self._stage("burn_estimates", None, self._burn_estimates, t_s, gps_updated, w, h_w)
+        cmds = self._stage("commands_out", None, self._commands, tick_mod)
+        if cmds is None:   # not encodable: the safe answer
+            self._zero_outputs()
+            cmds = self._stage("commands_out", None, self._commands, tick_mod) or []
+        return cmds
+
+    # ------------------------------------------------------------------ the guard
+
+    def _stage(self, stage: str, owns: str | None, fn, *args):
+        """Run one stage of the cycle so that nothing it meets ends the flight software.
+
+        `owns` names the state the stage produces ("ekf", "att", "outputs"): it must be
+        finite afterwards. On an exception or a non-finite result the estimator is put
+        back as it was before the stage (the previous estimate is kept), the failure is
+        counted and the cycle runs degraded; returns None then, else what `fn` returned."""
+        before = self._snapshot(owns)
+        try:
+            out = fn(*args)
+        except Exception as err:  # noqa: BLE001 - counted and logged in _fault, never swallowed
+            self._fault(stage, owns, before, err)
+            return None
+        if owns is not None and not self._finite(owns):
+            self._fault(stage, owns, before, None)
+            return None
+        if self._fault_run.get(stage):
+            self._fault_run[stage] = 0
+        return out
+
+    def _snapshot(self, owns: str | None):
+        if owns == "ekf" and self.ekf is not None:
+            e = self.ekf
+            return e, e.x.copy(), e.P.copy(), e.t_s
+        if owns == "att" and self.att is not None:
+            a = self.att
+            return a, a.q_ib.copy(), a.bias_radps.copy(), a.P.copy(), a.t_s
+        return None
+
+    def _finite(self, owns: str) -> bool:
+        if owns == "ekf":
+            e = self.ekf
+            return e is None or math.isfinite(e.x.sum() + e.P.sum())
+        if owns == "att":
+            a = self.att
+            return a is None or math.isfinite(a.q_ib.sum() + a.bias_radps.sum() + a.P.sum())
+        return math.isfinite(self.wheel_torque_cmd.sum() + self.dipole_cmd.sum() + self.thrust_cmd_N)
+
+    def _restore(self, owns: str | None, before) -> None:
+        if owns == "ekf":
+            if before is not None:
+                e = before[0]
+                e.x, e.P, e.t_s = before[1], before[2], before[3]
+            self.ekf = before[0] if before is not None else None
+        elif owns == "att":
+            if before is not None:
+                a = before[0]
+                a.q_ib, a.bias_radps, a.P, a.t_s = before[1], before[2], before[3], before[4]
+            self.att = before[0] if before is not None else None
+        elif owns == "outputs":
+            self._zero_outputs()
+
+    def _zero_outputs(self) -> None:
+        self.wheel_torque_cmd = np.zeros(self.n_wheels)
+        self.dipole_cmd = np.zeros(3)
+        self.thrust_cmd_N = 0.0
+        self.thrust_on = False
+        self._thrust_eci_N = np.zeros(3)
+
+    def _fault(self, stage: str, owns: str | None, before, err: Exception | None) -> None:
+        """Book one failed stage: restore, count, log, and escalate a lasting failure."""
+        t_s = self.t_s
+        self._restore(owns, before)
+        self.last_fault_t = t_s
+        if err is None:
+            kind = "nonfinite_state"
+            self.counters["nonfinite_state"] += 1
+            self.counters["estimator_faults"] += 1
+        elif isinstance(err, (ArithmeticError, ValueError)):   # LinAlgError is a ValueError
+            kind = type(err).__name__
+            self.counters["estimator_faults"] += 1
+        else:
+            # not a property of the input: a defect of the flight code, kept visible
+            kind = type(err).__name__
+            self.counters["software_errors"] += 1
+            self.last_error = "".join(traceback.format_exception(err))
+        self.faults[(stage, kind)] += 1
+        n = self.faults[(stage, kind)]
+        if n == 10 ** (len(str(n)) - 1):
+            where = ""
+            if err is not None and err.__traceback__ is not None:
+                last = traceback.extract_tb(err.__traceback__)[-1]
+                where = f" at {last.name}:{last.lineno}"
+            self.events.append((t_s, f"{stage} failed x{n}: {kind}{where}"))
+        run = self._fault_run[stage] = self._fault_run.get(stage, 0) + 1
+        if owns == "outputs" or (owns in ("ekf", "att") and run >= FAULTS_TO_RESET):
+            if owns in ("ekf", "att"):
+                setattr(self, owns, None)   # started again from the sensors
+                self._fault_run[stage] = 0
+                self.events.append((t_s, f"{stage}: estimator restarted after {run} failed cycles"))
+            if MODES[self.mode] != "safe":
+                self._abort_burn(t_s, f"{stage} failed")
+                self._enter("safe", t_s, f"{stage} failed")
 
     def health(self, missed_ticks: int = 0) -> tuple[str, dict[str, int]]:
         """FSW_HEALTH raw signals: mode, degraded flag, stale sensors, missed ticks."""
@@ -864,6 +1109,8 @@ class FlightSoftware:
         tm["propellant_used_kg"] = self.propellant_used_kg
         tm["mass_est_kg"] = self.mass_kg()
         tm["stale_sensor_mask"] = self.stale_mask
+        tm["frames_rejected"] = self.counters["frames_rejected"]
+        tm["fsw_faults"] = self.counters["estimator_faults"] + self.counters["software_errors"]
         tm["gps_nis"] = self.last_gps_update.nis if self.last_gps_update is not None else nan
         _put(tm, "mtq_dipole_cmd_Am2", self.dipole_cmd)
         for k, x in enumerate(self.wheel_torque_cmd.tolist()):
