@@ -11,12 +11,30 @@ answer without stepping again.  In real-time mode the plant uses absolute
 wall-clock deadlines t0 + k*dt/factor and never waits past them.  Both ends
 count every loss, retry, late frame and timeout in ``stats``.  ``LossyBus``
 is the seeded frame-dropping wrapper the tests use to prove it.
+
+Both ends also check the other's traffic against the contract and count each
+breach in ``stats`` under its own key and in the total ``contract_violations``
+(the keys are ``SERVER_VIOLATIONS`` and ``CLIENT_VIOLATIONS``).  The plant takes
+a command only inside its tick's window (after the tick's SYNC, up to the
+TICK_ACK that closes the answer carrying it), once per tick and key; a TICK_ACK
+acknowledges only when it echoes the tick's t_us and its n_cmds equals the
+command frames of the answer it closes (the answer since the last SYNC sent or
+TICK_ACK received); more TICK_ACKs for a tick than SYNCs sent for it, commands
+for no recent tick or differing from the answer acknowledged, and frames on
+the node's own ids are violations, never delivered.  The flight software takes
+a SYNC only for a tick after the last one answered (at most ``MAX_TICK_GAP``
+ahead, sim time moving forward by at most ``MAX_TICK_US`` a tick); a resend of
+the answered tick is answered again, at most ``MAX_ANSWER_RESENDS`` times.
+Frames on the node's own ids are seen where the pipe drops them as its own
+echo (``FramePipe.stats['own_echo']``): on transports that do not echo a
+sender's frames (python-can-remote, protocols.can_hub, socketcan, virtual;
+``transport_echoes=False``, the default) each is someone else using the id.
 """
 from __future__ import annotations
 
 import time
-from collections import Counter
-from dataclasses import dataclass
+from collections import Counter, OrderedDict
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Callable, Iterable, Mapping, Sequence
 
@@ -29,6 +47,34 @@ from protocols.transport import FramePipe
 CONFIG_PERIOD_US = 10_000_000  # BENCH_CONFIG / BENCH_EPOCH repeat, sim time
 COMMAND_MESSAGES = frozenset({"WHEEL_TORQUE_CMD_0", "WHEEL_TORQUE_CMD_1", "WHEEL_SPEED_CMD_0",
                               "WHEEL_SPEED_CMD_1", "THRUST_CMD", "MTQ_CMD"})
+
+
+# contract checks (see the module docstring); every key also adds to contract_violations
+SERVER_VIOLATIONS = ("commands_outside_tick", "commands_repeated", "commands_not_in_answer",
+                     "acks_unsolicited", "own_id_frames")
+CLIENT_VIOLATIONS = ("syncs_out_of_order", "syncs_conflicting", "syncs_flooded", "own_id_frames")
+MAX_TICK_GAP = 1024          # ticks the plant may give up on between two answered ones
+MAX_TICK_US = 10_000_000     # the longest tick period (0.1 Hz)
+MAX_ANSWER_RESENDS = 32      # answers to repeated SYNCs of one tick (the plant retries a few times)
+_RECENT_TICKS = 8            # ticks the plant remembers, to tell late answers from strays
+
+
+def _violation(stats: Counter, key: str, n: int = 1) -> None:
+    stats[key] += n
+    stats["contract_violations"] += n
+
+
+def _own_echo_violations(pipe, stats: Counter, seen: int, transport_echoes: bool) -> int:
+    """Count the frames on the node's own ids the pipe dropped since ``seen`` as
+    violations (a transport that echoes makes them indistinguishable from the echo).
+    Returns the pipe's running total."""
+    pipe_stats = getattr(pipe, "stats", None)
+    if pipe_stats is None:
+        return seen
+    total = pipe_stats.get("own_echo", 0)
+    if total > seen and not transport_echoes:
+        _violation(stats, "own_id_frames", total - seen)
+    return total
 
 
 def command_key(frame: DecodedFrame):
@@ -67,6 +113,26 @@ class TickResult:
     ack: DecodedFrame | None
 
 
+@dataclass(slots=True)
+class _TickRecord:
+    """What the plant saw of one tick: SYNCs sent, TICK_ACKs received, its answer."""
+
+    t8: int
+    t_us: int
+    syncs: int = 1
+    acks: int = 0
+    acked: bool = False
+    answer: dict = field(default_factory=dict)     # the commands of the answer being received
+    answer_frames: int = 0                          # command frames since the last SYNC or ACK
+    delivered: dict = field(default_factory=dict)   # the acknowledged answer, by command_key
+    earlier: dict = field(default_factory=dict)     # commands of answers not acknowledged
+
+    def restart_answer(self) -> None:
+        """A SYNC was resent or a TICK_ACK closed the answer: the next frames are a new one."""
+        self.earlier.update(self.answer)
+        self.answer, self.answer_frames = {}, 0
+
+
 class LockstepServer:
     """Plant side of the handshake (the clock owner).
 
@@ -74,6 +140,8 @@ class LockstepServer:
     ``TickResult``.  ``timeout_s`` bounds each wait for TICK_ACK; after
     ``max_retries`` resends the tick is given up.  ``realtime_factor`` (None =
     as fast as the flight software answers) turns on absolute deadlines.
+    ``transport_echoes``: the bus returns a sender's own frames (udp_multicast),
+    so frames on the plant's ids cannot be told from its echo.
     """
 
     def __init__(self, pipe: FramePipe, codec: CanCodec, *, tick_us: int,
@@ -81,8 +149,13 @@ class LockstepServer:
                  timeout_s: float = 0.1, max_retries: int = 5,
                  realtime_factor: float | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep):
+                 sleep: Callable[[float], None] = time.sleep,
+                 transport_echoes: bool = False):
         self.pipe, self.codec = pipe, codec
+        self.transport_echoes = transport_echoes
+        self._own_names = frozenset(n for n, m in codec.messages.items() if "PLANT" in m.senders)
+        self._own_echo_seen = 0
+        self._recent: OrderedDict[int, _TickRecord] = OrderedDict()   # by tick mod 256
         self.tick_us = int(tick_us)
         self._config = ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
         self.timeout_s = timeout_s
@@ -92,7 +165,7 @@ class LockstepServer:
         self._t0: float | None = None
         self._k0 = 0
         self._commands: dict = {}
-        self.stats = Counter()
+        self.stats = Counter({"contract_violations": 0})
 
     # Wall-clock start of tick k in real-time mode (t0 + k*dt/factor).
     def _tick_start(self, tick: int) -> float:
@@ -111,21 +184,24 @@ class LockstepServer:
                 self._sleep(start - now)
             elif now >= deadline:
                 st["overruns"] += 1  # the plant itself is a whole tick late
+        # whatever arrived between ticks is outside every tick's window
+        while (msg := self.pipe.recv(0.0)) is not None:
+            self._take(msg, None)
         sync = codec.encode("SYNC", {"t_us": t_us, "tick_mod": tick % 65536})
         burst = [codec.encode(n, raw) for n, raw in self._config.due(t_us)]
         burst.extend(sample_frames)
         end = codec.encode("TICK_END", {"tick_mod": tick % 65536, "n_frames": min(len(burst), 255),
                                         "t_lo_us": t_us % (1 << 32)})
+        rec = _TickRecord(tick % 256, t_us)
         self.pipe.send([sync, *burst, end])
         st["ticks"] += 1
         st["sync_sent"] += 1
         st["frames_sent"] += len(burst) + 2
 
-        fresh: dict = {}
         ack = None
         attempts = 1
         while True:
-            ack = self._wait_ack(tick, t_us, fresh, deadline)
+            ack = self._wait_ack(rec, deadline)
             if ack is not None:
                 break
             if attempts > self.max_retries or (deadline is not None and self._clock() >= deadline):
@@ -133,14 +209,25 @@ class LockstepServer:
                 break
             self.pipe.send([sync, end])  # same t_us: the fsw answers idempotently
             attempts += 1
+            rec.syncs += 1
+            rec.restart_answer()
             st["retries"] += 1
             st["sync_sent"] += 1
+        fresh = rec.delivered
         self._commands.update(fresh)
         if ack is not None:
             st["acked"] += 1
-            n_cmds = ack.signals["n_cmds"]
-            if n_cmds != len(fresh):
-                st["ack_cmd_count_mismatch"] += 1
+        else:
+            st["commands_unacknowledged"] += len(rec.answer) + len(rec.earlier)
+        for key, d in rec.earlier.items():
+            held = fresh.get(key)
+            if ack is not None and (held is None or held.signals != d.signals):
+                _violation(st, "commands_not_in_answer")   # someone else's, in the window
+        self._recent[rec.t8] = rec
+        self._recent.move_to_end(rec.t8)
+        if len(self._recent) > _RECENT_TICKS:
+            self._recent.popitem(last=False)
+        self._own_echo_seen = _own_echo_violations(self.pipe, st, self._own_echo_seen, self.transport_echoes)
         if deadline is not None:
             now = self._clock()
             if now < deadline:
@@ -148,12 +235,10 @@ class LockstepServer:
         return TickResult(tick, t_us, ack is not None, attempts, MappingProxyType(fresh),
                           MappingProxyType(dict(self._commands)), ack)
 
-    def _wait_ack(self, tick: int, t_us: int, fresh: dict, deadline: float | None):
-        codec, st = self.codec, self.stats
+    def _wait_ack(self, rec: _TickRecord, deadline: float | None):
         limit = self._clock() + self.timeout_s
         if deadline is not None:
             limit = min(limit, deadline)
-        tick_mod8 = tick % 256
         while True:
             remaining = limit - self._clock()
             if remaining <= 0:
@@ -161,26 +246,76 @@ class LockstepServer:
             msg = self.pipe.recv(remaining)
             if msg is None:
                 return None
-            d = codec.decode(msg)
-            if d is None:
-                st["malformed"] += 1
-                continue
-            if d.name == "TICK_ACK":
-                if d.signals["t_us"] == t_us:
-                    return d
-                st["late_frames"] += 1  # an answer to an earlier tick (duplicate or slow)
-                st["stale_acks"] += 1
-            elif d.name in COMMAND_MESSAGES:
-                if d.signals["tick_mod"] == tick_mod8:
-                    key = command_key(d)
-                    if key in fresh:
-                        st["duplicate_commands"] += 1  # resent after a duplicate SYNC
-                    fresh[key] = d
+            ack = self._take(msg, rec)
+            if ack is not None:
+                return ack
+
+    def _take(self, msg: can.Message, rec: _TickRecord | None):
+        """Sort one received frame against the contract; ``rec`` is the tick whose
+        window is open (None between ticks).  Returns the TICK_ACK that acknowledges
+        ``rec``, else None."""
+        st = self.stats
+        d = self.codec.decode(msg)
+        if d is None:
+            st["malformed"] += 1
+            return None
+        name = d.name
+        if name in COMMAND_MESSAGES:
+            t8 = d.signals["tick_mod"]
+            if rec is not None and t8 == rec.t8:
+                rec.answer_frames += 1
+                key = command_key(d)
+                held = rec.answer.get(key)
+                if held is None:
+                    rec.answer[key] = d
                     st["commands_received"] += 1
+                elif held.signals == d.signals:
+                    st["duplicate_commands"] += 1
                 else:
-                    st["late_frames"] += 1
+                    _violation(st, "commands_repeated")   # the first one stands
+                return None
+            old = self._recent.get(t8)
+            st["late_frames"] += 1
+            if old is None:
+                _violation(st, "commands_outside_tick")
+            elif old.acked:
+                held = old.delivered.get(command_key(d))
+                if held is None or held.signals != d.signals:   # not a resend of the answer taken
+                    _violation(st, "commands_outside_tick")
+            return None
+        if name == "TICK_ACK":
+            t_us = d.signals["t_us"]
+            if rec is not None and t_us == rec.t_us:
+                rec.acks += 1
+                if rec.acks > rec.syncs:
+                    _violation(st, "acks_unsolicited")
+                elif d.signals["n_cmds"] == rec.answer_frames:
+                    rec.acked = True
+                    rec.delivered = rec.answer
+                    return d
+                else:
+                    # not the answer it claims to close (a frame lost, or not the fsw's)
+                    st["ack_cmd_count_mismatch"] += 1
+                st["acks_refused"] += 1
+                rec.restart_answer()
+                return None
+            if rec is not None:
+                rec.restart_answer()
+            st["late_frames"] += 1   # an answer to an earlier tick (duplicate or slow)
+            st["stale_acks"] += 1
+            old = next((r for r in self._recent.values() if r.t_us == t_us), None)
+            if old is None:
+                _violation(st, "acks_unsolicited")
             else:
-                st["other_frames"] += 1  # heartbeats, health: the bench logs them
+                old.acks += 1
+                if old.acks > old.syncs:
+                    _violation(st, "acks_unsolicited")
+            return None
+        if name in self._own_names:
+            _violation(st, "own_id_frames")
+        else:
+            st["other_frames"] += 1  # heartbeats, health: the bench logs them
+        return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,15 +343,20 @@ class LockstepClient:
     """
 
     def __init__(self, pipe: FramePipe, codec: CanCodec, on_tick: OnTick,
-                 status: Callable[[], tuple[int, int]] = lambda: (0, 0)):
+                 status: Callable[[], tuple[int, int]] = lambda: (0, 0), *,
+                 transport_echoes: bool = False):
         self.pipe, self.codec = pipe, codec
         self.on_tick, self.status = on_tick, status
+        self.transport_echoes = transport_echoes
+        self._own_names = frozenset(n for n, m in codec.messages.items() if "FSW" in m.senders)
+        self._own_echo_seen = 0
         self._open: DecodedFrame | None = None        # SYNC of the tick being received
         self._frames: list[DecodedFrame] = []
         self._answered_t_us: int | None = None
         self._answered_tick_mod: int | None = None
         self._answer: list[can.Message] = []
-        self.stats = Counter()
+        self._resends = 0
+        self.stats = Counter({"contract_violations": 0})
 
     def poll(self, timeout_s: float = 0.0, max_frames: int = 1000) -> int:
         answered = 0
@@ -229,7 +369,18 @@ class LockstepClient:
             answered += self._handle(msg)
             if answered:
                 wait = 0.0
+        self._own_echo_seen = _own_echo_violations(self.pipe, self.stats, self._own_echo_seen,
+                                                   self.transport_echoes)
         return answered
+
+    def _sync_in_order(self, d: DecodedFrame) -> bool:
+        """A SYNC for a tick after the last one answered: tick_mod ahead by 1..MAX_TICK_GAP
+        and sim time ahead by at most MAX_TICK_US per tick."""
+        if self._answered_tick_mod is None:
+            return True     # the first tick: nothing to hold it against
+        gap = (d.signals["tick_mod"] - self._answered_tick_mod) % 65536
+        dt_us = d.signals["t_us"] - self._answered_t_us
+        return 1 <= gap <= MAX_TICK_GAP and 0 < dt_us <= gap * MAX_TICK_US
 
     def _handle(self, msg: can.Message) -> int:
         st = self.stats
@@ -240,13 +391,27 @@ class LockstepClient:
         if d.name == "SYNC":
             t_us = d.signals["t_us"]
             if t_us == self._answered_t_us:
+                if d.signals["tick_mod"] != self._answered_tick_mod:
+                    _violation(st, "syncs_conflicting")   # the answered tick's time, another tick
+                    return 0
+                if self._resends >= MAX_ANSWER_RESENDS:
+                    _violation(st, "syncs_flooded")
+                    return 0
                 st["duplicate_syncs"] += 1
+                self._resends += 1
                 self.pipe.send(self._answer)
                 st["answers_resent"] += 1
                 return 0
             if self._open is not None and self._open.signals["t_us"] == t_us:
-                st["duplicate_syncs_open"] += 1
+                if d.signals["tick_mod"] != self._open.signals["tick_mod"]:
+                    _violation(st, "syncs_conflicting")
+                else:
+                    st["duplicate_syncs_open"] += 1
                 return 0
+            if not self._sync_in_order(d):
+                _violation(st, "syncs_out_of_order")   # not the plant's next tick: ignored
+                return 0
+            st["syncs"] += 1
             # Ticks the plant gave up on (SYNC, TICK_END or our ACK lost for good)
             # show as a gap in tick_mod since the last tick answered.
             if self._answered_tick_mod is not None:
@@ -272,10 +437,14 @@ class LockstepClient:
             self._answer = cmds + [ack]
             self._answered_t_us = sync.signals["t_us"]
             self._answered_tick_mod = sync.signals["tick_mod"]
+            self._resends = 0
             self.pipe.send(self._answer)
             st["ticks"] += 1
             st["commands_sent"] += len(cmds)
             return 1
+        if d.name in self._own_names:
+            _violation(st, "own_id_frames")   # someone else sending on the fsw's ids
+            return 0
         # Samples of a tick whose SYNC was lost still belong to the next cycle.
         self._frames.append(d)
         st["frames"] += 1
@@ -301,7 +470,7 @@ class DirectLink:
         self.tick_us = int(tick_us)
         self._config = ConfigSchedule(self.tick_us, epoch_mjd_day, epoch_tod_us, run_id)
         self._commands: dict = {}
-        self.stats = Counter()
+        self.stats = Counter({"contract_violations": 0})   # none possible without a bus
 
     def _frame(self, name: str, raw: Mapping[str, int]) -> DecodedFrame:
         if set(raw) != set(self.codec.signal_names(name)):
