@@ -288,14 +288,13 @@ class LockstepServer:
             if rec is not None and t_us == rec.t_us:
                 rec.acks += 1
                 if rec.acks > rec.syncs:
-                    _violation(st, "acks_unsolicited")
-                elif d.signals["n_cmds"] == rec.answer_frames:
+                    _violation(st, "acks_unsolicited")   # the fsw answers each SYNC once
+                if d.signals["n_cmds"] == rec.answer_frames:
                     rec.acked = True
                     rec.delivered = rec.answer
                     return d
-                else:
-                    # not the answer it claims to close (a frame lost, or not the fsw's)
-                    st["ack_cmd_count_mismatch"] += 1
+                # not the answer it claims to close (a frame lost, or not the fsw's)
+                st["ack_cmd_count_mismatch"] += 1
                 st["acks_refused"] += 1
                 rec.restart_answer()
                 return None
