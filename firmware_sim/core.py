@@ -96,9 +96,10 @@ GPS_WEEK_MS = 604_800_000
 # the latency the drivers undo (epoch_mod, at most 255 ticks) and the receiver's own
 # rounding; a fix further off belongs to another time
 GPS_CLOCK_TOLERANCE_S = 1.0
-# below this sine of the angle between Sun and field (in either frame) QUEST's
-# covariance is singular to working precision: a single-vector update instead
-QUEST_MIN_SIN = 1e-6
+# above this cosine of the angle between Sun and field (in either frame; a sine
+# below 1e-6) QUEST's covariance is singular to working precision: a single-vector
+# update instead
+QUEST_MAX_COS = 1.0 - 5e-13
 # consecutive faulted cycles after which an estimator is started again from its sensors
 FAULTS_TO_RESET = 10
 # the signals of each sensor message the drivers read, in the order they use them
@@ -537,7 +538,7 @@ class FlightSoftware:
             return
         b_body = np.array([sun.value, mag.value / b_norm])
         r_ref = np.array([s_ref, b_ref / mu.norm3(b_ref)])
-        if min(mu.norm3(mu.cross3(b_body[0], b_body[1])), mu.norm3(mu.cross3(r_ref[0], r_ref[1]))) < QUEST_MIN_SIN:
+        if max(abs(b_body[0] @ b_body[1]), abs(r_ref[0] @ r_ref[1])) > QUEST_MAX_COS:
             # Sun and field (nearly) parallel: the rotation about them is unobservable and
             # QUEST's covariance singular; the field alone still fixes two axes
             self.faults[("attitude", "collinear_vectors")] += 1
@@ -595,7 +596,7 @@ class FlightSoftware:
         mag = self.fresh("mag", t_s, max_age_s=1.0)
         self.degraded = ((c.adcs != "external" and (gyro is None or mag is None))
                          or (self.ekf is None and t_s > 10.0) or self.stale_mask != 0
-                         or self._troubled(t_s))
+                         or self.troubled(t_s))
         silent = ("gyro" in c.sensors_fitted and self._silent("gyro", t_s)) or \
             ("mag" in c.sensors_fitted and self._silent("mag", t_s))
         if name != "safe" and silent:
@@ -617,10 +618,11 @@ class FlightSoftware:
                 self._advance(t_s, "Sun acquired")
         self._burn_logic(t_s)
 
-    def _troubled(self, t_s: float) -> bool:
-        """A guarded stage failed, or bench timing was refused, within sensor_timeout_s."""
+    def troubled(self, t_s: float) -> bool:
+        """A guarded stage failed, or some input was refused, within sensor_timeout_s
+        (the cycle is degraded; a fast path that does not re-check input must not run)."""
         timeout = self.cfg.sensor_timeout_s
-        return t_s - self.last_fault_t < timeout or t_s - self.last_rejected_t.get("bench", -math.inf) < timeout
+        return t_s - self.last_fault_t < timeout or any(t_s - t < timeout for t in self.last_rejected_t.values())
 
     def _silent(self, key: str, t_s: float) -> bool:
         """No valid sample for sensor_timeout_s (from the start, for one never heard)."""
@@ -948,13 +950,16 @@ class FlightSoftware:
         return None
 
     def _finite(self, owns: str) -> bool:
+        # 1ᵀP1 and v·v are NaN or inf as soon as one element is (NaN·0 is NaN): one
+        # product per array instead of a reduction each
         if owns == "ekf":
             e = self.ekf
-            return e is None or math.isfinite(e.x.sum() + e.P.sum())
+            return e is None or math.isfinite(_ONES6 @ (e.P @ _ONES6) + e.x @ e.x)
         if owns == "att":
             a = self.att
-            return a is None or math.isfinite(a.q_ib.sum() + a.bias_radps.sum() + a.P.sum())
-        return math.isfinite(self.wheel_torque_cmd.sum() + self.dipole_cmd.sum() + self.thrust_cmd_N)
+            return a is None or math.isfinite(_ONES6 @ (a.P @ _ONES6) + a.q_ib @ a.q_ib + a.bias_radps @ a.bias_radps)
+        w, d = self.wheel_torque_cmd, self.dipole_cmd
+        return math.isfinite(w @ w + d @ d + self.thrust_cmd_N)
 
     def _restore(self, owns: str | None, before) -> None:
         if owns == "ekf":
@@ -1159,3 +1164,4 @@ def _put(tm: dict, name: str, v) -> None:
 
 
 _SYNC = DecodedFrame("SYNC", {}, 0x010, 0.0)
+_ONES6 = np.ones(6)
