@@ -18,8 +18,9 @@ breach in ``stats`` under its own key and in the total ``contract_violations``
 a command only inside its tick's window (after the tick's SYNC, up to the
 TICK_ACK that closes the answer carrying it), once per tick and key; a TICK_ACK
 acknowledges only when it echoes the tick's t_us and its n_cmds equals the
-command frames of the answer it closes (the answer since the last SYNC sent or
-TICK_ACK received); more TICK_ACKs for a tick than SYNCs sent for it, commands
+command frames of the answer it closes (those since the tick's SYNC or the last
+TICK_ACK, a frame repeated unchanged by a resent answer counted once); more
+TICK_ACKs for a tick than SYNCs sent for it, commands
 for no recent tick or differing from the answer acknowledged, and frames on
 the node's own ids are violations, never delivered.  The flight software takes
 a SYNC only for a tick after the last one answered (at most ``MAX_TICK_GAP``
@@ -123,12 +124,12 @@ class _TickRecord:
     acks: int = 0
     acked: bool = False
     answer: dict = field(default_factory=dict)     # the commands of the answer being received
-    answer_frames: int = 0                          # command frames since the last SYNC or ACK
+    answer_frames: int = 0                          # its frames (resends of one not counted)
     delivered: dict = field(default_factory=dict)   # the acknowledged answer, by command_key
     earlier: dict = field(default_factory=dict)     # commands of answers not acknowledged
 
     def restart_answer(self) -> None:
-        """A SYNC was resent or a TICK_ACK closed the answer: the next frames are a new one."""
+        """A TICK_ACK closed the answer without acknowledging it: the next frames are a new one."""
         self.earlier.update(self.answer)
         self.answer, self.answer_frames = {}, 0
 
@@ -210,7 +211,6 @@ class LockstepServer:
             self.pipe.send([sync, end])  # same t_us: the fsw answers idempotently
             attempts += 1
             rec.syncs += 1
-            rec.restart_answer()
             st["retries"] += 1
             st["sync_sent"] += 1
         fresh = rec.delivered
@@ -263,15 +263,17 @@ class LockstepServer:
         if name in COMMAND_MESSAGES:
             t8 = d.signals["tick_mod"]
             if rec is not None and t8 == rec.t8:
-                rec.answer_frames += 1
                 key = command_key(d)
                 held = rec.answer.get(key)
                 if held is None:
                     rec.answer[key] = d
+                    rec.answer_frames += 1
                     st["commands_received"] += 1
                 elif held.signals == d.signals:
+                    # the answer again (to a resent SYNC): not a frame of its own
                     st["duplicate_commands"] += 1
                 else:
+                    rec.answer_frames += 1
                     _violation(st, "commands_repeated")   # the first one stands
                 return None
             old = self._recent.get(t8)
