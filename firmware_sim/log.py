@@ -4,12 +4,18 @@ Flight software and the bench both log time series as they run. Parquet's footer
 written only at close, so a killed process would leave an unreadable file; an Arrow
 IPC stream is readable up to its last complete batch. Rows are buffered and written
 in batches to `<name>.arrows`; `close()` (or `finish_stream()` on a leftover stream
-after a crash) converts it to `<name>.parquet`.
+after a crash) converts it to `<name>.parquet`. `recover_stream()` does the same and
+says what it found: rows kept, and whether the last batch was cut short (it is
+dropped: a batch is written whole or not at all by the writer, so a cut one is the
+crash's). The Parquet file appears complete or not at all (written aside, then
+renamed), and the stream is removed only once it exists.
 """
 
 from __future__ import annotations
 
 import math
+import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
@@ -67,12 +73,24 @@ def _missing(t):
     return math.nan if pa.types.is_floating(t) else None
 
 
-def finish_stream(stream_path: str | Path, parquet_path: str | Path) -> Path | None:
+@dataclass(frozen=True)
+class Recovered:
+    """What `recover_stream` made of a leftover stream."""
+
+    stream: Path
+    parquet: Path | None     # None: nothing readable (no stream, or not even its schema)
+    rows: int = 0
+    cut_short: bool = False  # the stream ended inside a batch (dropped) rather than at an end mark
+    problem: str = ""        # why nothing could be read, when parquet is None
+
+
+def recover_stream(stream_path: str | Path, parquet_path: str | Path) -> Recovered:
     """Convert an Arrow IPC stream (complete or cut short) into Parquet; remove the stream."""
     stream_path, parquet_path = Path(stream_path), Path(parquet_path)
     if not stream_path.exists():
-        return None
+        return Recovered(stream_path, None, problem="no stream")
     batches = []
+    cut_short = False
     try:
         with pa.OSFile(str(stream_path), "rb") as src:
             reader = pa.ipc.open_stream(src)
@@ -83,9 +101,18 @@ def finish_stream(stream_path: str | Path, parquet_path: str | Path) -> Path | N
                 except StopIteration:
                     break
                 except (pa.ArrowInvalid, OSError):
-                    break  # a batch cut short by a crash: keep what is complete
-    except (pa.ArrowInvalid, OSError):
-        return None
-    pq.write_table(pa.Table.from_batches(batches, schema=schema), str(parquet_path))
+                    cut_short = True  # a batch cut short by a crash: keep what is complete
+                    break
+    except (pa.ArrowInvalid, OSError) as err:
+        return Recovered(stream_path, None, problem=f"no complete schema ({err})")
+    table = pa.Table.from_batches(batches, schema=schema)
+    aside = parquet_path.with_name(parquet_path.name + ".partial")
+    pq.write_table(table, str(aside))
+    os.replace(aside, parquet_path)
     stream_path.unlink()
-    return parquet_path
+    return Recovered(stream_path, parquet_path, rows=table.num_rows, cut_short=cut_short)
+
+
+def finish_stream(stream_path: str | Path, parquet_path: str | Path) -> Path | None:
+    """Convert an Arrow IPC stream (complete or cut short) into Parquet; remove the stream."""
+    return recover_stream(stream_path, parquet_path).parquet

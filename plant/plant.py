@@ -46,6 +46,13 @@ test_env_time_frames.py, test_env_plates.py):
 - `step_many(n)` (orbit fidelity): n ticks in one compiled loop, truth-only values
   (geodetic position, the field when no torque needs it) at the last tick only:
   bit-identical to n `step()` calls (test_plant_orbit_fidelity.py).
+
+A state that goes NaN, infinite or (6dof) beyond MuJoCo's 1e10 limit ends the stepping
+with `PlantDiverged` (the tick and the truth fields that went non-finite) instead of
+feeding the environment refresh values it can never settle on: MuJoCo's own check
+flags it in the 6dof fidelity (its automatic reset is off, so the state and the block
+stay as they diverged), one finite test of the orbit state in the orbit fidelity, and
+a bounded cache-refresh loop (tests/integration/test_hang_plant.py).
 Speed: benchmarks/bench_plant.py (a 12-plate 3U with the full environment: about
 16-17 us a 6dof tick with truth, 2 us an orbit tick through step_many, on a 2-core
 machine shared with other work).
@@ -148,6 +155,37 @@ def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
 
 _object_new = object.__new__
 
+# MuJoCo's instability warnings (mj_checkPos / mj_checkVel / mj_checkAcc: NaN, inf or
+# |x| > mjMAXVAL = 1e10) and the state vector each names
+_MJ_BAD_STATE = ((int(mujoco.mjtWarning.mjWARN_BADQPOS), "qpos"), (int(mujoco.mjtWarning.mjWARN_BADQVEL), "qvel"),
+                 (int(mujoco.mjtWarning.mjWARN_BADQACC), "qacc"))
+# the environment refresh asks for at most a day, a grid node (twice across a day
+# boundary) and a year in one tick: more passes mean values it can never settle on
+_MAX_REFRESH_PASSES = 8
+
+
+class PlantDiverged(RuntimeError):
+    """The plant's state went non-finite (or beyond MuJoCo's limits): the run cannot go on.
+
+    `tick` is the tick whose step diverged; `state` says which state did (truth field
+    names, and MuJoCo's own finding in the 6dof fidelity)."""
+
+    def __init__(self, tick: int, t_s: float, state: str):
+        super().__init__(f"plant state diverged at tick {tick} (t = {t_s:.1f} s): {state}")
+        self.tick, self.t_s, self.state = tick, t_s, state
+
+
+def _dof_name(vector: str, i: int) -> str:
+    """What entry i of MuJoCo's qpos or qvel/qacc is in the plant's model (free joint
+    first, then one hinge per wheel)."""
+    if vector == "qpos":
+        return ("body origin position" if i < 3 else "attitude quaternion" if i < 7
+                else f"wheel {i - 7} angle")
+    if vector == "qvel":
+        return "body origin velocity" if i < 3 else "body rate" if i < 6 else f"wheel {i - 6} speed"
+    return ("body origin acceleration" if i < 3 else "body angular acceleration" if i < 6
+            else f"wheel {i - 6} acceleration")
+
 
 class Plant:
     """The truth plant. Build once from the frozen specs; `step()` advances one tick."""
@@ -217,12 +255,18 @@ class Plant:
             # (forces.wrench_6dof_stage), so MuJoCo's actuation stage has nothing to add
             # at its four RK4 stages (~0.4 us a step); ctrl still shows the torques
             self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+            # a diverged state must end the run with its values, not restart it from the
+            # model's rest pose with a zeroed parameter block (MuJoCo's automatic reset);
+            # a clean run never reaches the check that reads this flag
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
             self.data = mujoco.MjData(self.model)
             self.P = self.data.userdata
             passive.install()
             self._body = self.model.body("spacecraft").id
             # MjData's arrays are fixed views of its buffer: fetch them once
             self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+            self._mj_warnings = self.data.warning.number   # live counters, one per mjtWarning
+            self._mj_bad = tuple(i for i, _ in _MJ_BAD_STATE)
             self._tick = passive.tick_kernel()
             self._model_address, self._data_address = self.model._address, self.data._address
         else:
@@ -525,8 +569,18 @@ class Plant:
                     self.P[forces.T_US])
 
     def _serve(self, flags: int, t_end_us: float) -> None:
-        """Refresh what env_update asked for (slow, rare: Python), then finish the tick."""
+        """Refresh what env_update asked for (slow, rare: Python), then finish the tick.
+
+        Raises PlantDiverged when the state is not finite or the refresh does not settle."""
+        P = self.P
+        if not math.isfinite(P[forces.T_US] + P[forces.R_ECI] + P[forces.R_ECI + 1] + P[forces.R_ECI + 2]):
+            raise self._divergence(P[forces.T_US])
+        passes = 0
         while flags & (forces.NEED_DAY | forces.NEED_NODE | forces.NEED_YEAR):
+            passes += 1
+            if passes > _MAX_REFRESH_PASSES:
+                raise self._divergence(P[forces.T_US], f"the environment refresh did not settle after "
+                                       f"{_MAX_REFRESH_PASSES} passes (flags {flags})")
             if flags & forces.NEED_DAY:
                 self._refresh_day()
             if flags & forces.NEED_NODE:
@@ -535,7 +589,32 @@ class Plant:
                 self._refresh_year()
             flags = forces.env_update(self.P, self._wmm, self._qpos, self._qvel, t_end_us)
         if flags & forces.NEED_DENSITY:
+            if not math.isfinite(P[forces.ALT]):
+                raise self._divergence(P[forces.T_US])
             self._refresh_density()
+
+    def _divergence(self, t_us: float, why: str = "") -> PlantDiverged:
+        """The PlantDiverged error for the tick that started at `t_us`, naming what diverged."""
+        tick = int(t_us) // self.tick_us if math.isfinite(t_us) else -1
+        parts = []
+        try:
+            bad = self.truth().nonfinite_fields()
+        except Exception:  # noqa: BLE001 - the truth of a diverged state may not even compute
+            bad = None
+        if bad is None:
+            bad = [name for name, v in (("qpos", self._qpos), ("qvel", self._qvel), ("orbit state", self.x))
+                   if not np.isfinite(v).all()]
+        if bad:
+            parts.append("non-finite " + ", ".join(bad))
+        if self.fidelity == "6dof":
+            for i, vector in _MJ_BAD_STATE:
+                if self._mj_warnings[i]:
+                    dof = int(self.data.warning[i].lastinfo)
+                    parts.append(f"MuJoCo found {vector}[{dof}] ({_dof_name(vector, dof)}) NaN, infinite "
+                                 f"or beyond 1e10")
+        if why:
+            parts.append(why)
+        return PlantDiverged(tick, tick * self.dt_s, "; ".join(parts) or "state not finite")
 
     def _refresh_day(self) -> None:
         """TAI - UTC for the UTC day of now, with the day's start and length in sim time."""
@@ -631,6 +710,7 @@ class Plant:
     def step(self) -> None:
         """Advance one tick with the commands now held."""
         P = self.P
+        t_us0 = P[forces.T_US]
         msis = self._msis
         if msis is not None and msis._lib._last_used_options is not msis._options:
             msis.prepare()            # another pymsis user changed the model's switches
@@ -640,14 +720,22 @@ class Plant:
         if self.fidelity == "6dof":
             # pre_6dof, mj_step x substeps, post_6dof(+ env_update) in one compiled call
             cmd = self.wheel_cmd
-            flags = self._tick(self._wmm, cmd.mode, cmd.value, self.dipole_cmd, self._model_address,
-                               self._data_address, not thrusting)
+            try:
+                flags = self._tick(self._wmm, cmd.mode, cmd.value, self.dipole_cmd, self._model_address,
+                                   self._data_address, not thrusting)
+            except ArithmeticError as err:   # the environment refresh of a state gone NaN
+                raise self._divergence(t_us0, repr(err)) from err
+            w, (a, b, c) = self._mj_warnings, self._mj_bad
+            if w[a] or w[b] or w[c]:
+                raise self._divergence(t_us0)
             if thrusting:
                 self._update_mass_properties()
                 flags = forces.env_update(P, self._wmm, self._qpos, self._qvel, P[forces.T_US])
         else:
             _, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, 1,
                                         P[forces.T_US] + self.tick_us)
+            if not math.isfinite(P[forces.X_ORBIT] + P[forces.X_ORBIT + 3]):   # NaN spreads to all of x in a step
+                raise self._divergence(t_us0)
             if thrusting:
                 self._update_mass_properties()
         if flags:
@@ -673,6 +761,8 @@ class Plant:
         while left > 0:
             done, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, left, t_end)
             left -= done
+            if not math.isfinite(P[forces.X_ORBIT] + P[forces.X_ORBIT + 3]):
+                raise self._divergence(P[forces.T_US] - self.tick_us, f"within the last {done} ticks")
             if flags:
                 self._serve(flags, t_end)
 

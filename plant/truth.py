@@ -4,12 +4,13 @@
 really is and feels at that instant. Sensors (``sensors/``) turn it into device
 counts; the bench logs it to ``truth.parquet``. It is a plain frozen record of numpy
 arrays so that it can be copied into a ring buffer (sensor latency) and logged
-without touching the plant's MuJoCo state.
+without touching the plant's MuJoCo state. `nonfinite_fields()` names the fields that
+went NaN or infinite, which is how a diverged plant says what diverged.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -35,3 +36,12 @@ class TruthSample:
     thrust_N: np.ndarray = field(default_factory=lambda: np.zeros(0))           # (k,) actual thrust per thruster
     mass_kg: float = 0.0
     altitude_m: float = 0.0
+
+    def nonfinite_fields(self) -> list[str]:
+        """Names of the fields holding a NaN or an infinity, in declaration order."""
+        out = []
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                out.append(f.name)
+        return out

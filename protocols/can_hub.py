@@ -11,7 +11,10 @@ other client from one ``selectors`` loop and writes each client's pending
 frames with one ``send`` per loop turn.  Semantics are those measured on
 python-can-remote: order preserved, no loss, no echo to the sender, receive
 timestamps set by the hub's wall clock.  Periodic-send requests are refused
-with an error event.
+with an error event.  The hub never waits on a client: a client that stops
+reading (a stopped process) has its frames queued up to ``MAX_BACKLOG_BYTES``
+and is then disconnected, so that it can neither block the others nor grow the
+hub's memory without bound.
 
     python -m protocols.can_hub --port 54701       (listens on 127.0.0.1 only)
 """
@@ -29,6 +32,7 @@ import time
 _WS_GUID = b"258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 _BINARY_PROTOCOL = "can.binary+json.v1"
 _TS = struct.Struct(">d")
+MAX_BACKLOG_BYTES = 64 << 20   # ~2 million frames: minutes of a lockstep run's traffic
 
 
 def _frame_header(opcode: int, n: int) -> bytes:
@@ -243,6 +247,9 @@ class CanHub:
             if c is not sender and c.ready and not c.closing:
                 c.outbuf += framed
                 dirty[c] = None
+                if len(c.outbuf) > MAX_BACKLOG_BYTES:   # not reading: let it go
+                    c.outbuf.clear()
+                    c.closing = True
         self.frames_relayed += 1
 
 

@@ -15,15 +15,26 @@ frames arrive in send order and none are lost over loopback; a client does not
 receive its own frames (the server gives each client its own ``virtual`` bus
 with ``receive_own_messages=False``).  Echo filtering in ``FramePipe`` is kept
 for transports that do echo (``udp_multicast``).
+
+Every wait on a relay has a time limit, so that a relay that stops answering (a
+stopped or wedged server) fails the bus instead of blocking its clients: opening
+(``open_timeout_s``), each write (``send_timeout_s``: a relay that no longer reads
+fills the socket buffer) and the closing handshake (``close_timeout_s``;
+python-can-remote's own ``RemoteBus.shutdown`` waits for the server's close frame
+without end).  ``RemoteServer.problem()`` says when the relay process has exited or
+is stopped.
 """
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from typing import Iterable, Mapping, Sequence
 
@@ -34,6 +45,20 @@ from protocols.can_codec import FD_PACK_ID, fd_pack, fd_unpack
 DEFAULT_VIRTUAL_CHANNEL = "cubesat"
 DEFAULT_REMOTE_HOST = "127.0.0.1"
 DEFAULT_REMOTE_PORT = 54701  # python-can-remote's default
+_DEFAULT_TIMEOUT_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _socket_default_timeout(timeout_s: float):
+    """python-can-remote's client connects through http.client without a timeout: the
+    process-wide default is the only way to give its handshake one."""
+    with _DEFAULT_TIMEOUT_LOCK:
+        old = socket.getdefaulttimeout()
+        socket.setdefaulttimeout(timeout_s)
+        try:
+            yield
+        finally:
+            socket.setdefaulttimeout(old)
 
 
 # --------------------------------------------------------------- remote bus
@@ -64,15 +89,25 @@ class FastRemoteBus(can.BusABC):
     everything the socket holds with one ``recv`` and returns every frame
     complete in it (one syscall per burst instead of three per frame, parsed
     from a buffer in one pass); Nagle's algorithm is off so a short batch is
-    never held back.
+    never held back.  Opening, each write and the close are bounded in time
+    (module docstring): a relay that stops answering raises
+    ``can.CanOperationError`` instead of blocking.
     """
 
-    def __init__(self, channel: str, **config):
+    def __init__(self, channel: str, open_timeout_s: float = 10.0, send_timeout_s: float = 5.0,
+                 close_timeout_s: float = 1.0, **config):
         from can_remote import protocol as P
         from can_remote.client import RemoteBus
 
-        self._inner = RemoteBus(channel, **config)
+        self.send_timeout_s, self.close_timeout_s = float(send_timeout_s), float(close_timeout_s)
+        try:
+            with _socket_default_timeout(open_timeout_s):
+                self._inner = RemoteBus(channel, **config)
+        except (socket.timeout, TimeoutError) as err:
+            raise can.CanOperationError(f"python-can-remote server at {channel} did not answer within "
+                                        f"{open_timeout_s:g} s") from err
         self._sock = self._inner.socket
+        self._sock.settimeout(None)   # reads wait in select; writes go through _send_all
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._ws = self._inner.remote_protocol._ws
         self._head = P.BINARY_MSG_STRUCT           # >dIBB: timestamp, id, dlc, flags
@@ -106,7 +141,30 @@ class FastRemoteBus(can.BusABC):
         with ws._send_lock:
             if ws.closed:
                 raise can.CanOperationError("python-can-remote connection is closed")
-            self._sock.sendall(blob)
+            self._send_all(blob, self.send_timeout_s)
+
+    def _send_all(self, blob: bytes, timeout_s: float) -> None:
+        """sendall with a deadline: one non-blocking send when the socket takes it all
+        (every burst on a live relay), else wait for room until ``timeout_s``."""
+        sock = self._sock
+        view = memoryview(blob)
+        deadline = None
+        while view:
+            try:
+                n = sock.send(view, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                n = 0
+            except InterruptedError:
+                continue
+            view = view[n:]
+            if not view:
+                return
+            if deadline is None:
+                deadline = time.monotonic() + timeout_s
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not select.select([], [sock], [], remaining)[1]:
+                raise can.CanOperationError(f"python-can-remote relay took no data for {timeout_s:g} s "
+                                            "(stopped or not reading)")
 
     def _parse(self) -> None:
         """Move every complete websocket frame of the buffer into ``_rx`` (CAN frames)
@@ -150,7 +208,7 @@ class FastRemoteBus(can.BusABC):
                     raise self._remote_error(event.get("payload"))
             elif opcode == 0x9:  # ping
                 with self._ws._send_lock:
-                    self._sock.sendall(_ws_frame(payload, True, opcode=0xA))
+                    self._send_all(_ws_frame(payload, True, opcode=0xA), self.send_timeout_s)
             elif opcode == 0x8:
                 del buf[:at]
                 raise can.CanOperationError("python-can-remote server closed the connection")
@@ -198,13 +256,30 @@ class FastRemoteBus(can.BusABC):
         return self._rx.popleft(), True   # filtered in recv_batch already
 
     def shutdown(self) -> None:
+        """The websocket closing handshake, bounded by ``close_timeout_s`` (a stopped
+        relay never answers it), then the socket is closed whatever the relay did."""
         if self._is_shutdown:
             return
+        sock, ws = self._sock, self._ws
         try:
-            self._inner.shutdown()
-        except Exception:
+            with ws._send_lock:
+                if not ws.closed:
+                    ws.closed = True
+                    self._send_all(_ws_frame(b"", True, opcode=0x8), self.close_timeout_s)
+                    sock.shutdown(socket.SHUT_WR)
+            deadline = time.monotonic() + self.close_timeout_s
+            while True:   # until the relay closes its side (its close frame, then EOF)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([sock], [], [], remaining)[0]:
+                    break
+                if not sock.recv(65536):
+                    break
+        except (OSError, can.CanError):
             pass
         finally:
+            with contextlib.suppress(OSError):
+                sock.close()
+            can.BusABC.shutdown(self._inner)   # its own shutdown would wait for the relay again
             super().shutdown()
 
 # --------------------------------------------------------------- open a bus
@@ -369,11 +444,28 @@ class RemoteServer:
                     raise TimeoutError(f"python-can-remote server not listening on {self.port}")
                 time.sleep(0.05)
 
+    def problem(self) -> str | None:
+        """Why the relay cannot be relaying (exited, or stopped by a signal), or None."""
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.poll() is not None:
+            return f"the bus relay (pid {proc.pid}) exited with code {proc.returncode}"
+        try:
+            state = open(f"/proc/{proc.pid}/stat").read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return None
+        if state in ("T", "t"):
+            return f"the bus relay (pid {proc.pid}) is stopped (SIGSTOP or a debugger)"
+        return None
+
     def stop(self) -> None:
         proc, self.proc = self.proc, None
         if proc is None or proc.poll() is not None:
             return
         proc.terminate()
+        with contextlib.suppress(OSError):
+            proc.send_signal(signal.SIGCONT)  # a stopped relay acts on SIGTERM only once resumed
         try:
             proc.wait(self.stop_timeout_s)
         except subprocess.TimeoutExpired:

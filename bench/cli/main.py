@@ -1,4 +1,4 @@
-"""The `cubesat-bench` command line: run, env, model, doctor, replay, report.
+"""The `cubesat-bench` command line: run, env, model, doctor, replay, report, recover.
 
 One entry point for everything a user does with the bench. Each subcommand lives in
 its own module of `bench/`; this one only parses arguments and dispatches, so that
@@ -33,12 +33,14 @@ def _model(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from bench.cli import envquery, runcmd
+    from bench.outputs import recover
     from bench.validation import validate
     ap = argparse.ArgumentParser(prog="cubesat-bench", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     runcmd.add_parsers(sub)
     envquery.add_parser(sub)
     validate.add_parser(sub)
+    recover.add_parser(sub)
     m = sub.add_parser("model", help="write the MuJoCo model (MJCF) of a spacecraft spec")
     m.add_argument("spacecraft", help="spacecraft TOML, e.g. spacecraft/3u.toml")
     m.add_argument("--export", metavar="FILE", help="write the MJCF here (else to stdout)")

@@ -102,7 +102,15 @@ def _replay(args) -> int:
 
 
 def _report(args) -> int:
+    from bench.outputs.recover import NotARunDirectory, recover_run
     from bench.outputs.report import build_report
+    try:
+        recovery = recover_run(args.dir)   # a killed run's streams first, so that there is something to plot
+    except NotARunDirectory as err:
+        print(err, file=sys.stderr)
+        return 2
+    if recovery.summary_written:
+        print(recovery.message)
     path = build_report(Path(args.dir))
     print(f"report: {path}")
     return 0

@@ -4,7 +4,8 @@
 (protocols.lockstep.DirectLink builds exactly that input); `BusLink` is the plant's
 end of the lockstep on a python-can bus (inprocess or hil), with real-time pacing on
 absolute deadlines and the checks that end a run when the flight software dies or
-hangs. Both offer the same interface: `exchange`, `check_peer`, `stats`.
+hangs, or the bus relay stops relaying. Every wait here has a time limit. Both offer
+the same interface: `exchange`, `check_peer`, `stats`.
 """
 
 from __future__ import annotations
@@ -126,9 +127,11 @@ def _sleep_precisely(wait_s: float, spin_s: float = 0.002) -> None:
 class BusLink:
     """The plant's end of the lockstep on a python-can bus (inprocess or hil).
 
-    `alive()` says whether the flight software (process or thread) still runs; a tick
-    left unacknowledged makes `exchange` look at it at once, so a crash or a hang ends
-    the run within seconds instead of after every retry of every later tick.
+    `alive()` says whether the flight software (process or thread) still runs, and
+    `relay_problem()` what is wrong with the bus relay the bench serves (None when it
+    runs, or there is none); a tick left unacknowledged makes `exchange` look at both
+    at once, so a crash, a hang or a stopped relay ends the run within seconds instead
+    of after every retry of every later tick.
     """
 
     def __init__(self, bus: can.BusABC, codec: CanCodec, plant, can_log: CanLog, realtime: float | None,
@@ -144,6 +147,7 @@ class BusLink:
         self.hang_s = hang_s
         self.alive = lambda: True
         self.describe_death = lambda: "the flight software stopped"
+        self.relay_problem = lambda: None
         self.unacked_since: float | None = None
         self.fsw_mode = 0
         # real-time schedule as the lockstep keeps it: tick k due at t0 + (k - k0) dt / f, t0 = the first SYNC
@@ -191,10 +195,16 @@ class BusLink:
         return [(d.name, dict(d.signals)) for d in res.commands.values()]
 
     def check_peer(self) -> None:
-        """Raise RunAborted when the flight software died or stopped answering."""
+        """Raise RunAborted when the flight software died or stopped answering, or the
+        relay between the two stopped relaying."""
         if not self.alive():
             raise RunAborted("fsw_crashed", self.describe_death())
-        if self.unacked_since is not None and time.monotonic() - self.unacked_since > self.hang_s:
+        if self.unacked_since is None:
+            return
+        relay = self.relay_problem()
+        if relay:
+            raise RunAborted("bus_failed", f"{relay}: ticks go unacknowledged")
+        if time.monotonic() - self.unacked_since > self.hang_s:
             raise RunAborted("fsw_hung", f"no tick acknowledged for {self.hang_s:.0f} s")
 
     def wait_for_peer(self, timeout_s: float = 120.0) -> None:

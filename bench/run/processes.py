@@ -1,8 +1,11 @@
 """The processes and threads a run starts, and the signal handling around them.
 
 Owns launching the flight software (the bundled `python -m firmware_sim` or a foreign
-command) and stopping it in order (SIGTERM, then SIGKILL), the `inprocess` flight
-software thread, and turning SIGINT/SIGTERM into an orderly end of the run.
+command) and stopping it in order (SIGTERM, then SIGKILL, to its whole process group:
+a foreign flight software's own children go with it), the `inprocess` flight
+software thread, and turning SIGINT/SIGTERM into an orderly end of the run, with a
+time limit: a tick loop that does not reach its next tick boundary within
+`INTERRUPT_GRACE_S` of the signal is interrupted where it is.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 from bench.scenario import Scenario
@@ -26,17 +30,73 @@ from protocols.transport import FramePipe, die_with_parent, open_bus
 
 # ------------------------------------------------------------------------------ process control
 
-def stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
-    if p.poll() is not None:
-        return
-    p.terminate()
-    with contextlib.suppress(OSError):
-        p.send_signal(signal.SIGCONT)  # a stopped (hung) process acts on SIGTERM only once resumed
+INTERRUPT_GRACE_S = 5.0   # a signalled tick loop stuck longer than this is interrupted where it is
+
+
+def group_members(pgid: int) -> list[int]:
+    """Live (not zombie) processes of process group `pgid`, from /proc; without /proc,
+    [pgid] while the group exists."""
+    proc = Path("/proc")
+    if not proc.is_dir():
+        try:
+            os.killpg(pgid, 0)
+        except (ProcessLookupError, PermissionError):
+            return []
+        return [pgid]
+    out = []
+    for entry in proc.iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if len(fields) > 2 and fields[0] != "Z" and int(fields[2]) == pgid:
+            out.append(int(entry.name))
+    return out
+
+
+def _leads_own_group(p: subprocess.Popen) -> bool:
+    """True if p was started as its own process group (start_new_session), so that the
+    group id is its pid and the group is not the bench's."""
     try:
-        p.wait(timeout_s)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait(timeout_s)
+        return os.getpgid(p.pid) == p.pid != os.getpgrp()
+    except ProcessLookupError:   # exited and reaped: its group, if any is left, still has its id
+        return p.pid != os.getpgrp() and bool(group_members(p.pid))
+
+
+def stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
+    """Stop p and, when it leads its own process group, everything in that group:
+    SIGTERM (and SIGCONT, so that a stopped process acts on it), then SIGKILL to what is
+    left after `timeout_s`. Returns within about 2 x timeout_s whatever the processes do."""
+    group = _leads_own_group(p)
+    if p.poll() is not None and not group:
+        return
+
+    def send(sig):
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            if group:
+                os.killpg(p.pid, sig)
+            elif p.poll() is None:
+                p.send_signal(sig)
+
+    def settled(deadline: float) -> bool:
+        while True:
+            try:
+                p.wait(max(0.0, min(0.05, deadline - time.monotonic())))
+            except subprocess.TimeoutExpired:
+                pass
+            if p.poll() is not None and not (group and group_members(p.pid)):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+
+    send(signal.SIGTERM)
+    send(signal.SIGCONT)  # a stopped (hung) process acts on SIGTERM only once resumed
+    if settled(time.monotonic() + timeout_s):
+        return
+    send(signal.SIGKILL)
+    settled(time.monotonic() + timeout_s)
 
 @contextlib.contextmanager
 def signals_as_interrupt(received: list, in_loop: list):
@@ -54,12 +114,30 @@ def signals_as_interrupt(received: list, in_loop: list):
         received.append(signal.Signals(signum).name)
         if not in_loop:
             raise KeyboardInterrupt(received[-1])
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        if len(received) == 1 and hasattr(signal, "setitimer"):
+            signal.setitimer(signal.ITIMER_REAL, INTERRUPT_GRACE_S)
+
+    def on_grace_over(signum, frame):
+        # the loop did not reach a tick boundary in time: it is stuck, interrupt it there
+        raise KeyboardInterrupt(f"{received[0]}, tick loop stuck for {INTERRUPT_GRACE_S:.0f} s")
+    watched = [signal.SIGINT, signal.SIGTERM] + ([signal.SIGALRM] if hasattr(signal, "setitimer") else [])
+    old = {s: signal.getsignal(s) for s in watched}
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    if hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, on_grace_over)
     try:
         yield
     finally:
+        _disarm_grace()
         for s, h in old.items():
-            signal.signal(s, h)
+            if h is not None:   # None: a handler not installed from Python, left as it is
+                signal.signal(s, h)
+
+
+def _disarm_grace() -> None:
+    if hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread():
+        signal.setitimer(signal.ITIMER_REAL, 0)
 
 @contextlib.contextmanager
 def shielded():
@@ -68,6 +146,7 @@ def shielded():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    _disarm_grace()   # the run is ending already: the clean-up is not to be cut short
     old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield

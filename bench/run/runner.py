@@ -17,8 +17,10 @@ All three give bit-identical flight-software outputs for the same scenario and s
 the run goes (crash-safe Arrow streams finished as Parquet, candump log), so an
 interrupted run still leaves readable files, and `summary.json` says how it ended
 (`end_reason`: completed, reentry, propellant_exhausted, interrupted, fsw_crashed,
-fsw_hung, plant_crashed, bus_failed, bench_crashed). Every process and server the
-run starts is stopped (terminate, then kill) however the run ends.
+fsw_hung, plant_crashed, plant_diverged, bus_failed, bench_crashed; a run whose bench
+was killed is given `killed` by `cubesat-bench recover`). Every process and server the
+run starts is stopped (its whole process group: SIGTERM, then SIGKILL) however the run
+ends, and every wait on the way out has a time limit.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from firmware_sim.process import FswRunner, warm_up
 from plant import forces as plant_forces
 from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
 from plant.environment.gravity import specific_energy_zonal_kernel
+from plant.plant import PlantDiverged
 from protocols.can_codec import CanCodec
 from protocols.transport import RemoteServer, open_bus
 
@@ -181,6 +184,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     raise RunAborted("bus_failed", f"cannot open {tspec}: {err}") from err
                 link = BusLink(bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
                                fd=fd, hang_s=opts.hang_s)
+                if server is not None:
+                    link.relay_problem = server.problem
                 if mode == "inprocess":
                     in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
                     fsw_thread = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
@@ -278,8 +283,15 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 progress.update(plant.t_us * 1e-6)
         except KeyboardInterrupt as err:
             end_reason, detail = "interrupted", str(err) or "SIGINT"
-        except RunAborted as err:
-            end_reason, detail = ("interrupted", f"{signals[0]} ({err})") if signals else (err.reason, err.detail)
+        except (RunAborted, PlantDiverged) as err:
+            diverged = err if isinstance(err, PlantDiverged) else err.__cause__
+            if signals:
+                end_reason, detail = "interrupted", f"{signals[0]} ({err})"
+            elif isinstance(diverged, PlantDiverged):
+                end_reason, detail = "plant_diverged", f"tick {diverged.tick} (t = {diverged.t_s:.1f} s): {diverged.state}"
+                summary["diverged"] = {"tick": diverged.tick, "t_s": diverged.t_s, "state": diverged.state}
+            else:
+                end_reason, detail = err.reason, err.detail
         except Exception as err:  # noqa: BLE001 - a bench bug must still leave the run's files
             end_reason, detail = "bench_crashed", repr(err)
             (out / "bench_error.txt").write_text(traceback.format_exc())
