@@ -1,12 +1,16 @@
 """A run that goes wrong ends within seconds, says why, leaves readable files and no processes.
 
 `cubesat-bench run` is started as a subprocess on a long quickstart (hil, python-can-remote
-protocol on loopback); once the tick loop is past 30 s of sim time (read from can.log,
-whose timestamps are sim time) the test kills, stops or interrupts a process and checks
-the summary's end_reason against the list in bench/run/runner.py, the files against their
-readers (pandas, python-can's log reader), and /proc for leftover processes. Reference
-for the time limits: the task's requirement (a crash ends the run within 5 s), given the
-lockstep's retry budget of 4 x 0.5 s per tick (bench/run/runner.py, hil mode).
+protocol on loopback, unless a test says another mode); once the tick loop is past 30 s of
+sim time (read from can.log, whose timestamps are sim time) the test kills, stops or
+interrupts a process and checks the summary's end_reason against the list in
+bench/run/runner.py, the files against their readers (pandas, python-can's log reader),
+and /proc for leftover processes. Reference for the time limits: the task's requirement (a
+crash ends the run within 5 s), given the lockstep's retry budget of 4 x 0.5 s per tick
+(bench/run/runner.py, hil mode). The hang cases (a stopped relay, a signal while the relay
+is stopped, a tick loop stuck in Python, SIGINT/SIGTERM in every mode) are bounded only by
+a generous wait (60 s) that a hang never meets; a bench killed with SIGKILL is recovered by
+`cubesat-bench recover`.
 """
 
 import contextlib
@@ -29,6 +33,8 @@ pytestmark = [pytest.mark.bus, pytest.mark.timeout(150),
 
 QUICKSTART = REPO_ROOT / "scenarios" / "quickstart.toml"
 
+
+from bench.run.processes import group_members
 
 def _children(pid: int) -> dict[int, str]:
     """Direct children of pid: {pid: command line} (from /proc)."""
@@ -75,14 +81,18 @@ def start_run(tmp_path):
     `cubesat-bench run` subprocess past min_sim_s of sim; always ended with a timeout."""
     procs = []
 
-    def start(min_sim_s: float, own_group: bool = False):
+    def start(min_sim_s: float, own_group: bool = False, mode: str = "hil", extra=(), prefix=None):
         out = tmp_path / "run"
         cmd = [sys.executable, "-m", "bench", "run", str(QUICKSTART), "--duration", "5000", "--out", str(out),
-               "--quiet", "--set", "output.plots=false", "--set", "output.fsw_rate_hz=10.0"]
+               "--quiet", "--mode", mode, "--set", "output.plots=false", "--set", "output.fsw_rate_hz=10.0",
+               *extra]
+        if prefix is not None:   # the bench's entry point behind a few lines of Python (a patched plant)
+            cmd = [sys.executable, "-c", prefix + "\nfrom bench.cli.main import main\nraise SystemExit(main())",
+                   *cmd[3:]]
         proc = subprocess.Popen(cmd, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=own_group)
         procs.append(proc)
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 120
         while _last_sim_time(out / "can.log") < min_sim_s:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, f"the run did not reach {min_sim_s} s of sim time"
@@ -90,8 +100,11 @@ def start_run(tmp_path):
         kids = _children(proc.pid)
         fsw = [p for p, c in kids.items() if "firmware_sim" in c]
         relay = [p for p, c in kids.items() if "can_hub" in c or "can_remote" in c]
-        assert len(fsw) == 1 and len(relay) == 1, kids
-        return proc, out, fsw[0], relay[0]
+        if mode == "hil":
+            assert len(fsw) == 1 and len(relay) == 1, kids
+            return proc, out, fsw[0], relay[0]
+        assert not kids, kids
+        return proc, out, None, None
     try:
         yield start
     finally:
@@ -102,6 +115,7 @@ def start_run(tmp_path):
             proc.communicate(timeout=30)
             for pid in kids:
                 with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGCONT)   # a stopped process is reaped only once it runs
                     os.kill(pid, signal.SIGKILL)
 
 
@@ -172,3 +186,106 @@ def test_sigint_ends_run_as_interrupted_with_readable_files(start_run, target):
     # the flight software got SIGTERM and closed its own log: every cycle up to the end, at 10 Hz
     assert len(fsw) >= 120
     assert _gone(fsw_pid) and _gone(relay_pid)
+
+
+def _no_processes_left(*pids) -> None:
+    for pid in pids:
+        if pid is not None:
+            assert _gone(pid), f"process {pid} outlived the run"
+            assert not group_members(pid), f"process group {pid} outlived the run"
+
+
+@pytest.mark.parametrize("mode,sig", [("hil", signal.SIGINT), ("inprocess", signal.SIGINT),
+                                      ("direct", signal.SIGINT), ("hil", signal.SIGTERM),
+                                      ("direct", signal.SIGTERM)])
+def test_signal_ends_run_in_every_mode_with_summary(start_run, mode, sig):
+    proc, out, fsw_pid, relay_pid = start_run(12.0, mode=mode)
+    proc.send_signal(sig)
+    summary, _ = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "interrupted", summary["end_detail"]
+    assert sig.name in summary["end_detail"]
+    assert proc.returncode == 1
+    _files_readable(out, summary)
+    _no_processes_left(fsw_pid, relay_pid)
+
+
+@pytest.mark.parametrize("relay", ["hub", "can_remote"])
+def test_stopped_relay_ends_run_as_bus_failed(start_run, relay):
+    """SIGSTOP on the relay: the plant's ticks go unanswered, the bench names the stopped
+    relay, and its own close of the connection (which python-can-remote's client would wait
+    on for ever) is bounded; the stopped relay is still ended."""
+    proc, out, fsw_pid, relay_pid = start_run(12.0, extra=("--relay", relay))
+    os.kill(relay_pid, signal.SIGSTOP)
+    summary, _ = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "bus_failed", summary["end_detail"]
+    assert "stopped" in summary["end_detail"] and str(relay_pid) in summary["end_detail"]
+    _files_readable(out, summary)
+    _no_processes_left(fsw_pid, relay_pid)
+
+
+def test_sigint_while_relay_is_stopped_ends_run_as_interrupted(start_run):
+    proc, out, fsw_pid, relay_pid = start_run(12.0, extra=("--relay", "can_remote"))
+    os.kill(relay_pid, signal.SIGSTOP)
+    proc.send_signal(signal.SIGINT)
+    summary, _ = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "interrupted", summary["end_detail"]
+    _files_readable(out, summary)
+    _no_processes_left(fsw_pid, relay_pid)
+
+
+# a plant step that never returns and never reaches the tick loop's signal check (a pure
+# Python loop, as the unbounded cache refresh of a diverged plant was)
+_STUCK_PLANT = """
+import plant.plant as pp
+_step = pp.Plant.step
+def step(self):
+    if self.tick >= 200:
+        while True:
+            pass
+    _step(self)
+pp.Plant.step = step
+"""
+
+
+def test_sigint_ends_a_tick_loop_stuck_in_python(start_run):
+    """The signal is noted at once; the loop does not come back to a tick boundary, so
+    after bench.run.processes.INTERRUPT_GRACE_S (5 s) it is interrupted where it is."""
+    proc, out, _, _ = start_run(19.0, mode="direct", prefix=_STUCK_PLANT)
+    time.sleep(1.0)   # tick 200 (20 s) reached: stuck
+    proc.send_signal(signal.SIGINT)
+    summary, _ = _end(proc, out, time.monotonic())
+    assert summary["end_reason"] == "interrupted", summary["end_detail"]
+    assert "stuck" in summary["end_detail"]
+    assert summary["ticks"] == 200
+    pd.read_parquet(out / "truth.parquet")
+    pd.read_parquet(out / "fsw.parquet")
+
+
+@pytest.mark.parametrize("mode", ["hil", "direct"])
+def test_killed_bench_is_recovered(start_run, mode):
+    """SIGKILL to the bench: no clean-up runs; `cubesat-bench recover` turns the streams left
+    (truth.arrows; fsw.arrows in direct, the hil flight software finishes its own log when
+    its parent dies) into Parquet with every complete batch, and writes the summary."""
+    proc, out, fsw_pid, relay_pid = start_run(70.0, mode=mode, extra=("--set", "output.truth_rate_hz=10.0"))
+    proc.kill()
+    proc.wait(timeout=30)
+    _no_processes_left(fsw_pid, relay_pid)   # PR_SET_PDEATHSIG: they get SIGTERM when the bench dies
+    assert (out / "truth.arrows").exists() and not (out / "summary.json").exists()
+    killed_at = _last_sim_time(out / "can.log")
+    done = subprocess.run([sys.executable, "-m", "bench", "recover", str(out)], cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["end_reason"] == "killed"
+    assert "truth.arrows" in summary["end_detail"]
+    truth = pd.read_parquet(out / "truth.parquet")
+    fsw = pd.read_parquet(out / "fsw.parquet")
+    # truth at 10 Hz in 256-row batches: every complete batch up to the kill (t >= 70 s: >= 2 batches)
+    assert len(truth) >= 512 and len(truth) % 256 == 0
+    # less than one 25.6 s batch lost; can.log (buffered) may lag the last batch by a few ticks
+    assert killed_at - 25.6 - 1.0 < truth["t_s"].iloc[-1] < killed_at + 2.0
+    assert len(fsw) >= 256
+    assert summary["truth_rows"] == len(truth)
+    assert summary["sim_time_s"] == pytest.approx(max(truth["t_s"].iloc[-1], fsw["t_s"].iloc[-1]))
+    assert not (out / "truth.arrows").exists() and not (out / "fsw.arrows").exists()
+    assert sum(1 for _ in can.LogReader(str(out / "can.log"))) == summary["can_frames"] > 0
