@@ -197,7 +197,8 @@ def _no_processes_left(*pids) -> None:
 
 @pytest.mark.parametrize("mode,sig", [("hil", signal.SIGINT), ("inprocess", signal.SIGINT),
                                       ("direct", signal.SIGINT), ("hil", signal.SIGTERM),
-                                      ("direct", signal.SIGTERM)])
+                                      ("direct", signal.SIGTERM)],
+                         ids=lambda v: v.name if isinstance(v, signal.Signals) else v)
 def test_signal_ends_run_in_every_mode_with_summary(start_run, mode, sig):
     proc, out, fsw_pid, relay_pid = start_run(12.0, mode=mode)
     proc.send_signal(sig)
