@@ -237,10 +237,12 @@ def test_sigint_while_relay_is_stopped_ends_run_as_interrupted(start_run):
 # a plant step that never returns and never reaches the tick loop's signal check (a pure
 # Python loop, as the unbounded cache refresh of a diverged plant was)
 _STUCK_PLANT = """
+import pathlib
 import plant.plant as pp
 _step = pp.Plant.step
 def step(self):
-    if self.tick >= 200:
+    if self.tick >= 300:
+        pathlib.Path({marker!r}).touch()
         while True:
             pass
     _step(self)
@@ -248,34 +250,41 @@ pp.Plant.step = step
 """
 
 
-def test_sigint_ends_a_tick_loop_stuck_in_python(start_run):
+def test_sigint_ends_a_tick_loop_stuck_in_python(start_run, tmp_path):
     """The signal is noted at once; the loop does not come back to a tick boundary, so
     after bench.run.processes.INTERRUPT_GRACE_S (5 s) it is interrupted where it is."""
-    proc, out, _, _ = start_run(19.0, mode="direct", prefix=_STUCK_PLANT)
-    time.sleep(1.0)   # tick 200 (20 s) reached: stuck
+    marker = tmp_path / "stuck"
+    proc, out, _, _ = start_run(12.0, mode="direct", prefix=_STUCK_PLANT.format(marker=str(marker)))
+    deadline = time.monotonic() + 60
+    while not marker.exists():   # tick 300 (30 s) reached: stuck from now on
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     summary, _ = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "interrupted", summary["end_detail"]
     assert "stuck" in summary["end_detail"]
-    assert summary["ticks"] == 200
+    assert summary["ticks"] == 300
     pd.read_parquet(out / "truth.parquet")
     pd.read_parquet(out / "fsw.parquet")
 
 
-@pytest.mark.parametrize("mode", ["hil", "direct"])
-def test_killed_bench_is_recovered(start_run, mode):
-    """SIGKILL to the bench: no clean-up runs; `cubesat-bench recover` turns the streams left
-    (truth.arrows; fsw.arrows in direct, the hil flight software finishes its own log when
-    its parent dies) into Parquet with every complete batch, and writes the summary."""
+@pytest.mark.parametrize("mode,command", [("hil", "recover"), ("direct", "report")])
+def test_killed_bench_is_recovered(start_run, mode, command):
+    """SIGKILL to the bench: no clean-up runs; `cubesat-bench recover` (or `report`, which
+    recovers first) turns the streams left (truth.arrows; fsw.arrows in direct, the hil
+    flight software finishes its own log when its parent dies) into Parquet with every
+    complete batch, and writes the summary."""
     proc, out, fsw_pid, relay_pid = start_run(70.0, mode=mode, extra=("--set", "output.truth_rate_hz=10.0"))
     proc.kill()
     proc.wait(timeout=30)
     _no_processes_left(fsw_pid, relay_pid)   # PR_SET_PDEATHSIG: they get SIGTERM when the bench dies
     assert (out / "truth.arrows").exists() and not (out / "summary.json").exists()
     killed_at = _last_sim_time(out / "can.log")
-    done = subprocess.run([sys.executable, "-m", "bench", "recover", str(out)], cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-m", "bench", command, str(out)], cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
+    assert "end_reason killed" in done.stdout
+    assert command != "report" or (out / "report.html").exists()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["end_reason"] == "killed"
     assert "truth.arrows" in summary["end_detail"]
@@ -290,3 +299,30 @@ def test_killed_bench_is_recovered(start_run, mode):
     assert summary["sim_time_s"] == pytest.approx(max(truth["t_s"].iloc[-1], fsw["t_s"].iloc[-1]))
     assert not (out / "truth.arrows").exists() and not (out / "fsw.arrows").exists()
     assert sum(1 for _ in can.LogReader(str(out / "can.log"))) == summary["can_frames"] > 0
+
+
+# NaN written into the body rate at tick 2000 (200 s), as a plant diverging mid-run does (the
+# scenario loader refuses such values at the start, so the corruption comes mid-run)
+_DIVERGING_PLANT = """
+import numpy as np
+import plant.plant as pp
+_step = pp.Plant.step
+def step(self):
+    if self.tick == 2000:
+        self._qvel[3] = np.nan
+    _step(self)
+pp.Plant.step = step
+"""
+
+
+def test_diverged_plant_ends_a_bench_process_with_its_summary(start_run):
+    """The whole command, not just the run function: exit code 1, end_reason
+    plant_diverged naming tick 2000 and the body rate, readable files, nothing left."""
+    proc, out, fsw_pid, relay_pid = start_run(12.0, prefix=_DIVERGING_PLANT)
+    proc.wait(timeout=120)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["end_reason"] == "plant_diverged", summary["end_detail"]
+    assert summary["diverged"]["tick"] == 2000 and "w_body_radps" in summary["diverged"]["state"]
+    assert proc.returncode == 1
+    _files_readable(out, summary)
+    _no_processes_left(fsw_pid, relay_pid)
