@@ -82,12 +82,15 @@ def stop_process(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
 
     def settled(deadline: float) -> bool:
         while True:
-            try:
-                p.wait(max(0.0, min(0.05, deadline - time.monotonic())))
-            except subprocess.TimeoutExpired:
-                pass
-            if p.poll() is not None and not (group and group_members(p.pid)):
-                return True
+            if p.poll() is None:
+                try:
+                    p.wait(max(0.0, min(0.05, deadline - time.monotonic())))
+                except subprocess.TimeoutExpired:
+                    pass
+            if p.poll() is not None:
+                if not (group and group_members(p.pid)):
+                    return True
+                time.sleep(0.05)   # the leader is gone, some of its group not yet
             if time.monotonic() >= deadline:
                 return False
 
