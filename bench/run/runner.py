@@ -288,7 +288,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             if signals:
                 end_reason, detail = "interrupted", f"{signals[0]} ({err})"
             elif isinstance(diverged, PlantDiverged):
-                end_reason, detail = "plant_diverged", f"tick {diverged.tick} (t = {diverged.t_s:.1f} s): {diverged.state}"
+                end_reason = "plant_diverged"
+                detail = f"tick {diverged.tick} (t = {diverged.t_s:.1f} s): {diverged.state}"
                 summary["diverged"] = {"tick": diverged.tick, "t_s": diverged.t_s, "state": diverged.state}
             else:
                 end_reason, detail = err.reason, err.detail
