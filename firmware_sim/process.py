@@ -21,6 +21,7 @@ SIGINT it finishes its logs, prints its counters and exits 0.
 from __future__ import annotations
 
 import argparse
+import json
 import dataclasses
 import gc
 import math
@@ -39,7 +40,7 @@ from firmware_sim.log import RowLog
 from firmware_sim.orbit.models import specific_energy
 from protocols.can_codec import CanCodec
 from protocols.lockstep import LockstepClient
-from protocols.transport import FramePipe, open_bus
+from protocols.transport import FramePipe, echoes_own_frames, open_bus
 
 MAV_CMD_DO_SET_MODE = 176
 # A burn: param1 duration [s], param2 thrust [N], param3 direction (0 along, 1 anti,
@@ -365,7 +366,7 @@ def main(argv=None) -> int:
     # per answer instead of one per command
     pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("FSW"), fd_pack_like_peer=True)
     runner = FswRunner(fsw, log, args.log_every, mav, health_pipe=pipe)
-    client = LockstepClient(pipe, codec, runner.on_tick, runner.status)
+    client = LockstepClient(pipe, codec, runner.on_tick, runner.status, transport_echoes=echoes_own_frames(args.can))
     runner.missed_ticks = lambda: client.stats["missed_ticks"]
     stop = {"now": False}
 
@@ -397,8 +398,27 @@ def main(argv=None) -> int:
         runner.close()
         bus.shutdown()
     mav_stats = dict(mav.stats) if mav is not None else {}
+    stats = flight_stats(fsw, client.stats, mav_stats)
+    if out is not None:
+        # the bench puts these in the run's summary (its own end of the bus cannot see them)
+        tmp = out / "fsw_stats.json.part"
+        tmp.write_text(json.dumps(stats, indent=1, sort_keys=True))
+        tmp.replace(out / "fsw_stats.json")
     print(f"flight software stopped: {fsw.counters['cycles']} cycles, counters {fsw.counters}, "
           f"malformed frames {dict(codec.stats)}, lockstep {dict(client.stats)}, mavlink {mav_stats}",
           file=sys.stderr)
     return 0
+
+
+def flight_stats(fsw: FlightSoftware, lockstep_stats, mavlink_stats) -> dict:
+    """What the flight software counted of its input: cycle counters, frames refused by
+    the codec and by the drivers' checks (by message and reason), estimator faults,
+    its end of the lockstep contract and the ground link's refusals. Written as
+    fsw_stats.json at exit; the bench reads it into summary.json under `fsw`."""
+    return {"counters": {k: int(v) for k, v in fsw.counters.items()},
+            "codec": {str(k): int(v) for k, v in fsw.codec.stats.items()},
+            "rejected": {str(k): int(v) for k, v in fsw.rejected.items()},
+            "faults": {str(k): int(v) for k, v in fsw.faults.items()},
+            "lockstep": {str(k): int(v) for k, v in dict(lockstep_stats).items()},
+            "mavlink": {str(k): int(v) for k, v in dict(mavlink_stats).items()}}
 

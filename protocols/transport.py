@@ -331,6 +331,15 @@ def open_bus(spec: str | Mapping, **kw) -> can.BusABC:
     return can.Bus(interface=iface, channel=channel, **cfg)
 
 
+def echoes_own_frames(spec: str | Mapping) -> bool:
+    """Whether a node on this transport receives its own frames back (python-can's
+    udp_multicast does; SocketCAN only with receive_own_messages): there a frame on a
+    node's own id cannot be told from its echo, so the lockstep does not count it as a
+    contract violation (protocols.lockstep, ``transport_echoes``)."""
+    cfg = parse_spec(spec)
+    return cfg.get("interface") == "udp_multicast" or bool(cfg.get("receive_own_messages", False))
+
+
 def vcan_available(name: str = "vcan0") -> bool:
     """True if a SocketCAN interface ``name`` can be opened on this kernel."""
     af_can = getattr(socket, "AF_CAN", None)

@@ -324,7 +324,9 @@ class ExpressTicks:
         f = self.fsw
         return (f.ekf is not None and f.energy_spec is not None and f.epoch_jd_utc is not None
                 and f.burn is None and f.burn_index >= len(f.burn_queue) and not f.pending
-                and MODES[f.mode] == "nominal" and f.tick_us == self.plant.tick_us)
+                and MODES[f.mode] == "nominal" and f.tick_us == self.plant.tick_us
+                # refused input or a failed stage lately: the Python path, which checks its input
+                and not f.troubled(f.t_s))
 
     def run(self, tick0: int, n_max: int, config_frames: int = 0, delta_v_mps: float = 0.0) -> tuple[int, int]:
         """Up to n_max ticks from tick0 (the caller keeps log and period-start ticks

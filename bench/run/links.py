@@ -96,6 +96,7 @@ class LoggingPipe:
         self.t_s = 0.0
         self.sync_sent_at: float | None = None  # monotonic time of this tick's first SYNC
         self.while_waiting = None                # callable run once this tick's burst is sent
+        self.stats = pipe.stats                  # the pipe's counters (own-id frames dropped), for the lockstep
 
     def send(self, frames) -> None:
         first = self.sync_sent_at is None and frames and frames[0].arbitration_id == self.sync_id
@@ -135,14 +136,14 @@ class BusLink:
     """
 
     def __init__(self, bus: can.BusABC, codec: CanCodec, plant, can_log: CanLog, realtime: float | None,
-                 timeout_s: float = 0.5, fd: bool = False, hang_s: float = 3.0):
+                 timeout_s: float = 0.5, fd: bool = False, hang_s: float = 3.0, transport_echoes: bool = False):
         self.codec, self.can_log = codec, can_log
         day, tod = epoch_config(plant)
         self.pipe = LoggingPipe(FramePipe(bus, ignore_ids=codec.ids_sent_by("PLANT"), fd_pack=fd), can_log,
                                 codec.ids["SYNC"])
         self.server = LockstepServer(self.pipe, codec, tick_us=plant.tick_us, epoch_mjd_day=day, epoch_tod_us=tod,
                                      timeout_s=timeout_s, max_retries=3, realtime_factor=realtime,
-                                     sleep=self._pace)
+                                     sleep=self._pace, transport_echoes=transport_echoes)
         self.realtime = realtime
         self.hang_s = hang_s
         self.alive = lambda: True

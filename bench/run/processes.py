@@ -29,7 +29,7 @@ from bench.run.options import RunOptions
 from firmware_sim.process import FswRunner, warm_up
 from protocols.can_codec import DBC_PATH
 from protocols.lockstep import LockstepClient
-from protocols.transport import FramePipe, die_with_parent, open_bus
+from protocols.transport import FramePipe, die_with_parent, echoes_own_frames, open_bus
 
 # ------------------------------------------------------------------------------ process control
 
@@ -234,7 +234,8 @@ def plan_mavlink(scn: Scenario) -> MavlinkPlan:
     return MavlinkPlan(url, ground, system_id, fs.mavlink_bind, instance, fd)
 
 
-def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int) -> subprocess.Popen:
+def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int,
+              summary: dict | None = None) -> subprocess.Popen:
     """Start the flight software: the bundled one with this run's MAVLink plan and its
     signing passphrase in a file only this user can read (never on a command line,
     which every user sees in ps), or the scenario's command with the same facts as
@@ -258,6 +259,9 @@ def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every:
                 "--out", str(out), "--log-every", str(fsw_every), "--mavlink", plan.url,
                 "--mavlink-bind", plan.bind, "--system-id", str(plan.system_id),
                 "--signing-passphrase-file", str(secret)]
+    if summary is not None:   # where a ground station finds this run, in its summary too
+        summary["mavlink"] = {"url": plan.url, "ground_url": plan.ground_url, "system_id": plan.system_id,
+                              "bind": plan.bind, "instance": plan.instance, "signing_passphrase_file": str(secret)}
     if not opts.quiet:
         print(f"MAVLink: flight software system {plan.system_id} on {plan.url} (bound to {plan.bind}, "
               f"instance {plan.instance}); a ground station opens {plan.ground_url}, signing passphrase in "
@@ -274,10 +278,11 @@ def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every:
             os.close(plan.lock_fd)   # the flight software holds the instance from here on
 
 def fsw_thread_of(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Event, failure: list):
-    """`inprocess`: the bundled flight software answering the lockstep in a thread."""
+    """`inprocess`: the bundled flight software answering the lockstep in a thread;
+    returns the thread and its end of the lockstep's counters (for the summary)."""
     fbus = open_bus(tspec)
     client = LockstepClient(FramePipe(fbus, ignore_ids=codec.ids_sent_by("FSW")), codec, runner.on_tick,
-                            runner.status)
+                            runner.status, transport_echoes=echoes_own_frames(tspec))
 
     def serve():
         try:
@@ -289,5 +294,5 @@ def fsw_thread_of(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Eve
             failure.append(f"flight software raised {err!r}")
         finally:
             fbus.shutdown()
-    return threading.Thread(target=serve, name="fsw", daemon=True)
+    return threading.Thread(target=serve, name="fsw", daemon=True), client.stats
 

@@ -50,16 +50,18 @@ from bench.run.processes import fsw_thread_of, shielded, signals_as_interrupt, s
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
-from firmware_sim.process import FswRunner, warm_up
+from firmware_sim.process import FswRunner, flight_stats, warm_up
 from plant import forces as plant_forces
 from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
 from plant.environment.gravity import specific_energy_zonal_kernel
 from plant.plant import PlantDiverged
 from protocols.can_codec import CanCodec
-from protocols.transport import RemoteServer, open_bus
+from protocols.lockstep import CLIENT_VIOLATIONS, SERVER_VIOLATIONS
+from protocols.transport import RemoteServer, echoes_own_frames, open_bus
 
 BITRATE = 1_000_000
-END_OK = ("completed", "reentry", "propellant_exhausted")
+# the ends a scenario asks for (its duration, or one of its own stop conditions): exit status 0
+END_OK = ("completed", "reentry", "propellant_exhausted", "target_energy")
 
 def _versions() -> dict:
     import importlib.metadata as md
@@ -111,6 +113,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     stop_energy = _target_energy(cfg) if scn.run.stop_on_target_energy else None
     server = None
     fsw_thread = None
+    fsw_lockstep = None   # the inprocess flight software's end of the lockstep counters
     stop_thread = threading.Event()
     thread_failure: list[str] = []
     in_fsw = None
@@ -154,17 +157,17 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 except (can.CanError, OSError, ValueError) as err:
                     raise RunAborted("bus_failed", f"cannot open {tspec}: {err}") from err
                 link = BusLink(bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
-                               fd=fd, hang_s=opts.hang_s)
+                               fd=fd, hang_s=opts.hang_s, transport_echoes=echoes_own_frames(tspec))
                 if server is not None:
                     link.relay_problem = server.problem
                 if mode == "inprocess":
                     in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
-                    fsw_thread = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
+                    fsw_thread, fsw_lockstep = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
                     link.alive = fsw_thread.is_alive
                     link.describe_death = lambda: thread_failure[0] if thread_failure else "the thread ended"
                     fsw_thread.start()
                 else:
-                    proc = start_fsw(scn, opts, tspec, out, fsw_every)
+                    proc = start_fsw(scn, opts, tspec, out, fsw_every, summary)
                     procs.append(proc)
                     summary["fsw_command"] = shlex.join(proc.args) if foreign else "python -m firmware_sim (bundled)"
                     link.alive = lambda: proc.poll() is None
@@ -275,6 +278,17 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                         can_log)
     with shielded():
         summary.update(_figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1))
+        summary["fsw"] = _flight_software_stats(out, in_fsw, fsw_lockstep, foreign)
+        summary["actuators"] = actuators.telemetry()
+        summary["contract_violations"] = violations = _contract_violations(summary)
+        if violations["total"] and end_reason in END_OK:
+            # frames against the contract (spoofed, stray or on another node's ids) were on the
+            # bus: the run may have flown on them, so it does not end as a clean one
+            detail = (f"the run would have ended as {end_reason}{f' ({detail})' if detail else ''}; "
+                      f"{violations['total']} frames against the bus contract: "
+                      + ", ".join(f"{end}.{k} = {n}" for end in ("plant", "fsw")
+                                  for k, n in sorted(violations[end].items())))
+            end_reason = "contract_violations"
         summary["end_reason"], summary["end_detail"] = end_reason, detail
         from bench.outputs.metrics import run_metrics
         summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
@@ -289,6 +303,30 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         except Exception as err:  # noqa: BLE001 - a failed plot must not lose the run
             (out / "report_error.txt").write_text(repr(err))
     return summary
+
+def _flight_software_stats(out: Path, in_fsw, fsw_lockstep, foreign: bool) -> dict:
+    """The flight software's own counts of its input (firmware_sim.process.flight_stats):
+    read from the process's fsw_stats.json in hil, from the instance in inprocess and
+    direct; a foreign flight software reports none."""
+    if in_fsw is not None:
+        return flight_stats(in_fsw.fsw, fsw_lockstep or {}, {})
+    path = out / "fsw_stats.json"
+    if foreign and not path.exists():
+        return {"note": "a foreign flight software reports no counts (fsw_stats.json absent)"}
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        return {"note": f"fsw_stats.json not readable ({err}): the flight software did not finish in order"}
+
+
+def _contract_violations(summary: dict) -> dict:
+    """Frames against the lockstep contract counted at each end (protocols.lockstep's
+    SERVER_VIOLATIONS at the plant, CLIENT_VIOLATIONS at the flight software)."""
+    plant = {k: int(summary.get("lockstep", {}).get(k, 0)) for k in SERVER_VIOLATIONS}
+    fsw = {k: int((summary.get("fsw", {}).get("lockstep") or {}).get(k, 0)) for k in CLIENT_VIOLATIONS}
+    plant, fsw = {k: n for k, n in plant.items() if n}, {k: n for k, n in fsw.items() if n}
+    return {"total": sum(plant.values()) + sum(fsw.values()), "plant": plant, "fsw": fsw}
+
 
 def _render_key_instants(out: Path, spec) -> None:
     """MuJoCo pictures of the spacecraft at the start, at each mode change and at the end."""

@@ -72,7 +72,7 @@ def test_spoofed_command_syncs_and_acks_are_counted_and_change_nothing(tmp_path)
                 attacker.send(CODEC.encode("TICK_END", {"tick_mod": k, "n_frames": 0, "t_lo_us": t % (1 << 32)}))
                 spoofed_syncs += 1
         out, err = proc.communicate(timeout=150)
-        assert proc.returncode == 0, err
+        assert proc.returncode == 1, err   # a run with violations does not end as a clean one
     finally:
         if proc is not None and proc.poll() is None:
             proc.kill()
@@ -81,9 +81,20 @@ def test_spoofed_command_syncs_and_acks_are_counted_and_change_nothing(tmp_path)
             attacker.shutdown()
         server.stop()
     run = tmp_path / "run"
-    plant = json.loads((run / "summary.json").read_text())["lockstep"]
+    summary = json.loads((run / "summary.json").read_text())
+    plant = summary["lockstep"]
     exit_line = (run / "fsw_stderr.log").read_text().splitlines()[-1]
     fsw = ast.literal_eval(exit_line.split("lockstep ", 1)[1].split(", mavlink", 1)[0])
+    # the flight software's end reaches the summary too (its fsw_stats.json), and the run
+    # ends as contract_violations, saying what it would have ended as
+    assert summary["fsw"]["lockstep"] == fsw
+    assert summary["end_reason"] == "contract_violations"
+    assert summary["end_detail"].startswith("the run would have ended as completed;")
+    v = summary["contract_violations"]
+    assert v["total"] == plant["contract_violations"] + fsw["contract_violations"]
+    assert v["fsw"]["syncs_out_of_order"] == 20 and v["plant"]["acks_unsolicited"] == 20
+    # the spoofed SYNCs and TICK_ENDs are on the plant's own ids: the plant sees them too
+    assert v["plant"]["own_id_frames"] == 2 * spoofed_syncs
     assert plant["acks_unsolicited"] == acks_sent == 20            # two ACKs for one SYNC, 20 times
     # a spoofed ACK that wins the race closes its tick early: the fsw's commands for it
     # then arrive outside the window; every command sent is delivered or counted

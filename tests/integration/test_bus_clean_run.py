@@ -12,7 +12,7 @@ import json
 import pyarrow.parquet as pq
 import pytest
 
-from bench.runner import RunOptions, run_scenario
+from bench.run.runner import RunOptions, run_scenario
 from bench.scenario import REPO_ROOT, load_scenario
 
 pytestmark = [pytest.mark.bus, pytest.mark.timeout(180)]
