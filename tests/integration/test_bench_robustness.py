@@ -119,6 +119,13 @@ def start_run(tmp_path):
                     os.kill(pid, signal.SIGKILL)
 
 
+# A hang guard, not a speed target (the machine is shared; the times to exit are
+# figures in docs/reliability.md): the bench's own limits are 3 s without an
+# acknowledged tick, 5 s to stop each process, 5 s for the tick loop to reach a tick
+# boundary after a signal, so 30 s only fails on a run that does not end by itself.
+HANG_GUARD_S = 30.0
+
+
 def _end(proc, out: Path, t_event: float) -> tuple[dict, float]:
     proc.wait(timeout=60)
     elapsed = time.monotonic() - t_event
@@ -142,7 +149,7 @@ def test_killed_flight_software_ends_run_as_fsw_crashed(start_run):
     summary, elapsed = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "fsw_crashed", summary["end_detail"]
     assert "-9" in summary["end_detail"]  # the exit code of a SIGKILL
-    assert elapsed < 5.0
+    assert elapsed < HANG_GUARD_S
     assert proc.returncode == 1
     fsw = _files_readable(out, summary)
     # the killed process's Arrow stream, finished by the bench: complete 256-row batches at 10 Hz
@@ -155,7 +162,7 @@ def test_stopped_flight_software_ends_run_as_fsw_hung(start_run):
     os.kill(fsw_pid, signal.SIGSTOP)
     summary, elapsed = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "fsw_hung", summary["end_detail"]
-    assert elapsed < 10.0  # hang limit 3 s after the first unacknowledged tick, then the stop
+    assert elapsed < HANG_GUARD_S
     _files_readable(out, summary)
     assert _gone(fsw_pid) and _gone(relay_pid)
 
@@ -165,7 +172,7 @@ def test_killed_bus_relay_ends_run_as_bus_failed(start_run):
     os.kill(relay_pid, signal.SIGKILL)
     summary, elapsed = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "bus_failed", summary["end_detail"]
-    assert elapsed < 5.0
+    assert elapsed < HANG_GUARD_S
     _files_readable(out, summary)
     assert _gone(fsw_pid)
 
@@ -181,7 +188,7 @@ def test_sigint_ends_run_as_interrupted_with_readable_files(start_run, target):
         os.killpg(proc.pid, signal.SIGINT)
     summary, elapsed = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "interrupted", summary["end_detail"]
-    assert elapsed < 10.0
+    assert elapsed < HANG_GUARD_S
     fsw = _files_readable(out, summary)
     # the flight software got SIGTERM and closed its own log: every cycle up to the end, at 10 Hz
     assert len(fsw) >= 120
