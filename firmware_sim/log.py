@@ -14,6 +14,7 @@ renamed), and the stream is removed only once it exists.
 from __future__ import annotations
 
 import math
+import time
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,10 +24,15 @@ import pyarrow.parquet as pq
 
 
 class RowLog:
-    def __init__(self, path_parquet: str | Path, batch_rows: int = 256):
+    def __init__(self, path_parquet: str | Path, batch_rows: int = 256, flush_s: float = 1.0):
         self.path = Path(path_parquet)
         self.stream_path = self.path.with_suffix(".arrows")
         self.batch_rows = batch_rows
+        # rows also go to disk after flush_s of wall time: a killed process loses at most
+        # that much of its log, however slowly it logs (batches do not change the Parquet:
+        # the stream is written as one table, whatever its batches, see recover_stream)
+        self.flush_s = flush_s
+        self._next_flush = time.monotonic() + flush_s
         self._rows: list[dict] = []
         self._writer = None
         self._schema = None
@@ -38,10 +44,11 @@ class RowLog:
 
     def append(self, row: dict) -> None:
         self._rows.append(row)
-        if len(self._rows) >= self.batch_rows:
+        if len(self._rows) >= self.batch_rows or time.monotonic() >= self._next_flush:
             self.flush()
 
     def flush(self) -> None:
+        self._next_flush = time.monotonic() + self.flush_s
         if not self._rows:
             return
         if self._schema is None:
@@ -105,7 +112,9 @@ def recover_stream(stream_path: str | Path, parquet_path: str | Path) -> Recover
                     break
     except (pa.ArrowInvalid, OSError) as err:
         return Recovered(stream_path, None, problem=f"no complete schema ({err})")
-    table = pa.Table.from_batches(batches, schema=schema)
+    # one chunk per column: the Parquet bytes depend on the rows only, not on how the
+    # writer happened to batch them (by count or by wall time)
+    table = pa.Table.from_batches(batches, schema=schema).combine_chunks()
     aside = parquet_path.with_name(parquet_path.name + ".partial")
     pq.write_table(table, str(aside))
     os.replace(aside, parquet_path)

@@ -5,12 +5,10 @@ protocol on loopback, unless a test says another mode); once the tick loop is pa
 sim time (read from can.log, whose timestamps are sim time) the test kills, stops or
 interrupts a process and checks the summary's end_reason against the list in
 bench/run/runner.py, the files against their readers (pandas, python-can's log reader),
-and /proc for leftover processes. Reference for the time limits: the task's requirement (a
-crash ends the run within 5 s), given the lockstep's retry budget of 4 x 0.5 s per tick
-(bench/run/runner.py, hil mode). The hang cases (a stopped relay, a signal while the relay
-is stopped, a tick loop stuck in Python, SIGINT/SIGTERM in every mode) are bounded only by
-a generous wait (60 s) that a hang never meets; a bench killed with SIGKILL is recovered by
-`cubesat-bench recover`.
+and /proc for leftover processes. Time is bounded only by a hang guard (HANG_GUARD_S)
+that a working run never meets whatever the machine's load; the times to exit themselves
+are figures of `benchmarks/bench_reliability.py` (docs/reliability.md). A bench killed with
+SIGKILL is recovered by `cubesat-bench recover`.
 """
 
 import contextlib
@@ -26,15 +24,13 @@ import can
 import pandas as pd
 import pytest
 
+from bench.run.processes import group_members
 from bench.scenario import REPO_ROOT
 
 pytestmark = [pytest.mark.bus, pytest.mark.timeout(150),
               pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc for process checks")]
 
 QUICKSTART = REPO_ROOT / "scenarios" / "quickstart.toml"
-
-
-from bench.run.processes import group_members
 
 def _children(pid: int) -> dict[int, str]:
     """Direct children of pid: {pid: command line} (from /proc)."""
@@ -152,8 +148,9 @@ def test_killed_flight_software_ends_run_as_fsw_crashed(start_run):
     assert elapsed < HANG_GUARD_S
     assert proc.returncode == 1
     fsw = _files_readable(out, summary)
-    # the killed process's Arrow stream, finished by the bench: complete 256-row batches at 10 Hz
-    assert len(fsw) >= 256 and len(fsw) % 256 == 0
+    # the killed process's Arrow stream, finished by the bench: every batch it wrote (one per
+    # 256 rows or per second of wall time, firmware_sim.log.RowLog), in tick order
+    assert len(fsw) >= 256 and fsw["tick"].is_monotonic_increasing
     assert _gone(relay_pid)
 
 
@@ -297,8 +294,9 @@ def test_killed_bench_is_recovered(start_run, mode, command):
     assert "truth.arrows" in summary["end_detail"]
     truth = pd.read_parquet(out / "truth.parquet")
     fsw = pd.read_parquet(out / "fsw.parquet")
-    # truth at 10 Hz in 256-row batches: every complete batch up to the kill (t >= 70 s: >= 2 batches)
-    assert len(truth) >= 512 and len(truth) % 256 == 0
+    # truth at 10 Hz, batches of 256 rows or one second of wall time: every complete batch up
+    # to the kill (t >= 70 s: at least two full batches)
+    assert len(truth) >= 512 and truth["tick"].is_monotonic_increasing
     # less than one 25.6 s batch lost; can.log (buffered) may lag the last batch by a few ticks
     assert killed_at - 25.6 - 1.0 < truth["t_s"].iloc[-1] < killed_at + 2.0
     assert len(fsw) >= 256

@@ -18,8 +18,8 @@ from bench.outputs.recover import NotARunDirectory, recover_run
 from firmware_sim.log import RowLog, finish_stream, recover_stream
 
 
-def _abandoned_log(path, n_rows: int, batch_rows: int = 256) -> RowLog:
-    log = RowLog(path, batch_rows=batch_rows)
+def _abandoned_log(path, n_rows: int, batch_rows: int = 256, flush_s: float = float("inf")) -> RowLog:
+    log = RowLog(path, batch_rows=batch_rows, flush_s=flush_s)   # by count only, unless a test asks
     for k in range(n_rows):
         log.append({"tick": k, "t_s": 0.1 * k, "w_body_radps_x": 1e-3 * k})
     return log   # neither flushed nor closed: the rows of the last partial batch are lost
@@ -109,3 +109,20 @@ def test_clean_close_still_gives_every_row(tmp_path):
     assert log.close() == tmp_path / "t.parquet"
     assert pq.read_table(tmp_path / "t.parquet").num_rows == 300
     assert pa.types.is_floating(pq.read_table(tmp_path / "t.parquet").schema.field("t_s").type)
+
+
+def test_slow_log_reaches_disk_by_wall_time(tmp_path):
+    """A log whose rows come slower than its batch (flush_s = 0: every row is due) loses
+    nothing of what was appended when abandoned; and the Parquet written from many small
+    batches is byte-identical to the one written from one batch (recover_stream writes one
+    chunk per column), so wall-time flushes never change a run's outputs."""
+    (tmp_path / "a").mkdir()
+    _abandoned_log(tmp_path / "a" / "fsw.parquet", 300, flush_s=0.0)
+    got = recover_stream(tmp_path / "a" / "fsw.arrows", tmp_path / "a" / "fsw.parquet")
+    assert got.rows == 300
+    (tmp_path / "b").mkdir()
+    log = RowLog(tmp_path / "b" / "fsw.parquet", batch_rows=1000, flush_s=float("inf"))
+    for k in range(300):
+        log.append({"tick": k, "t_s": 0.1 * k, "w_body_radps_x": 1e-3 * k})
+    log.close()
+    assert (tmp_path / "a" / "fsw.parquet").read_bytes() == (tmp_path / "b" / "fsw.parquet").read_bytes()
