@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import platform
+import subprocess
 import sys
 import time
 import traceback
@@ -20,14 +22,26 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE / "results.json"))
     ap.add_argument("--only", nargs="*", help="module names (bench_env_a ...) to run")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the figures of modules not run from the existing --out file (each module's "
+                         "figures stay those of one run of it; `modules` says when and on which commit)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(HERE.parent))
     results: dict = {}
     errors: dict = {}
+    modules: dict = {}
     names = sorted(p.stem for p in HERE.glob("bench_*.py"))
     if args.only:
         names = [n for n in names if n in args.only]
@@ -45,8 +59,22 @@ def main(argv=None) -> int:
             if k in results:
                 raise SystemExit(f"benchmark figure {k!r} reported twice ({name})")
             results[k] = v
+        modules[name] = {"figures": sorted(figures), "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                         "commit": _commit(), "load_average_1min": os.getloadavg()[0],
+                         "wall_s": round(time.perf_counter() - t0, 1)}
         print(f"[bench-perf] {name}: {len(figures)} figures in {time.perf_counter() - t0:.1f} s", flush=True)
-    results["machine_cpus"] = __import__("os").cpu_count()
+    if args.merge and Path(args.out).exists():
+        old = json.loads(Path(args.out).read_text())
+        kept = {m: info for m, info in old.get("modules", {}).items() if m not in modules}
+        if "modules" not in old:   # a file from before per-module records: its figures, as one earlier run
+            skip = {"machine_cpus", "machine_python", "errors", "modules"}
+            kept["earlier_run"] = {"figures": sorted(k for k in old if k not in skip and k not in results),
+                                   "commit": "before per-module records"}
+        for info in kept.values():
+            results.update({k: old[k] for k in info["figures"] if k in old and k not in results})
+        modules = {**kept, **modules}
+    results["modules"] = modules
+    results["machine_cpus"] = os.cpu_count()
     results["machine_python"] = platform.python_version()
     if errors:
         results["errors"] = errors
