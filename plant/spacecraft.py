@@ -3,8 +3,9 @@
 A `SpacecraftSpec` is everything about the vehicle that does not change during a run
 (the MjModel of our own code): the bus box and its faces, deployable plates, reaction
 wheels, thrusters with their propellant, magnetorquers. It is validated once, when
-loaded (an unknown key, a wrong type or a non-physical value is refused with the key
-path named), and it computes its own mass properties as a function of the propellant
+loaded (an unknown key, a wrong type, NaN or infinity, or a value outside what a small
+spacecraft can have is refused with the key path named, before any model is built),
+and it computes its own mass properties as a function of the propellant
 left, which is the reference the MuJoCo model is checked against.
 
 Body frame: origin at the geometric centre of the bus box, +z along the long axis.
@@ -23,23 +24,41 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
+# Limits of what this bench flies (CubeSats and small satellites): generous bounds
+# that refuse nonsense (a mistyped exponent, a value in the wrong unit) before MuJoCo
+# sees it, never a real design. Positions and sizes: within 10 m of the bus centre.
+MAX_EXTENT_M = 10.0
+MAX_MASS_KG = 1000.0
+# The tachometer frames carry wheel speeds up to 1638 rad/s (protocols DBC, WHEEL_SPEED
+# w_0..w_5: 16 bits at 0.05 rad/s) and at most six wheels; CubeSat wheels run below
+# 10 000 rpm (1047 rad/s).
+MAX_WHEEL_SPEED_RADPS = 1500.0
+MAX_WHEELS = 6
+
+Position = Annotated[list[Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]],
+                     Field(min_length=3, max_length=3)]
+Mass = Annotated[float, Field(ge=0.0, le=MAX_MASS_KG)]
+
 
 def _unit_vector(v: list[float]) -> list[float]:
     n = math.sqrt(sum(x * x for x in v))
+    if not math.isfinite(n):
+        raise ValueError("components are too large to be a direction — give e.g. [0, 0, 1]")
     if n < 1e-9:
         raise ValueError("must be a non-zero vector")
     return [x / n for x in v]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: "4" is not a number; allow_inf_nan=False: TOML's nan and inf are refused
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class SurfaceSpec(_Strict):
     """Aerodynamic and optical properties of a surface."""
 
     accommodation: float = Field(1.0, ge=0.0, le=1.0, description="energy accommodation coefficient (Sentman)")
-    wall_temperature_K: float = Field(300.0, gt=0.0)
+    wall_temperature_K: float = Field(300.0, gt=0.0, le=5000.0)
     absorbed: float = Field(0.7, ge=0.0, le=1.0)
     specular: float = Field(0.1, ge=0.0, le=1.0)
     diffuse: float = Field(0.2, ge=0.0, le=1.0)
@@ -57,12 +76,12 @@ class PlateSpec(_Strict):
     """A flat plate: a deployable panel, a wing or a drag fin."""
 
     name: str
-    area_m2: float = Field(gt=0.0)
+    area_m2: float = Field(gt=0.0, le=100.0)
     normal: Vec3
-    cp_m: Vec3 = Field(description="centre of pressure, body frame")
-    hinge_m: Vec3 | None = None
+    cp_m: Position = Field(description="centre of pressure, body frame")
+    hinge_m: Position | None = None
     two_sided: bool = True
-    mass_kg: float = Field(0.0, ge=0.0)
+    mass_kg: Mass = 0.0
     surface: SurfaceSpec | None = None  # None: the bus surface
 
     _unit = field_validator("normal")(lambda v: _unit_vector(v))
@@ -71,12 +90,12 @@ class PlateSpec(_Strict):
 class WheelSpec(_Strict):
     name: str
     axis: Vec3
-    position_m: Vec3 = [0.0, 0.0, 0.0]
-    rotor_inertia_kgm2: float = Field(gt=0.0, description="about the spin axis")
-    transverse_inertia_kgm2: float | None = Field(None, gt=0.0)
-    mass_kg: float = Field(0.13, ge=0.0)
-    max_torque_Nm: float = Field(gt=0.0)
-    max_speed_radps: float = Field(gt=0.0)
+    position_m: Position = [0.0, 0.0, 0.0]
+    rotor_inertia_kgm2: float = Field(gt=0.0, le=10.0, description="about the spin axis")
+    transverse_inertia_kgm2: float | None = Field(None, gt=0.0, le=10.0)
+    mass_kg: Mass = 0.13
+    max_torque_Nm: float = Field(gt=0.0, le=10.0)
+    max_speed_radps: float = Field(gt=0.0, le=MAX_WHEEL_SPEED_RADPS)
     coulomb_friction_Nm: float = Field(0.0, ge=0.0)
     viscous_friction_Nmps: float = Field(0.0, ge=0.0, description="N*m per rad/s")
     torque_resolution_Nm: float = Field(0.0, ge=0.0)
@@ -86,19 +105,19 @@ class WheelSpec(_Strict):
 
 class ThrusterSpec(_Strict):
     name: str
-    position_m: Vec3
+    position_m: Position
     direction: Vec3 = Field(description="direction of the force on the spacecraft, body frame")
     misalignment_deg: float = Field(0.0, ge=0.0, le=90.0)
-    misalignment_azimuth_deg: float = 0.0
-    thrust_min_N: float = Field(0.0, ge=0.0)
-    thrust_max_N: float = Field(gt=0.0)
-    isp_s: float = Field(gt=0.0)
+    misalignment_azimuth_deg: float = Field(0.0, ge=-360.0, le=360.0)
+    thrust_min_N: float = Field(0.0, ge=0.0, le=100.0)
+    thrust_max_N: float = Field(gt=0.0, le=100.0)
+    isp_s: float = Field(gt=0.0, le=1.0e5)
     noise_frac: float = Field(0.0, ge=0.0, lt=1.0, description="uniform +/- fraction of the command")
-    ramp_up_s: float = Field(0.0, ge=0.0)
-    ramp_down_s: float = Field(0.0, ge=0.0)
-    min_impulse_bit_Ns: float = Field(0.0, ge=0.0)
-    propellant_kg: float = Field(0.0, ge=0.0)
-    tank_position_m: Vec3 = [0.0, 0.0, 0.0]
+    ramp_up_s: float = Field(0.0, ge=0.0, le=1.0e4)
+    ramp_down_s: float = Field(0.0, ge=0.0, le=1.0e4)
+    min_impulse_bit_Ns: float = Field(0.0, ge=0.0, le=1.0e3)
+    propellant_kg: Mass = 0.0
+    tank_position_m: Position = [0.0, 0.0, 0.0]
 
     _unit = field_validator("direction")(lambda v: _unit_vector(v))
 
@@ -124,13 +143,15 @@ class ThrusterSpec(_Strict):
 
 
 class MagnetorquerSpec(_Strict):
-    max_dipole_Am2: Vec3 = [0.2, 0.2, 0.2]
+    # per axis, >= 0 (0: no rod on that axis); CubeSat rods give 0.1-2 A m^2
+    max_dipole_Am2: Annotated[list[Annotated[float, Field(ge=0.0, le=100.0)]],
+                              Field(min_length=3, max_length=3)] = [0.2, 0.2, 0.2]
 
 
 class BusSpec(_Strict):
     size_m: Vec3 = [0.1, 0.1, 0.3405]
-    dry_mass_kg: float = Field(gt=0.0, description="everything but propellant, wheels and plates included")
-    com_offset_m: Vec3 = Field([0.0, 0.0, 0.0], description="centre of mass of the dry structure, body frame")
+    dry_mass_kg: float = Field(gt=0.0, le=MAX_MASS_KG, description="everything but propellant, wheels and plates included")
+    com_offset_m: Position = Field([0.0, 0.0, 0.0], description="centre of mass of the dry structure, body frame")
     inertia_kgm2: list[list[float]] | None = Field(
         None, description="dry inertia about the dry centre of mass, body axes (3x3); computed when absent")
     faces: bool = Field(True, description="generate the six bus faces as plates")
@@ -139,8 +160,8 @@ class BusSpec(_Strict):
     @field_validator("size_m")
     @classmethod
     def _positive(cls, v):
-        if min(v) <= 0:
-            raise ValueError("every box dimension must be positive")
+        if min(v) <= 0 or max(v) > 2.0 * MAX_EXTENT_M:
+            raise ValueError(f"every box dimension must be positive and at most {2.0 * MAX_EXTENT_M:g} m")
         return v
 
     @field_validator("inertia_kgm2")
@@ -148,7 +169,11 @@ class BusSpec(_Strict):
     def _inertia(cls, v):
         if v is None:
             return v
+        if len(v) != 3 or any(len(row) != 3 for row in v):
+            raise ValueError("inertia must be a symmetric 3x3 matrix")
         a = np.asarray(v, float)
+        if np.abs(a).max() > 1.0e4:
+            raise ValueError("inertia entries must be within 1e4 kg m^2 (a small spacecraft: a few kg m^2)")
         if a.shape != (3, 3) or not np.allclose(a, a.T, atol=1e-12):
             raise ValueError("inertia must be a symmetric 3x3 matrix")
         if np.linalg.eigvalsh(a).min() <= 0:
@@ -161,7 +186,7 @@ class SpacecraftSpec(_Strict):
     description: str = ""
     bus: BusSpec
     plates: list[PlateSpec] = []
-    wheels: list[WheelSpec] = []
+    wheels: Annotated[list[WheelSpec], Field(max_length=MAX_WHEELS)] = []
     thrusters: list[ThrusterSpec] = []
     magnetorquers: MagnetorquerSpec | None = None
 
@@ -282,22 +307,65 @@ class PlateArrays:
 
 
 class SpecError(ValueError):
-    """A spacecraft file that cannot be used; the message names the key path and the fix."""
+    """A spacecraft file that cannot be used; the message names the key path and the fix.
+
+    ``problems``: (key path inside the spec, e.g. "bus.dry_mass_kg" or "" for the whole
+    file; what is wrong — what is expected), so a caller can name the key the way its
+    user wrote it (a scenario's ``spacecraft.overrides``)."""
+
+    def __init__(self, message: str, problems: list[tuple[str, str]] | None = None):
+        super().__init__(message)
+        self.problems = list(problems) if problems is not None else [("", message)]
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
+_BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _explain(e: dict) -> str:
+    """One pydantic error record in the project's wording: problem — expected ..."""
+    kind, ctx, value = e["type"], e.get("ctx") or {}, e.get("input")
+    if kind == "finite_number":
+        return f"{_shown(value)} is not a finite number — expected a finite number"
+    if kind in _BOUNDS:
+        return f"{_shown(value)} is out of range — expected a value {_BOUNDS[kind]} {float(next(iter(ctx.values()))):g}"
+    if kind in ("float_type", "int_type", "bool_type", "string_type", "list_type", "model_type", "dict_type"):
+        wanted = {"float_type": "a number", "int_type": "an integer", "bool_type": "true or false",
+                  "string_type": "a quoted string", "list_type": "a list [..]", "model_type": "a table",
+                  "dict_type": "a table"}[kind]
+        return f"expected {wanted}, got {type(value).__name__} {_shown(value)}"
+    if kind == "missing":
+        return "required key is missing — add it"
+    if kind == "extra_forbidden":
+        return "unknown key — remove it or check its spelling (see the spacecraft files in spacecraft/)"
+    if kind in ("too_short", "too_long"):
+        return (f"has {ctx.get('actual_length')} item(s) — expected "
+                + (f"at least {ctx.get('min_length')}" if kind == "too_short" else f"at most {ctx.get('max_length')}"))
+    if kind == "literal_error":
+        return f"{_shown(value)} is not allowed — expected one of {ctx.get('expected')}"
+    if kind == "value_error":
+        return str(ctx.get("error", e["msg"]))
+    return e["msg"]
+
+
+def _format_errors(err: ValidationError, source: str) -> SpecError:
+    problems = [(".".join(str(p) for p in e["loc"]), _explain(e)) for e in err.errors()]
     lines = [f"{source}: invalid spacecraft specification"]
-    for e in err.errors():
-        path = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        lines.append(f"  {path}: {e['msg']}")
-    return "\n".join(lines)
+    lines += [f"  {path or '(top level)'}: {message}" for path, message in problems]
+    return SpecError("\n".join(lines), problems)
 
 
 def spec_from_dict(data: dict, source: str = "<dict>") -> SpacecraftSpec:
     try:
         return SpacecraftSpec.model_validate(data)
     except ValidationError as err:
-        raise SpecError(_format_errors(err, source)) from None
+        raise _format_errors(err, source) from None
+    except RecursionError:
+        raise SpecError(f"{source}: tables nested too deeply to be a spacecraft specification") from None
 
 
 def load_spacecraft(path: str | Path, overrides: dict | None = None) -> SpacecraftSpec:
@@ -305,11 +373,15 @@ def load_spacecraft(path: str | Path, overrides: dict | None = None) -> Spacecra
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"spacecraft file not found: {path} (give a path to a TOML file, e.g. spacecraft/3u.toml)")
-    with path.open("rb") as f:
-        try:
+    try:
+        with path.open("rb") as f:
             data = tomllib.load(f)
-        except tomllib.TOMLDecodeError as err:
-            raise SpecError(f"{path}: not valid TOML: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SpecError(f"{path}: not valid TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise SpecError(f"{path}: not UTF-8 text (byte at offset {err.start}) — save it as UTF-8") from None
+    except (OSError, ValueError, RecursionError) as err:
+        raise SpecError(f"{path}: cannot read it as TOML: {err}") from None
     if overrides:
         data = _merge(data, overrides)
     return spec_from_dict(data, str(path))

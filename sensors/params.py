@@ -122,12 +122,64 @@ DEFAULT_SETS = MappingProxyType({
 })
 
 
+class ParamsError(ValueError):
+    """A parameter value a device cannot use; ``device_class`` and ``key`` name it."""
+
+    def __init__(self, device_class: str, key: str, message: str):
+        super().__init__(f"{device_class}: {key}: {message}")
+        self.device_class, self.key, self.message = device_class, key, message
+
+
+# Sign rules by key name (the unit is in the name): noise, sigma, random walk, time
+# constant and full-scale values are magnitudes; fractions and the albedo lie in [0, 1].
+_NON_NEGATIVE = ("noise", "sigma", "_tau_s", "arw", "vrw", "rw_", "instability", "ttff_s", "full_scale",
+                 "corr_time_s", "phase_ticks", "latency_ticks", "flux_ref")
+_UNIT_INTERVAL = ("dropout_frac", "albedo", "eclipse_fraction")
+# No parameter of a CubeSat part is 1e15 in its SI unit: such a value is a unit slip.
+_MAX_MAGNITUDE = 1.0e15
+
+
+def _numbers(value, key: str, device_class: str) -> list[float]:
+    """Every number of a value (a number or nested lists of numbers), each finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, list, tuple)):
+        raise ParamsError(device_class, key, f"expected a number or a list of numbers, got "
+                                             f"{type(value).__name__} {value!r:.60}")
+    if isinstance(value, (list, tuple)):
+        return [x for item in value for x in _numbers(item, key, device_class)]
+    if not math.isfinite(value) or abs(value) > _MAX_MAGNITUDE:
+        raise ParamsError(device_class, key, f"{value!r} is not a finite number of sensible size — expected a "
+                                             f"finite number within +-{_MAX_MAGNITUDE:g} (SI, the unit in the name)")
+    return [float(value)]
+
+
+def check_values(device_class: str, params: dict) -> None:
+    """Refuse values a device cannot use, naming the key: not a number, NaN or infinite,
+    a negative magnitude, a fraction outside [0, 1]. Values are only read, never changed."""
+    for key, value in params.items():
+        numbers = _numbers(value, key, device_class)
+        if key == "rate_hz" and not (len(numbers) == 1 and numbers[0] > 0.0):
+            raise ParamsError(device_class, key, f"{value!r} — expected one rate > 0 Hz")
+        if key == "n_wheels" and not (isinstance(value, int) and 1 <= value <= 6):
+            raise ParamsError(device_class, key, f"{value!r} — expected an integer 1..6 (the tachometer "
+                                                 "frames carry six wheels)")
+        if any(word in key for word in _NON_NEGATIVE) and min(numbers, default=0.0) < 0.0:
+            raise ParamsError(device_class, key, f"{value!r} is negative — expected values >= 0")
+        if key in _UNIT_INTERVAL and not all(0.0 <= x <= 1.0 for x in numbers):
+            raise ParamsError(device_class, key, f"{value!r} — expected values in [0, 1]")
+
+
 def resolve_params(device_class: str, set_name: str | None = None, overrides: dict | None = None) -> dict:
-    """A fresh parameter dict: the named set (default set if None) updated by overrides."""
+    """A fresh parameter dict: the named set (default set if None) updated by overrides.
+
+    Raises KeyError for an unknown class or set, ParamsError (a ValueError) for an
+    override the device cannot use."""
+    if device_class not in PARAMETER_SETS:
+        raise KeyError(f"no device class {device_class!r}; known: {sorted(PARAMETER_SETS)}")
     sets = PARAMETER_SETS[device_class]
     name = DEFAULT_SETS[device_class] if set_name is None else set_name
     if name not in sets:
         raise KeyError(f"{device_class}: no parameter set {name!r}; known: {sorted(sets)}")
+    check_values(device_class, dict(overrides or {}))
     params = copy.deepcopy(dict(sets[name]))
     params.update(copy.deepcopy(overrides or {}))
     return params

@@ -1,0 +1,201 @@
+"""The [fsw] table: which flight software flies, its mode plan, gains, burns, target
+orbit and ground link; with the checks of a foreign flight-software command line and
+of a pymavlink connection string (shared with the CLI's --fsw).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import re
+import shlex
+import shutil
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from bench.scenario.base import (
+    MAX_DURATION_S,
+    MIN_ALTITUDE_KM,
+    R_EARTH_EQ_KM,
+    Angle,
+    ModeName,
+    _rule,
+    _Spec,
+)
+
+
+class Burn(_Spec):
+    start_s: Annotated[float | None, Field(ge=0.0)] = None
+    true_latitude_deg: Annotated[float | None, Field(ge=0.0, lt=360.0)] = None
+    not_before_s: Annotated[float, Field(ge=0.0, le=MAX_DURATION_S)] = 0.0
+    duration_s: Annotated[float, Field(gt=0.0, le=MAX_DURATION_S)]
+    thrust_N: Annotated[float, Field(gt=0.0, le=10.0)]
+    direction: Literal["along", "anti", "normal", "antinormal"] = "along"
+    kind: Literal["raan", "along_track", "spinup"] = "along_track"
+
+    @model_validator(mode="after")
+    def _one_start(self) -> Burn:
+        if (self.start_s is None) == (self.true_latitude_deg is None):
+            raise _rule("give exactly one of start_s (sim time) or true_latitude_deg "
+                        "(argument of latitude the burn is centred on)")
+        if "not_before_s" in self.model_fields_set and self.start_s is not None:
+            raise _rule("not_before_s is used with true_latitude_deg only", "not_before_s")
+        return self
+
+
+class TargetOrbit(_Spec):
+    perigee_altitude_km: Annotated[float, Field(ge=MIN_ALTITUDE_KM, le=1.0e5)]
+    apogee_altitude_km: Annotated[float | None, Field(ge=MIN_ALTITUDE_KM, le=1.0e6)] = None
+    # the point of the target orbit whose energy the controller holds (with zonal
+    # gravity the energy depends on where on the orbit: up to ~3e4 m^2/s^2 in LEO);
+    # inclination None: the initial orbit's
+    inclination_deg: Annotated[float | None, Field(ge=0.0, le=180.0)] = None
+    raan_deg: Angle = 0.0
+    argp_deg: Angle = 0.0
+    true_anomaly_deg: Angle = 0.0
+
+    @model_validator(mode="after")
+    def _ordered(self) -> TargetOrbit:
+        if self.apogee_altitude_km is not None and self.apogee_altitude_km < self.perigee_altitude_km:
+            raise _rule("apogee is below perigee — swap them", "apogee_altitude_km")
+        return self
+
+    @property
+    def a_m(self) -> float:
+        apogee = self.apogee_altitude_km if self.apogee_altitude_km is not None else self.perigee_altitude_km
+        return (R_EARTH_EQ_KM + 0.5 * (self.perigee_altitude_km + apogee)) * 1e3
+
+    @property
+    def e(self) -> float:
+        apogee = self.apogee_altitude_km if self.apogee_altitude_km is not None else self.perigee_altitude_km
+        return (apogee - self.perigee_altitude_km) * 1e3 / (2.0 * self.a_m)
+
+
+
+_MAVLINK_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "/dev/", "COM")
+_HOST_NAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+_MAVLINK_EXAMPLES = "\"udp:127.0.0.1:14550\", \"udpout:127.0.0.1:14550\", \"tcp:127.0.0.1:5760\""
+
+
+def mavlink_url_problem(value: str) -> str | None:
+    """Why ``value`` is not a pymavlink connection string pymavlink can open, or None."""
+    if not value.startswith(_MAVLINK_SCHEMES):
+        return f"{value!r} is not a pymavlink connection string — expected e.g. {_MAVLINK_EXAMPLES}"
+    if value.startswith("/dev/"):
+        device = value.split(",", 1)[0]
+        return None if len(device) > 5 and "\x00" not in device else (
+            f"{value!r} names no serial device — expected e.g. \"/dev/ttyUSB0,57600\"")
+    if value.startswith("COM"):
+        return None if re.fullmatch(r"COM[0-9]{1,3}(,[0-9]+)?", value) else (
+            f"{value!r} is not a serial port — expected e.g. \"COM3,57600\"")
+    scheme, _, address = value.partition(":")
+    host, sep, port = address.rpartition(":")
+    if not sep or not host:
+        return f"{value!r} has no host:port — expected {scheme}:HOST:PORT, e.g. {_MAVLINK_EXAMPLES}"
+    if not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        return f"{value!r}: port {port!r} is not a number in 1..65535 — expected e.g. {scheme}:127.0.0.1:14550"
+    try:
+        ipaddress.IPv4Address(host)
+    except ValueError:
+        if not _HOST_NAME.match(host) or host.replace(".", "").isdigit():
+            return (f"{value!r}: {host!r} is not an IPv4 address or a host name — "
+                    f"expected e.g. {scheme}:127.0.0.1:{port}")
+    return None
+
+
+def fsw_command_problem(command: str) -> str | None:
+    """Why a foreign flight-software command line cannot be started, or None.
+
+    The same steps the bench takes to start it ({can}, {config}, {out} replaced, then
+    split as a shell would), so a command that passes here is one Popen can run."""
+    if not command.strip():
+        return "is empty — give the command line of the flight software (or leave it out for the bundled one)"
+    try:
+        argv = shlex.split(command.format(can="remote", config="fsw_config.json", out="out"))
+    except (KeyError, IndexError, ValueError, AttributeError) as err:
+        detail = f"unknown placeholder {{{err.args[0]}}}" if isinstance(err, KeyError) else str(err)
+        return (f"{command!r} cannot be read: {detail} — expected a command line with {{can}}, {{config}} or "
+                "{out} placeholders only (double other braces: {{ }})")
+    if not argv:
+        return f"{command!r} has no program — give the command line of the flight software"
+    program = argv[0]
+    found = shutil.which(program) if "/" not in program else (program if Path(program).is_file() else None)
+    if found is None:
+        return (f"program {program!r} not found (nor on PATH) — give the flight software's executable, "
+                "e.g. \"python my_fsw.py --can {can}\"")
+    return None
+
+
+# Gains the flight software reads (bench.run.build.fsw_config), with the range of each:
+# (low, high, what is expected). Ranges are wide: they refuse nonsense, not tuning.
+_GAINS = {
+    "attitude": {"kp": (0.0, 1.0, "N m per rad, 0..1"), "kd": (0.0, 10.0, "N m s per rad, 0..10")},
+    "energy": {"c": (0.0, 1.0e12, "the seed 000 eq. 10 gain, 0..1e12"),
+               "off_when_surplus": (0.0, 1.0, "0 or 1"),
+               "direction": (-1.0, 1.0, "1 (thrust raises the energy) or -1 (lowers it)")},
+    "ekf": {"q_sqrt": (0.0, 1.0, "m s^-1.5, 0..1"), "zonal_degree": (2.0, 6.0, "an integer 2..6"),
+            "burn_q_frac": (0.0, 10.0, "a fraction of the commanded acceleration, 0..10")},
+}
+_WHOLE = {("energy", "off_when_surplus"): (0.0, 1.0), ("energy", "direction"): (-1.0, 1.0)}
+
+
+def _gain_problem(group: str, key: str, value: float) -> str | None:
+    if group not in _GAINS:
+        return f"unknown gain group — expected one of {', '.join(_GAINS)}"
+    if key not in _GAINS[group]:
+        return f"unknown gain — expected one of {', '.join(_GAINS[group])} in [fsw.gains.{group}]"
+    low, high, expected = _GAINS[group][key]
+    allowed = _WHOLE.get((group, key))
+    if allowed is not None and value not in allowed:
+        return f"{value!r} is not allowed — expected {expected}"
+    if not low <= value <= high or (key == "zonal_degree" and value != int(value)):
+        return f"{value!r} is out of range — expected {expected}"
+    return None
+
+
+class FswSection(_Spec):
+    command: Annotated[str | None, Field(min_length=1)] = None  # None = bundled flight software
+    mode_sequence: Annotated[list[ModeName], Field(min_length=1)] = ["detumble", "sun_point", "nominal"]
+    # "external": a separate attitude unit holds the commanded pointing; the flight
+    # software runs orbit determination and the energy controller only
+    adcs: Literal["onboard", "external"] = "onboard"
+    gains: dict[str, dict[str, float]] = {}  # groups and keys of _GAINS: read by bench.run.build.fsw_config
+    burns: list[Burn] = []
+    target: TargetOrbit | None = None
+    mavlink_url: str = "udp:127.0.0.1:14550"
+
+    @field_validator("mavlink_url")
+    @classmethod
+    def _mavlink_url(cls, value: str) -> str:
+        problem = mavlink_url_problem(value)
+        if problem is not None:
+            raise _rule(problem)
+        return value
+
+    @field_validator("command")
+    @classmethod
+    def _command(cls, value: str | None) -> str | None:
+        problem = None if value is None else fsw_command_problem(value)
+        if problem is not None:
+            raise _rule(problem)
+        return value
+
+    @field_validator("gains")
+    @classmethod
+    def _gains(cls, value: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+        for group, table in value.items():
+            for key, gain in (table.items() if group in _GAINS else [("", 0.0)]):
+                problem = _gain_problem(group, key, gain)
+                if problem is not None:
+                    raise _rule(problem, ".".join(["fsw", "gains", group] + ([key] if key else [])))
+        return value
+
+    @model_validator(mode="after")
+    def _burns_have_a_mode(self) -> FswSection:
+        if self.burns and "manoeuvre" not in self.mode_sequence:
+            raise _rule("burns are planned but \"manoeuvre\" is not in mode_sequence — add it",
+                        "mode_sequence")
+        return self
+
+
