@@ -96,9 +96,9 @@ class WheelSpec(_Strict):
     mass_kg: Mass = 0.13
     max_torque_Nm: float = Field(gt=0.0, le=10.0)
     max_speed_radps: float = Field(gt=0.0, le=MAX_WHEEL_SPEED_RADPS)
-    coulomb_friction_Nm: float = Field(0.0, ge=0.0)
-    viscous_friction_Nmps: float = Field(0.0, ge=0.0, description="N*m per rad/s")
-    torque_resolution_Nm: float = Field(0.0, ge=0.0)
+    coulomb_friction_Nm: float = Field(0.0, ge=0.0, le=10.0)
+    viscous_friction_Nmps: float = Field(0.0, ge=0.0, le=10.0, description="N*m per rad/s")
+    torque_resolution_Nm: float = Field(0.0, ge=0.0, le=10.0)
 
     _unit = field_validator("axis")(lambda v: _unit_vector(v))
 
@@ -194,8 +194,9 @@ class SpacecraftSpec(_Strict):
     def _mass_budget(self):
         parts = sum(w.mass_kg for w in self.wheels) + sum(p.mass_kg for p in self.plates)
         if parts >= self.bus.dry_mass_kg:
-            raise ValueError(f"wheels and plates ({parts:.4g} kg) weigh more than the dry mass "
-                             f"({self.bus.dry_mass_kg:.4g} kg)")
+            raise ValueError(f"wheels and plates ({parts:.4g} kg, wheels.N.mass_kg + plates.N.mass_kg) weigh "
+                             f"more than the dry mass (bus.dry_mass_kg = {self.bus.dry_mass_kg:.4g} kg) — "
+                             "expected a dry mass that includes them")
         return self
 
     # ---- derived geometry -------------------------------------------------

@@ -132,8 +132,10 @@ class ParamsError(ValueError):
 
 # Sign rules by key name (the unit is in the name): noise, sigma, random walk, time
 # constant and full-scale values are magnitudes; fractions and the albedo lie in [0, 1].
-_NON_NEGATIVE = ("noise", "sigma", "_tau_s", "arw", "vrw", "rw_", "instability", "ttff_s", "full_scale",
-                 "corr_time_s", "phase_ticks", "latency_ticks", "flux_ref")
+_NON_NEGATIVE = ("noise", "sigma", "arw", "vrw", "rw_", "instability", "ttff_s", "phase_ticks", "latency_ticks")
+# a rate, a full scale, a field of view, a time constant or a reference flux of zero
+# means nothing (and divides by zero downstream): strictly positive
+_POSITIVE = ("rate_hz", "full_scale", "fov_half_angle_rad", "_tau_s", "corr_time_s", "flux_ref")
 _UNIT_INTERVAL = ("dropout_frac", "albedo", "eclipse_fraction")
 # No parameter of a CubeSat part is 1e15 in its SI unit: such a value is a unit slip.
 _MAX_MAGNITUDE = 1.0e15
@@ -152,9 +154,25 @@ def _numbers(value, key: str, device_class: str) -> list[float]:
     return [float(value)]
 
 
+def _shape(value) -> tuple:
+    if isinstance(value, (list, tuple)):
+        inner = {_shape(v) for v in value}
+        return (len(value),) + (inner.pop() if len(inner) == 1 else ("ragged",))
+    return ()
+
+
+def _shape_in_sets(device_class: str, key: str) -> tuple | None:
+    """The shape a parameter has in the device's parameter sets (None: in no set)."""
+    for params in PARAMETER_SETS.get(device_class, {}).values():
+        if key in params:
+            return _shape(params[key])
+    return None
+
+
 def check_values(device_class: str, params: dict) -> None:
     """Refuse values a device cannot use, naming the key: not a number, NaN or infinite,
-    a negative magnitude, a fraction outside [0, 1]. Values are only read, never changed."""
+    a negative magnitude, a zero rate or time constant, a fraction outside [0, 1], a
+    shape other than the parameter sets give it. Values are only read, never changed."""
     for key, value in params.items():
         numbers = _numbers(value, key, device_class)
         if key == "rate_hz" and not (len(numbers) == 1 and numbers[0] > 0.0):
@@ -164,6 +182,14 @@ def check_values(device_class: str, params: dict) -> None:
                                                  "frames carry six wheels)")
         if any(word in key for word in _NON_NEGATIVE) and min(numbers, default=0.0) < 0.0:
             raise ParamsError(device_class, key, f"{value!r} is negative — expected values >= 0")
+        if any(word in key for word in _POSITIVE) and min(numbers, default=1.0) <= 0.0:
+            raise ParamsError(device_class, key, f"{value!r} — expected values > 0")
+        shape = _shape_in_sets(device_class, key)
+        if shape is not None and _shape(value) != shape:
+            wanted = "one number" if shape == () else f"a list of {shape[0]} numbers" if len(shape) == 1 \
+                else f"a {' x '.join(map(str, shape))} table of numbers"
+            raise ParamsError(device_class, key, f"{value!r:.60} has the wrong shape — expected {wanted}, as in "
+                                                 f"the {device_class} parameter sets")
         if key in _UNIT_INTERVAL and not all(0.0 <= x <= 1.0 for x in numbers):
             raise ParamsError(device_class, key, f"{value!r} — expected values in [0, 1]")
 

@@ -13,6 +13,7 @@ def default_out_dir(scn) -> Path:
 
 def _run(args) -> int:
     from bench.run.options import RunOptionsError
+    from bench.run.outdir import OutDirError
     from bench.run.runner import END_OK, RunOptions, run_scenario
     from bench.scenario import ScenarioError, load_scenario
     from plant.spacecraft import SpecError
@@ -24,15 +25,19 @@ def _run(args) -> int:
     except (ScenarioError, OSError) as err:
         print(err, file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else default_out_dir(scn)
+    # given as written: --out '' is refused by the output-folder check (Path('') would be '.')
+    out_arg = args.out if args.out is not None else default_out_dir(scn)
     try:
-        summary = run_scenario(scn, RunOptions(out_dir=out, mode=args.mode, transport=args.transport,
+        summary = run_scenario(scn, RunOptions(out_dir=out_arg, mode=args.mode, transport=args.transport,
                                                realtime=args.realtime, duration_s=args.duration,
                                                quiet=args.quiet, fsw_command=args.fsw,
-                                               server_impl=args.relay, express=not args.no_express))
-    except (SpecError, RunOptionsError) as err:
+                                               server_impl=args.relay, express=not args.no_express,
+                                               overwrite=args.overwrite))
+    except (ScenarioError, SpecError, RunOptionsError, OutDirError) as err:
+        # refused before any process started or any file was written
         print(err, file=sys.stderr)
         return 2
+    out = Path(out_arg)
     end = summary["end_reason"] + (f" ({summary['end_detail']})" if summary.get("end_detail") else "")
     print(f"{summary['scenario']}: {end} after {summary['sim_time_s']:.1f} s sim "
           f"in {summary['wall_time_s']:.1f} s wall ({summary['realtime_factor']:.0f}x real time in the tick loop), "
@@ -111,7 +116,11 @@ def _report(args) -> int:
 def add_parsers(sub) -> None:
     r = sub.add_parser("run", help="run a scenario (hardware-in-the-loop style by default)")
     r.add_argument("scenario", help="scenario TOML, e.g. scenarios/quickstart.toml")
-    r.add_argument("--out", help="output directory (default: output.dir or runs/<name>)")
+    r.add_argument("--out", help="output directory (default: output.dir or runs/<name>); it must be new or empty, "
+                                 "see --overwrite")
+    r.add_argument("--overwrite", action="store_true",
+                   help="clear the output directory first when it holds a previous run (only a run's folder: "
+                        "one with summary.json or scenario.json)")
     r.add_argument("--mode", choices=["hil", "inprocess", "direct"])
     r.add_argument("--transport", help="python-can transport: socketcan:vcan0, remote, virtual, pcan:..., auto")
     r.add_argument("--realtime", type=float, nargs="?", const=1.0, metavar="FACTOR",

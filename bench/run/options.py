@@ -1,12 +1,31 @@
-"""How to run a scenario (`RunOptions`), and the checks that refuse options before anything starts."""
+"""How to run a scenario (`RunOptions`), and the checks that refuse options before anything starts.
+
+`check_options` is the one gate a run passes before it starts a process or writes a
+file: the options themselves (each message names the option and what is expected),
+the output folder (bench.run.outdir), and the parts the scenario names, built once
+(bench.scenario.check_parts).
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.scenario import Scenario
+from bench.run.outdir import check_out_dir
+from bench.scenario import (
+    MAX_DURATION_S,
+    Scenario,
+    check_parts,
+    fsw_command_problem,
+    n_ticks_of,
+    transport_problem,
+)
+from bench.scenario.model import magnetic_window_problem
 from protocols.transport import best_transport
+
+# the scenario's own bound on run.realtime_factor (bench.scenario.sections.RunSection)
+MAX_REALTIME_FACTOR = 1.0e6
 
 class RunOptionsError(ValueError):
     """Run options that cannot work together; raised before anything starts."""
@@ -25,7 +44,7 @@ class RunOptions:
     on python-can-remote, off for foreign flight code (which need not unpack them).
     """
 
-    out_dir: Path
+    out_dir: Path | str
     mode: str | None = None
     transport: str | None = None
     realtime: float | None = None
@@ -40,23 +59,55 @@ class RunOptions:
     # direct mode: quiet ticks of an orbit-only mission in one compiled loop
     # (bench.run.express; bit-identical to the Python path)
     express: bool = True
+    # a non-empty out_dir is refused unless this is set; then, if it is a run folder,
+    # it is cleared first (bench.run.outdir)
+    overwrite: bool = False
 
 def check_options(scn: Scenario, opts: RunOptions) -> None:
-    """Refuse option combinations that cannot work, before any process or file exists."""
+    """Refuse option combinations that cannot work, before any process or file exists.
+
+    Raises RunOptionsError (an option), OutDirError (the output folder) or
+    ScenarioError (a part the scenario names cannot be built)."""
     mode = opts.mode or scn.run.mode
     if mode not in ("hil", "inprocess", "direct"):
         raise RunOptionsError(f"run.mode: {mode!r} is not one of hil, inprocess, direct")
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
-    if realtime is not None and not realtime > 0:
-        raise RunOptionsError(f"--realtime: the factor must be > 0, got {realtime}")
+    if realtime is not None and not (math.isfinite(realtime) and 0.0 < realtime <= MAX_REALTIME_FACTOR):
+        raise RunOptionsError(f"--realtime: {realtime} — expected a factor > 0 and <= {MAX_REALTIME_FACTOR:g} "
+                              "(sim seconds per wall second)")
     if realtime is not None and mode == "direct":
         raise RunOptionsError("--realtime: real-time pacing is the lockstep's on a bus; use --mode hil or inprocess")
+    if opts.fsw_command is not None:
+        problem = fsw_command_problem(opts.fsw_command)
+        if problem is not None:
+            raise RunOptionsError(f"--fsw: {problem}")
     if (opts.fsw_command or scn.fsw.command) and mode != "hil":
         raise RunOptionsError("--fsw: foreign flight software runs as a separate process: use --mode hil")
-    if opts.duration_s is not None and not opts.duration_s > 0:
-        raise RunOptionsError(f"--duration: must be > 0 s, got {opts.duration_s}")
+    if opts.transport is not None:
+        problem = transport_problem(opts.transport)
+        if problem is not None:
+            raise RunOptionsError(f"--transport: {problem}")
+        if mode != "hil" and opts.transport not in ("auto", "virtual"):
+            raise RunOptionsError(f"--transport: mode {mode!r} runs without an external bus, so {opts.transport!r} "
+                                  "would be ignored — leave --transport out or use --mode hil")
+    if opts.duration_s is not None:
+        _check_duration(scn, opts.duration_s)
     if opts.server_impl not in ("hub", "can_remote"):
         raise RunOptionsError(f"server_impl: {opts.server_impl!r} is not 'hub' or 'can_remote'")
+    check_out_dir(opts.out_dir, opts.overwrite)
+    check_parts(scn)
+
+
+def _check_duration(scn: Scenario, duration_s: float) -> None:
+    """--duration takes the bounds of run.duration_s (bench.scenario)."""
+    if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
+        raise RunOptionsError(f"--duration: {duration_s} — expected simulated seconds > 0 and <= {MAX_DURATION_S:g}")
+    if n_ticks_of(duration_s, scn.run.tick_hz) < 1:
+        raise RunOptionsError(f"--duration: {duration_s} s is shorter than one tick (1/run.tick_hz = "
+                              f"{1.0 / scn.run.tick_hz:g} s) — expected at least {1.0 / scn.run.tick_hz:g} s")
+    problem = magnetic_window_problem(scn, duration_s)
+    if problem is not None:
+        raise RunOptionsError(f"--duration: {problem}")
 
 def resolve_transport(scn: Scenario, opts: RunOptions, mode: str) -> tuple[str, str, bool]:
     """(spec, why, the bench starts a python-can-remote relay for it)."""

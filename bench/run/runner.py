@@ -43,6 +43,7 @@ from bench.scenario import Scenario
 from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
 from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
+from bench.run.outdir import prepare_out_dir
 from bench.run.processes import fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
@@ -116,12 +117,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
     cfg = fsw_config(scn, spec, suite)
-    out = Path(opts.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out_dir(opts.out_dir, opts.overwrite)  # empty or cleared: two runs never mix
     (out / "fsw_config.json").write_text(cfg.to_json())
     (out / "scenario.json").write_text(json.dumps(scn.to_dict(), indent=1, default=str))
-    for stale in ("summary.json", "fsw.parquet", "fsw.arrows", "bench_error.txt", "report_error.txt"):
-        (out / stale).unlink(missing_ok=True)  # a reused directory must not mix two runs
     codec = CanCodec()
     tick_us = tick_us_of(scn)
     n_ticks = int(round(duration * 1e6 / tick_us))

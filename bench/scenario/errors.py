@@ -74,7 +74,8 @@ def _problem(err: Any, set_by: dict[str, str]) -> Problem:
     loc = [str(p) for p in err["loc"]]
     kind, ctx, value = err["type"], err.get("ctx") or {}, err.get("input")
     key = loc[-1] if loc else ""
-    unit = _unit_of(key)
+    # an item of a vector ("w_body_degps.0") takes the unit of its key
+    unit = _unit_of(next((part for part in reversed(loc) if not part.isdigit()), ""))
     if kind == "scenario_rule":
         extra = ctx.get("key")
         if extra:

@@ -27,6 +27,19 @@ from bench.scenario.sections import (
 )
 
 
+def magnetic_window_problem(scn: Scenario, duration_s: float) -> str | None:
+    """Why a run of ``duration_s`` from the epoch leaves its geomagnetic model's validity, or None."""
+    if scn.environment.magnetic_model == "none":
+        return None
+    start, end = _MAGNETIC_MODEL_VALIDITY[scn.environment.magnetic_model]
+    t0 = scn.epoch.datetime_utc
+    t1 = t0 + timedelta(seconds=duration_s)
+    if t0 < start or t1 > end:
+        return (f"the run ({t0:%Y-%m-%d} to {t1:%Y-%m-%d}) leaves the validity of "
+                f"{scn.environment.magnetic_model} ({start:%Y-%m-%d} to {end:%Y-%m-%d}) — move the epoch")
+    return None
+
+
 class Scenario(_Spec):
     """One validated scenario: the frozen spec a run is built from."""
 
@@ -71,13 +84,9 @@ class Scenario(_Spec):
                 raise _rule("a magnetometer needs a field — set environment.magnetic_model = \"WMM2025\" "
                             "or [sensors.mag] enabled = false", "environment.magnetic_model")
             return self
-        start, end = _MAGNETIC_MODEL_VALIDITY[self.environment.magnetic_model]
-        t0 = self.epoch.datetime_utc
-        t1 = t0 + timedelta(seconds=self.run.duration_s)
-        if t0 < start or t1 > end:
-            raise _rule(f"the run ({t0:%Y-%m-%d} to {t1:%Y-%m-%d}) leaves the validity of "
-                        f"{self.environment.magnetic_model} ({start:%Y-%m-%d} to {end:%Y-%m-%d}) — "
-                        "move the epoch", "epoch.utc")
+        problem = magnetic_window_problem(self, self.run.duration_s)
+        if problem is not None:
+            raise _rule(problem, "epoch.utc")
         return self
 
     @property

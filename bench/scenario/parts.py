@@ -22,8 +22,7 @@ def check_parts(scn: Scenario) -> None:
     # this package): reuse it, imported here to keep the import order one-way
     from bench.run.build import fsw_config, sensor_config, spacecraft_of, tick_us_of
     from plant.spacecraft import SpecError
-    from sensors.params import ParamsError
-    from sensors.suite import SensorSuite, build_sensor
+    from sensors.suite import SensorSuite
 
     source = str(scn.source or "<scenario>")
     try:
@@ -40,24 +39,37 @@ def check_parts(scn: Scenario) -> None:
                                 "[sensors.tach] enabled = false, or fit wheels"))
         entries = [e for e in entries if e["type"] != "tach"]
     tick_us = tick_us_of(scn)
+    suite = None
+    try:
+        suite = SensorSuite(entries, scn.run.seed, tick_us)
+    except (ValueError, KeyError, TypeError, IndexError, ArithmeticError):
+        problems += _sensor_problems(entries, scn.run.seed, tick_us)
+    if problems:
+        raise ScenarioError(source, problems)
+    try:
+        fsw_config(scn, spec, suite)
+    except (ValueError, TypeError, ArithmeticError) as err:
+        raise ScenarioError(source, [Problem("fsw", f"the flight software's configuration cannot be built: {err}")]) \
+            from None
+
+
+def _sensor_problems(entries: list[dict], seed: int, tick_us: int) -> list[Problem]:
+    """Which device of a suite that failed to build, and why, each named by its key."""
+    from sensors.params import ParamsError
+    from sensors.suite import build_sensor
+
+    problems = []
     for entry in entries:
         try:
-            build_sensor(entry, scn.run.seed, tick_us)
+            build_sensor(entry, seed, tick_us)
         except ParamsError as err:
             problems.append(Problem(f"sensors.{entry['type']}.overrides.{err.key}", err.message))
-        except (ValueError, KeyError, TypeError, IndexError) as err:  # unknown keys, wrong shapes
+        except (ValueError, KeyError, TypeError, IndexError, ArithmeticError) as err:  # unknown keys, shapes
             text = str(err.args[0]) if isinstance(err, KeyError) and err.args else str(err)
             problems.append(Problem(f"sensors.{entry['type']}.overrides",
                                     f"{text} — expected the keys and shapes of the {entry['type']} emulator "
                                     "(docs/scenarios.md, [sensors.<device>])"))
-    if problems:
-        raise ScenarioError(source, problems)
-    try:
-        fsw_config(scn, spec, SensorSuite(entries, scn.run.seed, tick_us))
-    except (ValueError, TypeError) as err:
-        raise ScenarioError(source, [Problem("fsw", f"the flight software's configuration cannot be built: {err}")]) \
-            from None
-
+    return problems or [Problem("sensors", "the sensor suite cannot be built")]
 
 def _spec_problem(scn: Scenario, path: str, message: str) -> Problem:
     """Name a spec problem by the scenario key that set it: an override, else the file."""

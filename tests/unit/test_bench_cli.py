@@ -6,13 +6,12 @@ starts and every problem is reported as `key.path: what is wrong`; the CLI exits
 subprocess (flight software, bus relay) nor a python-can-remote server was launched.
 """
 
-import subprocess
-
 import pytest
 
 import bench.run.runner  # noqa: F401 - imported before Popen is watched (a library probes on import)
 from bench import cli
 from bench.scenario import REPO_ROOT
+from bench.scenario.variants import refuse_processes
 from protocols import transport
 
 QUICKSTART = (REPO_ROOT / "scenarios" / "quickstart.toml").read_text()
@@ -20,14 +19,7 @@ QUICKSTART = (REPO_ROOT / "scenarios" / "quickstart.toml").read_text()
 
 @pytest.fixture
 def no_processes(monkeypatch):
-    started = []
-
-    def refuse(*args, **kwargs):
-        started.append(args)
-        raise AssertionError(f"a process was started: {args}")
-    monkeypatch.setattr(subprocess, "Popen", refuse)
-    monkeypatch.setattr(transport.RemoteServer, "start", refuse)
-    return started
+    return refuse_processes(monkeypatch)
 
 
 def _scenario(tmp_path, old: str, new: str):
