@@ -184,6 +184,13 @@ def check_values(device_class: str, params: dict) -> None:
             raise ParamsError(device_class, key, f"{value!r} is negative — expected values >= 0")
         if any(word in key for word in _POSITIVE) and min(numbers, default=1.0) <= 0.0:
             raise ParamsError(device_class, key, f"{value!r} — expected values > 0")
+        if key == "q_sensor_body" and not (len(numbers) == 4 and abs(math.sqrt(sum(x * x for x in numbers)) - 1.0)
+                                            <= 1e-3):
+            raise ParamsError(device_class, key, f"{value!r:.60} — expected a unit quaternion [w, x, y, z] (norm "
+                                                 "within 1e-3 of 1), the mounting of the sensor in the body")
+        if key in ("normals_body",) and not all(any(x != 0.0 for x in _numbers(row, key, device_class))
+                                                 for row in (value if isinstance(value, (list, tuple)) else [value])):
+            raise ParamsError(device_class, key, f"{value!r:.60} — expected non-zero normal vectors")
         shape = _shape_in_sets(device_class, key)
         if shape is not None and _shape(value) != shape:
             wanted = "one number" if shape == () else f"a list of {shape[0]} numbers" if len(shape) == 1 \

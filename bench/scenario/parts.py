@@ -39,6 +39,10 @@ def check_parts(scn: Scenario) -> None:
                                 "[sensors.tach] enabled = false, or fit wheels"))
         entries = [e for e in entries if e["type"] != "tach"]
     tick_us = tick_us_of(scn)
+    # a device switched off is still checked: its settings must be right when it is switched on
+    off = [{"type": name, "name": name, "params": dev.params, "overrides": dict(dev.overrides)}
+           for name, dev in scn.sensors.devices().items() if not dev.enabled and (dev.overrides or dev.params)]
+    problems += [p for p in _sensor_problems(off, scn.run.seed, tick_us) if p.path != "sensors"]
     suite = None
     try:
         suite = SensorSuite(entries, scn.run.seed, tick_us)
