@@ -21,8 +21,12 @@ def _model(args) -> int:
         return 2
     xml = spacecraft_mjcf(spec, timestep_s=args.timestep)
     if args.export:
-        with open(args.export, "w") as f:
-            f.write(xml)
+        try:
+            with open(args.export, "w") as f:
+                f.write(xml)
+        except OSError as err:
+            print(f"--export {args.export}: {err.strerror} — give a file in a folder you can write", file=sys.stderr)
+            return 2
         m, com, inertia = spec.mass_properties()
         print(f"wrote {args.export}: {spec.name}, {m:.4f} kg, CoM {com.round(5).tolist()} m, "
               f"{len(spec.wheels)} wheels, {len(spec.thrusters)} thrusters, {len(spec.all_plates())} plates")

@@ -108,6 +108,10 @@ def _replay(args) -> int:
 
 def _report(args) -> int:
     from bench.outputs.report import build_report
+    if not Path(args.dir).is_dir():
+        print(f"{args.dir}: not a folder — give a run's output folder (the --out of cubesat-bench run)",
+              file=sys.stderr)
+        return 2
     path = build_report(Path(args.dir))
     print(f"report: {path}")
     return 0

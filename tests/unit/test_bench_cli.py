@@ -80,3 +80,16 @@ def test_replay_refuses_an_unknown_config_field(tmp_path, capsys):
     (tmp_path / "fsw_config.json").write_text(FswConfig().to_json())
     assert cli.main(["replay", str(tmp_path), "--set", "kp=3e-4"]) == 2
     assert "kp=3e-4" in capsys.readouterr().err
+
+
+def test_report_of_a_missing_folder_exits_2(tmp_path, capsys):
+    """`cubesat-bench report DIR` on a folder that is not there: a message, exit 2."""
+    assert cli.main(["report", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert "not a folder" in err and "Traceback" not in err
+
+
+def test_model_export_to_an_unwritable_place_exits_2(capsys):
+    """`cubesat-bench model --export` where no file can be made (/proc takes none)."""
+    assert cli.main(["model", str(REPO_ROOT / "spacecraft" / "3u.toml"), "--export", "/proc/cubesat/x.xml"]) == 2
+    assert "--export" in capsys.readouterr().err

@@ -227,3 +227,42 @@ def test_overwrite_run_does_not_count_the_old_tlog(tmp_path, capsys):
     summary = json.loads((old / "summary.json").read_text())
     assert summary["mavlink_messages"] == 0 and summary["ticks"] == 10
     assert not (old / "mavlink.tlog").exists() and not (old / "report.html").exists()
+
+
+# ------------------------------------------------------------------ what stays accepted
+
+@pytest.mark.parametrize("url", ["udp:127.0.0.1:14550", "udpin:0.0.0.0:14550", "udpout:localhost:14551",
+                                 "udpbcast:192.168.1.255:14550", "tcp:127.0.0.1:5760", "tcpin:127.0.0.1:5760",
+                                 "/dev/ttyUSB0,57600", "COM3", "COM12,115200"])
+def test_pymavlink_connection_strings_accepted(url):
+    """pymavlink's mavutil.mavlink_connection forms (udp/udpin/udpout/udpbcast/tcp/tcpin
+    HOST:PORT, a serial device with an optional baud rate) stay valid."""
+    from bench.scenario import mavlink_url_problem
+    assert mavlink_url_problem(url) is None
+
+
+@pytest.mark.parametrize("url", ["udp:127.0.0.1:0", "udp:127.0.0.1:65536", "udp::14550", "udp:999.1.1.1:14550",
+                                 "udp:127.0.0.1:-1", "tcp:host name:5760", "/dev/", "COMX"])
+def test_pymavlink_connection_strings_refused(url):
+    from bench.scenario import mavlink_url_problem
+    assert url.split(",")[0][:20].split(":")[0] in mavlink_url_problem(url)
+
+
+def test_new_and_empty_out_folders_accepted(tmp_path):
+    """bench.run.outdir: a new folder (parents made) and an existing empty one are fine."""
+    from bench.run.outdir import check_out_dir, prepare_out_dir
+    check_out_dir(tmp_path / "a" / "b")
+    (tmp_path / "empty").mkdir()
+    check_out_dir(tmp_path / "empty")
+    assert prepare_out_dir(tmp_path / "a" / "b").is_dir()
+    assert not (tmp_path / "a" / "b" / "x").exists()
+
+
+def test_foreign_fsw_command_accepted(tmp_path):
+    """The forms docs/interface.md gives: the interpreter with a script and placeholders."""
+    import sys
+    from bench.scenario import fsw_command_problem
+    script = tmp_path / "my_fsw.py"
+    script.write_text("pass\n")
+    assert fsw_command_problem(f"{sys.executable} {script} --can {{can}} --config {{config}} --out {{out}}") is None
+    assert fsw_command_problem(f"'{sys.executable}' -c 'import sys; print({{{{1: 2}}}})'") is None

@@ -57,9 +57,8 @@ def _scenario_keys():
 
 
 def _named(path) -> str:
-    """The key path a message must name: a vector item's vector, else the key itself."""
-    return v.dotted(path[:-1] if isinstance(path[-1], int) and not isinstance(path[-2], int)
-                    and path[-2] not in ("burns",) else path)
+    """The key path a message must name: a vector item's vector ("attitude.w_body_degps"), else the key."""
+    return v.dotted(path[:-1] if isinstance(path[-1], int) else path)
 
 
 def test_bases_hold_every_numeric_key_of_the_schema():
@@ -173,11 +172,8 @@ def _cli_cases():
             cases.append(pytest.param(v.with_value(BASES[base], path, value), _named(path),
                                       id=f"{v.dotted(path)}={value!r}"))
     for path in v.numeric_leaves(SPEC_RAW):
-        leaf = next(p for p in reversed(path) if isinstance(p, str))
         cases.append(pytest.param(v.with_spacecraft_value(BASES["quickstart"], SPEC_RAW, path, math.nan),
-                                  f"spacecraft.overrides.{v.dotted(path)}" if not isinstance(path[-1], int)
-                                  else f"spacecraft.overrides.{v.dotted(path[:-1])}", id=f"spec.{v.dotted(path)}"))
-        del leaf
+                                  f"spacecraft.overrides.{_named(path)}", id=f"spec.{v.dotted(path)}"))
     for device, keys in v.sensor_numeric_keys().items():
         for key in keys:
             cases.append(pytest.param(v.with_value(BASES["full"], ("sensors", device, "overrides", key), math.inf),
