@@ -266,3 +266,21 @@ def test_foreign_fsw_command_accepted(tmp_path):
     script.write_text("pass\n")
     assert fsw_command_problem(f"{sys.executable} {script} --can {{can}} --config {{config}} --out {{out}}") is None
     assert fsw_command_problem(f"'{sys.executable}' -c 'import sys; print({{{{1: 2}}}})'") is None
+
+
+def test_plant_survives_the_limits(tmp_path):
+    """At the limits themselves (start at 100 km, |w| = 360 deg/s, bench.scenario.base) the
+    plant steps 20 s with every truth value finite: the bounds refuse only what it cannot
+    carry. Reference: the limits table of docs/scenarios.md."""
+    import numpy as np
+    import pandas as pd
+    out = tmp_path / "edge"
+    code = cli.main(["run", str(REPO_ROOT / "scenarios" / "quickstart.toml"), "--out", str(out), "--quiet",
+                     "--mode", "direct", "--duration", "20", "--set", "attitude.w_body_degps=[0.0, 360.0, 0.0]",
+                     "--set", "orbit.altitude_km=100", "--set", "run.stop_on_reentry_altitude_km=50",
+                     "--set", "output.plots=false"])
+    assert code == 0
+    truth = pd.read_parquet(out / "truth.parquet")
+    assert len(truth) == 40  # 20 s at output.truth_rate_hz = 2
+    assert np.isfinite(truth.select_dtypes("number").to_numpy()).all()
+    assert truth["altitude_m"].iloc[0] == pytest.approx(100e3, abs=1.0)  # a circular start at the bound
