@@ -150,7 +150,8 @@ class MagnetorquerSpec(_Strict):
 
 class BusSpec(_Strict):
     size_m: Vec3 = [0.1, 0.1, 0.3405]
-    dry_mass_kg: float = Field(gt=0.0, le=MAX_MASS_KG, description="everything but propellant, wheels and plates included")
+    dry_mass_kg: float = Field(gt=0.0, le=MAX_MASS_KG,
+                               description="everything but propellant, wheels and plates included")
     com_offset_m: Position = Field([0.0, 0.0, 0.0], description="centre of mass of the dry structure, body frame")
     inertia_kgm2: list[list[float]] | None = Field(
         None, description="dry inertia about the dry centre of mass, body axes (3x3); computed when absent")
@@ -333,7 +334,8 @@ def _explain(e: dict) -> str:
     if kind == "finite_number":
         return f"{_shown(value)} is not a finite number — expected a finite number"
     if kind in _BOUNDS:
-        return f"{_shown(value)} is out of range — expected a value {_BOUNDS[kind]} {float(next(iter(ctx.values()))):g}"
+        bound = float(next(iter(ctx.values())))
+        return f"{_shown(value)} is out of range — expected a value {_BOUNDS[kind]} {bound:g}"
     if kind in ("float_type", "int_type", "bool_type", "string_type", "list_type", "model_type", "dict_type"):
         wanted = {"float_type": "a number", "int_type": "an integer", "bool_type": "true or false",
                   "string_type": "a quoted string", "list_type": "a list [..]", "model_type": "a table",

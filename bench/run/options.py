@@ -15,6 +15,7 @@ from pathlib import Path
 from bench.run.outdir import check_out_dir
 from bench.scenario import (
     MAX_DURATION_S,
+    MAX_REALTIME_FACTOR,
     Scenario,
     check_parts,
     fsw_command_problem,
@@ -23,9 +24,6 @@ from bench.scenario import (
 )
 from bench.scenario.model import magnetic_window_problem
 from protocols.transport import best_transport
-
-# the scenario's own bound on run.realtime_factor (bench.scenario.sections.RunSection)
-MAX_REALTIME_FACTOR = 1.0e6
 
 class RunOptionsError(ValueError):
     """Run options that cannot work together; raised before anything starts."""
@@ -72,7 +70,7 @@ def check_options(scn: Scenario, opts: RunOptions) -> None:
     if mode not in ("hil", "inprocess", "direct"):
         raise RunOptionsError(f"run.mode: {mode!r} is not one of hil, inprocess, direct")
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
-    if realtime is not None and not (math.isfinite(realtime) and 0.0 < realtime <= MAX_REALTIME_FACTOR):
+    if realtime is not None and not (_finite(realtime) and 0.0 < realtime <= MAX_REALTIME_FACTOR):
         raise RunOptionsError(f"--realtime: {realtime} — expected a factor > 0 and <= {MAX_REALTIME_FACTOR:g} "
                               "(sim seconds per wall second)")
     if realtime is not None and mode == "direct":
@@ -98,10 +96,19 @@ def check_options(scn: Scenario, opts: RunOptions) -> None:
     check_parts(scn)
 
 
+def _finite(value) -> bool:
+    """A real number that is finite as a float (a 400-digit integer is not: it overflows)."""
+    try:
+        return not isinstance(value, bool) and math.isfinite(float(value))
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
 def _check_duration(scn: Scenario, duration_s: float) -> None:
     """--duration takes the bounds of run.duration_s (bench.scenario)."""
-    if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
-        raise RunOptionsError(f"--duration: {duration_s} — expected simulated seconds > 0 and <= {MAX_DURATION_S:g}")
+    if not (_finite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
+        raise RunOptionsError(f"--duration: {str(duration_s)[:40]} — expected simulated seconds > 0 and "
+                              f"<= {MAX_DURATION_S:g}")
     if n_ticks_of(duration_s, scn.run.tick_hz) < 1:
         raise RunOptionsError(f"--duration: {duration_s} s is shorter than one tick (1/run.tick_hz = "
                               f"{1.0 / scn.run.tick_hz:g} s) — expected at least {1.0 / scn.run.tick_hz:g} s")

@@ -56,9 +56,11 @@ def check_out_dir(out_dir: Path | str, overwrite: bool = False) -> None:
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir():
-        raise OutDirError(f"{_label(out)}: {parent} is a file, so no folder can be made under it — choose another path")
+        raise OutDirError(f"{_label(out)}: {parent} is a file, so no folder can be made under it — "
+                          "choose another path")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutDirError(f"{_label(out)}: cannot create it, {parent} is not writable — choose a folder you can write")
+        raise OutDirError(f"{_label(out)}: cannot create it, {parent} is not writable — "
+                          "choose a folder you can write")
 
 
 def _check_clearable(out: Path, entries: list[str], overwrite: bool) -> None:

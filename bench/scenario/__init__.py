@@ -24,6 +24,7 @@ overrides), ``parts`` (the referenced parts).
 from bench.scenario.base import (
     MAX_BODY_RATE_DEGPS,
     MAX_DURATION_S,
+    MAX_REALTIME_FACTOR,
     MIN_ALTITUDE_KM,
     MU_EARTH_M3PS2,
     R_EARTH_EQ_KM,
@@ -54,7 +55,8 @@ from bench.scenario.sections import (
 )
 
 __all__ = [
-    "MAX_BODY_RATE_DEGPS", "MAX_DURATION_S", "MIN_ALTITUDE_KM", "MU_EARTH_M3PS2", "R_EARTH_EQ_KM", "REPO_ROOT",
+    "MAX_BODY_RATE_DEGPS", "MAX_DURATION_S", "MAX_REALTIME_FACTOR", "MIN_ALTITUDE_KM", "MU_EARTH_M3PS2",
+    "R_EARTH_EQ_KM", "REPO_ROOT",
     "ActuatorSet", "ActuatorsSection", "AttitudeSection", "Burn", "EnvironmentSection", "EpochSection",
     "FswSection", "KeplerianElements", "OrbitSection", "OutputSection", "Problem", "RunSection", "Scenario",
     "ScenarioError", "SensorDevice", "SensorsSection", "SpacecraftSection", "TargetOrbit", "ThrusterSet",

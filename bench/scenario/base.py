@@ -40,6 +40,9 @@ MAX_DURATION_S = 3.2e8
 # deg/s (the quick-start tumbles at 3.9 deg/s) and spin-stabilised ones a few rpm; the
 # gyro's wire range is +-0.328 rad/s (18.8 deg/s), so anything faster only saturates it.
 MAX_BODY_RATE_DEGPS = 360.0
+# Fastest real-time pacing asked for: beyond a million times real time the pacing
+# deadlines are below the clock's resolution, i.e. "as fast as possible" (no factor).
+MAX_REALTIME_FACTOR = 1.0e6
 # Epoch span: ERFA's UTC model (leap seconds, which the time scales need) starts in
 # 1960; after 2100 no Earth-orientation or leap-second prediction means anything.
 EPOCH_RANGE_UTC = (datetime(1960, 1, 1, tzinfo=timezone.utc), datetime(2100, 1, 1, tzinfo=timezone.utc))

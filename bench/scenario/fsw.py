@@ -74,7 +74,8 @@ class TargetOrbit(_Spec):
 
 
 _MAVLINK_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "/dev/", "COM")
-_HOST_NAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+_LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"  # one label of a host name (RFC 1123)
+_HOST_NAME = re.compile(rf"^(?=.{{1,253}}$){_LABEL}(\.{_LABEL})*$")
 _MAVLINK_EXAMPLES = "\"udp:127.0.0.1:14550\", \"udpout:127.0.0.1:14550\", \"tcp:127.0.0.1:5760\""
 
 

@@ -18,6 +18,7 @@ from bench.scenario.base import (
     EPOCH_RANGE_UTC,
     MAX_BODY_RATE_DEGPS,
     MAX_DURATION_S,
+    MAX_REALTIME_FACTOR,
     MIN_ALTITUDE_KM,
     MU_EARTH_M3PS2,
     R_EARTH_EQ_KM,
@@ -62,7 +63,8 @@ class RunSection(_Spec):
     # at least one tick per 100 s: the RK4 step must stay far below the ~5400 s LEO period
     tick_hz: Annotated[float, Field(ge=0.01, le=1000.0, description="plant/lockstep tick rate, Hz")] = 10.0
     transport: str = "auto"
-    realtime_factor: Annotated[float | None, Field(gt=0.0, le=1.0e6, description="sim s per wall s")] = None
+    realtime_factor: Annotated[float | None, Field(gt=0.0, le=MAX_REALTIME_FACTOR,
+                                                   description="sim s per wall s")] = None
     stop_on_reentry_altitude_km: Annotated[float | None, Field(gt=0.0, le=1000.0)] = 120.0
     stop_on_propellant_exhausted: bool = True
     # end the run ("target_energy") once the orbit's J2-J6 energy is down to the flight
