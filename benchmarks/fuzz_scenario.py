@@ -52,7 +52,7 @@ SCENARIO_DIR = REPO_ROOT / "scenarios"
 CLASSES = ("value", "type", "delete", "add", "spacecraft", "sensor", "set", "options", "bytes")
 REFUSED = (ScenarioError, SpecError, RunOptionsError, OutDirError)
 ODD_NUMBERS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, -0.0, -1.0, 1e-300, 5e-324, 2**63, 2**70,
-               -(2**63), 10**400)
+               -(2**63), 10**400, 10**5000)
 WORDS = ("4", "", " ", "..", "../../etc", "/abs/path", "a/b", "nan", "inf", "true", "udp:garbage",
          "udp:127.0.0.1:99999", "remote", "bogus", "{can}", "{nope}", "'unclosed", "\x00", "é", "x" * 300)
 

@@ -284,3 +284,17 @@ def test_plant_survives_the_limits(tmp_path):
     assert len(truth) == 40  # 20 s at output.truth_rate_hz = 2
     assert np.isfinite(truth.select_dtypes("number").to_numpy()).all()
     assert truth["altitude_m"].iloc[0] == pytest.approx(100e3, abs=1.0)  # a circular start at the bound
+
+
+@pytest.mark.parametrize("field,value", [("duration_s", 10**400), ("duration_s", 10**5000), ("duration_s", "600"),
+                                         ("realtime", 10**5000), ("realtime", True)])
+def test_run_options_that_are_no_float_refused(field, value, tmp_path):
+    """RunOptions from Python code (bench.run.options.check_options): a value float() cannot
+    hold or that is not a number is a RunOptionsError naming the option (found by
+    benchmarks/fuzz_scenario.py: a 400-digit integer raised OverflowError)."""
+    from bench.run.options import RunOptions, RunOptionsError, check_options
+    from bench.scenario import load_scenario
+    scn = load_scenario(REPO_ROOT / "scenarios" / "quickstart.toml")
+    with pytest.raises(RunOptionsError, match=f"--{field.split('_')[0]}"):
+        check_options(scn, RunOptions(out_dir=tmp_path / "out", **{field: value}))
+    assert not (tmp_path / "out").exists()
