@@ -98,9 +98,11 @@ def check_options(scn: Scenario, opts: RunOptions) -> None:
 
 def _finite(value) -> bool:
     """A real number that is finite as a float (a 400-digit integer is not: it overflows)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
     try:
-        return not isinstance(value, bool) and math.isfinite(float(value))
-    except (TypeError, ValueError, OverflowError):
+        return math.isfinite(float(value))
+    except OverflowError:
         return False
 
 
