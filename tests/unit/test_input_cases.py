@@ -286,8 +286,11 @@ def test_plant_survives_the_limits(tmp_path):
     assert truth["altitude_m"].iloc[0] == pytest.approx(100e3, abs=1.0)  # a circular start at the bound
 
 
-@pytest.mark.parametrize("field,value", [("duration_s", 10**400), ("duration_s", 10**5000), ("duration_s", "600"),
-                                         ("realtime", 10**5000), ("realtime", True)])
+@pytest.mark.parametrize("field,value", [pytest.param("duration_s", 10**400, id="duration 400 digits"),
+                                         pytest.param("duration_s", 10**5000, id="duration 5000 digits"),
+                                         pytest.param("duration_s", "600", id="duration text"),
+                                         pytest.param("realtime", 10**5000, id="realtime 5000 digits"),
+                                         pytest.param("realtime", True, id="realtime bool")])
 def test_run_options_that_are_no_float_refused(field, value, tmp_path):
     """RunOptions from Python code (bench.run.options.check_options): a value float() cannot
     hold or that is not a number is a RunOptionsError naming the option (found by
