@@ -80,7 +80,7 @@ class RunSection(_Spec):
         return value
 
     @model_validator(mode="after")
-    def _transport_fits_mode(self) -> RunSection:
+    def _fits_together(self) -> RunSection:
         if self.mode != "hil" and self.transport not in ("auto", "virtual"):
             raise _rule(f"mode {self.mode!r} runs without an external bus, so transport "
                         f"{self.transport!r} would be ignored — set transport = \"auto\" or use mode = \"hil\"",
