@@ -93,6 +93,14 @@ def _other(rng: random.Random):
                        [_number(rng) for _ in range(rng.choice((2, 3, 4, 7)))]))
 
 
+def _text(value) -> str:
+    """The fuzzer's own record of an input (an integer past 4300 digits has no str())."""
+    try:
+        return json.dumps(value, default=str)
+    except ValueError:
+        return "(holds an integer too long to print)"
+
+
 def _value(rng):
     return _number(rng) if rng.random() < 0.6 else _other(rng)
 
@@ -126,7 +134,7 @@ def _mutate(rng: random.Random, kind: str, raw: dict, spec: dict):
     elif kind == "set":
         path = rng.choice(schema_key_paths()).replace(".N.", f".{rng.choice((0, 1, 5))}.")
         text = rng.choice(("nan", "inf", "-inf", "1e300", "-1", "0", "\"4\"", "[1, 2]", "{x = 1}", "true",
-                           "", "garbage", "[[[", "1979-05-27", str(_number(rng))))
+                           "", "garbage", "[[[", "1979-05-27", _text(_number(rng))))
         overrides.append(f"{path}={text}" if rng.random() < 0.95 else path)
     elif kind == "options":
         options = dict(duration_s=rng.choice((None, _number(rng) if isinstance(_number(rng), float) else 1.0)),
@@ -190,7 +198,7 @@ def run(n_inputs: int, seed: int = 0) -> dict:
                     check_parts(scn)
                 else:
                     table, overrides, options = _mutate(rng, kind, raw, spec)
-                    described = f"{kind} {path.name} {overrides} {options} {json.dumps(table, default=str)[:300]}"
+                    described = f"{kind} {path.name} {overrides} {_text(options)} {_text(table)[:300]}"
                     scn = validate_scenario(table, overrides, source=path.name, scenario_dir=SCENARIO_DIR)
                     if options is not None:
                         check_options(scn, RunOptions(**options))

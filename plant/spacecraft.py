@@ -324,7 +324,10 @@ _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "l
 
 
 def _shown(value) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an integer past Python's 4300-digit conversion limit
+        return "(a number too long to show)"
     return text if len(text) <= 60 else text[:57] + "..."
 
 

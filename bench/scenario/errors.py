@@ -47,14 +47,18 @@ _VECTOR_KEYS = ("r_eci_m", "v_eci_mps", "w_body_degps", "pointing_error_rsw_deg"
 def _describe_input(value: Any) -> str:
     kind = {str: "text", bool: "a boolean", int: "an integer", float: "a number",
             list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
-    return f"{kind} {_shown(value)}"
+    shown = _shown(value)
+    return shown if shown.startswith("an integer of about") else f"{kind} {shown}"
 
 
 def _shown(value: Any) -> str:
     """The value as the user wrote it, cut to a readable length."""
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
-        return f"of {len(str(abs(value)))} digits"
-    text = repr(value)
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"  # str() stops at 4300
+    try:
+        text = repr(value)
+    except ValueError:  # a list holding an integer past Python's 4300-digit conversion limit
+        return "(a value too long to show)"
     if isinstance(value, (dict, list)) and len(text) >= 60:
         return "..."
     return text if len(text) <= 80 else text[:77] + "..."
