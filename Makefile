@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(VPY) -m bench run scenarios/quickstart.toml --out $(OUT)
+	$(VPY) -m bench run scenarios/quickstart.toml --out $(OUT) --overwrite
 
 test: $(STAMP)
 	$(VPY) -m pytest -q -m "not slow"

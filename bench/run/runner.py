@@ -46,6 +46,7 @@ from bench.scenario import Scenario
 from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
 from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
+from bench.run.outdir import prepare_out_dir
 from bench.run.processes import fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
@@ -79,8 +80,10 @@ def _versions() -> dict:
 def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     """Run a scenario; returns the summary (also written to out_dir/summary.json).
 
-    Raises RunOptionsError (before creating anything) for options that cannot work
-    together; every other failure ends the run with a named end_reason and readable files.
+    Raises, before creating anything, RunOptionsError for options that cannot work
+    together, ScenarioError for a scenario whose parts cannot be built (bench.scenario.
+    check_parts) and OutDirError for an output folder that cannot be used (bench.run.
+    outdir); every other failure ends the run with a named end_reason and readable files.
     """
     check_options(scn, opts)
     t_wall0 = time.perf_counter()
@@ -91,12 +94,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
     cfg = fsw_config(scn, spec, suite)
-    out = Path(opts.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out_dir(opts.out_dir, opts.overwrite)  # empty or cleared: two runs never mix
     (out / "fsw_config.json").write_text(cfg.to_json())
     (out / "scenario.json").write_text(json.dumps(scn.to_dict(), indent=1, default=str))
-    for stale in ("summary.json", "fsw.parquet", "fsw.arrows", "bench_error.txt", "report_error.txt"):
-        (out / stale).unlink(missing_ok=True)  # a reused directory must not mix two runs
     codec = CanCodec()
     actuators = build_actuators(spec, plant, suite, codec)  # each device decodes its own command frames
     tick_us = tick_us_of(scn)

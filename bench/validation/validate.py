@@ -44,7 +44,7 @@ def run_case(case: Case, out_root: Path) -> CaseResult:
     try:
         scn = load_scenario(REPO / case.scenario, list(case.overrides))
         if case.driver == "run":
-            summary = run_scenario(scn, RunOptions(out_dir=out, quiet=True, report=False))
+            summary = run_scenario(scn, RunOptions(out_dir=out, quiet=True, report=False, overwrite=True))
             if summary.get("end_reason") == "reentry":
                 summary.setdefault("metrics", {})["fall_time_s"] = fall_time_s(summary)
             if case.steady_from_s is not None:
