@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     runcmd.add_parsers(sub)
     envquery.add_parser(sub)
     validate.add_parser(sub)
+    from bench.campaign import cli as campaign_cli
+    campaign_cli.add_parser(sub)
     m = sub.add_parser("model", help="write the MuJoCo model (MJCF) of a spacecraft spec")
     m.add_argument("spacecraft", help="spacecraft TOML, e.g. spacecraft/3u.toml")
     m.add_argument("--export", metavar="FILE", help="write the MJCF here (else to stdout)")
