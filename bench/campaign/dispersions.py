@@ -84,6 +84,8 @@ def parse_text(item: str) -> Dispersion:
         raise DispersionError(f"{key}: {text!r} is not KIND(args) — e.g. normal(45.0, 0.1), uniform(0, 15), "
                               f"grid(0, 5, 10, 15); kinds: {', '.join(KINDS)}")
     kind = node.func.id
+    if kind not in KINDS:
+        raise DispersionError(f"{key}: {kind!r} is not a dispersion kind — kinds: {', '.join(KINDS)}")
     try:
         args = [ast.literal_eval(a) for a in node.args]
         kwargs = {k.arg: ast.literal_eval(k.value) for k in node.keywords}
@@ -274,7 +276,10 @@ def draw(d: Dispersion, nominal: Any, rng: np.random.Generator) -> Any:
     a = d.args
     if d.kind == "normal":
         mean = np.asarray(a.get("mean", nominal), float)
-        sigma = np.broadcast_to(np.asarray(a["sigma"], float), mean.shape)
+        # a scalar mean or sigma on a vector key applies to each component
+        shape = np.broadcast_shapes(mean.shape, np.shape(a["sigma"]), _shape_of(nominal))
+        mean = np.broadcast_to(mean, shape)
+        sigma = np.broadcast_to(np.asarray(a["sigma"], float), shape)
         low, high = a.get("low", -math.inf), a.get("high", math.inf)
         if math.isinf(low) and math.isinf(high):
             x = mean + sigma * rng.standard_normal(mean.shape)
@@ -292,7 +297,7 @@ def draw(d: Dispersion, nominal: Any, rng: np.random.Generator) -> Any:
         return _plain(x)
     if d.kind == "uniform":
         low, high = np.asarray(a["low"], float), np.asarray(a["high"], float)
-        shape = np.broadcast_shapes(low.shape, high.shape)
+        shape = np.broadcast_shapes(low.shape, high.shape, _shape_of(nominal))
         return _plain(low + (high - low) * rng.random(shape))
     if d.kind == "loguniform":
         return float(math.exp(math.log(a["low"]) + (math.log(a["high"]) - math.log(a["low"])) * rng.random()))
@@ -311,6 +316,10 @@ def draw(d: Dispersion, nominal: Any, rng: np.random.Generator) -> Any:
         half = np.broadcast_to(np.asarray(a["half"], float), (3,))
         return _plain(np.asarray(nominal, float) + half * (2.0 * rng.random(3) - 1.0))
     raise DispersionError(f"{d.key}: {d.kind} has no draw (a grid is enumerated, not drawn)")
+
+
+def _shape_of(nominal: Any) -> tuple:
+    return np.shape(nominal) if _numeric(nominal) else ()
 
 
 def _plain(x: np.ndarray) -> Any:

@@ -103,8 +103,13 @@ def read_manifest(out: Path) -> dict:
         raise CampaignError(f"{path}: unreadable ({err})") from None
 
 
+_FIRST = ("index", "run_seed", "cell", "end_reason", "end_detail", "sim_time_s", *NONDETERMINISTIC)
+
+
 def flatten(row: dict) -> dict:
-    flat = {k: v for k, v in row.items() if k not in ("sampled", "applied", "metrics")}
+    """One table row: the member's own columns, sampled.<key>, applied.<key>, then the metrics."""
+    flat = {k: row[k] for k in _FIRST if k in row}
+    flat.update({k: v for k, v in row.items() if k not in ("sampled", "applied", "metrics") and k not in flat})
     flat.update({f"sampled.{k}": v for k, v in row.get("sampled", {}).items()})
     flat.update({f"applied.{k}": v for k, v in row.get("applied", {}).items()})
     flat.update(row.get("metrics", {}))
