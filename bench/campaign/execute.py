@@ -123,16 +123,21 @@ def _execute(spec, todo, out, client, quiet, member_fn, on_row) -> list[dict]:
     rows = []
     pending = list(todo)
 
+    members_of = {}
+
     def submit():
         m = pending.pop(0)
         # pure=False: a member is one run, never deduplicated by Dask
-        return client.submit(member_fn, spec, m, out, key=f"member-{m.index}-{time.time_ns()}", pure=False)
+        future = client.submit(member_fn, spec, m, out, key=f"member-{m.index}-{time.time_ns()}", pure=False)
+        members_of[future.key] = m
+        return future
 
     bar = tqdm(total=len(todo), unit="run", disable=quiet, desc="campaign", smoothing=0.1)
-    futures = as_completed([submit() for _ in range(min(n_workers, len(pending)))], with_results=True)
+    futures = as_completed([submit() for _ in range(min(n_workers, len(pending)))])
     try:
-        for future, row in futures:
+        for future in futures:
             where = _worker_of(client, future)
+            row = _row_of(future, members_of[future.key])
             results.write_json_atomic(results.run_dir(out, row["index"]) / "row.json", row)
             rows.append(row)
             if on_row is not None:
@@ -149,6 +154,20 @@ def _execute(spec, todo, out, client, quiet, member_fn, on_row) -> list[dict]:
     finally:
         bar.close()
     return rows
+
+
+def _row_of(future, member: Member) -> dict:
+    """The member's row, or a row saying why the task itself failed (the worker died, the
+    member function raised): the campaign goes on either way."""
+    try:
+        return future.result()
+    except Exception as err:  # noqa: BLE001 - a lost task is a row, never a lost campaign
+        reason = "worker_lost" if type(err).__name__ == "KilledWorker" else "raised"
+        return {"index": member.index, "run_seed": member.run_seed, "cell": member.cell, "sampled": member.values,
+                "applied": {}, "metrics": {}, "end_reason": reason, "end_detail": f"{type(err).__name__}: {err}",
+                "sim_time_s": 0.0, "wall_time_s": float("nan"), "worker": "", "worker_rss_MB": float("nan")}
+    finally:
+        future.release()
 
 
 def _worker_of(client, future) -> str | None:

@@ -192,7 +192,9 @@ def build_report(out: Path) -> Path:
         p5, p50, p95 = np.percentile(y, [5, 50, 95])
         fig = Figure(figsize=(5.2, 3.2))
         ax = fig.add_subplot()
-        ax.hist(y, bins=min(30, max(5, y.size // 3)), color="C0", alpha=0.7)
+        # a metric spread over a few ulps (equal up to round-off) gets one bin
+        spread = np.ptp(y) > 1e-9 * max(1.0, float(np.abs(y).max()))
+        ax.hist(y, bins=min(30, max(5, y.size // 3)) if spread else 1, color="C0", alpha=0.7)
         for p, s in ((p5, "--"), (p50, "-"), (p95, "--")):
             ax.axvline(p, color="k", ls=s, lw=1)
         ax.set_title(f"p5 {p5:.4g}   p50 {p50:.4g}   p95 {p95:.4g}", fontsize=8)
