@@ -9,6 +9,7 @@ the machine (wall time, worker, resident memory) are left out of every compariso
 Members fly 20 s of seed 001's electric RAAN scenario in direct mode.
 """
 
+import json
 import sys
 import xml.etree.ElementTree as ET
 
@@ -103,12 +104,17 @@ def test_same_campaign_twice_gives_the_same_table(first, client, tmp_path):
     _assert_same_table(table, again)
 
 
-def test_rerun_of_one_member_equals_its_row(first, tmp_path):
+def test_rerun_of_one_member_equals_its_row(first, tmp_path, capsys):
     out, _, table = first
-    old, new, diff = rerun(out, 2, tmp_path)
+    old, new, diff = rerun(out, 2, tmp_path / "api")
     assert diff == []
     assert new["run_seed"] == int(table.loc[2, "run_seed"])
     assert new["metrics"]["attitude_error_quest_rms_deg"] == table.loc[2, "attitude_error_quest_rms_deg"]
+    # the command line: exit 0 and its own files
+    assert main(["campaign", "rerun", str(out), "--index", "1", "--out", str(tmp_path / "cli")]) == 0
+    assert "rerun identical to its campaign row" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "cli" / "runs" / "1" / "summary.json").read_text())
+    assert summary["seed"] == int(table.loc[1, "run_seed"])
 
 
 def test_resume_equals_uninterrupted(first, client, tmp_path):
@@ -177,3 +183,14 @@ def test_expectation_failure_exits_non_zero_with_junit(client, tmp_path, capsys)
     assert suite.get("tests") == "2" and suite.get("failures") == "1"
     cases = suite.findall("testcase")
     assert cases[0].find("failure") is None and cases[1].find("failure") is not None
+
+
+@pytest.mark.slow   # about 100 s: four worker restarts, each importing the bench again
+def test_workers_recycled_after_the_given_number_of_runs(client, tmp_path):
+    # last in this file: it restarts the module's workers
+    spec = build_spec(SEED001, out=str(tmp_path), runs=4, seed=5, vary=["orbit.raan_deg=uniform(44, 46)"],
+                      duration_s=20.0, recycle_after=1)
+    _, table, _ = run_campaign(spec, client=client, quiet=True, report=False)
+    assert set(table["end_reason"]) == {"completed"}
+    # two worker processes, each restarted after every run: more than two processes ran members
+    assert table["worker"].nunique() > 2
