@@ -7,12 +7,13 @@
 Exit codes: 0 done (every expectation met), 1 an expectation failed (or a rerun
 differs from its row), 2 the campaign was refused before any run (the message names
 the key or option), 130 interrupted (finished members are kept; the same command
-resumes).
+resumes; SIGTERM is taken as an interrupt too).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -68,12 +69,15 @@ def _campaign(args) -> int:
     spec = build_spec(Path(args.target), out=args.out, runs=args.runs, seed=args.seed, vary=args.vary,
                       sets=args.set, expect=args.expect, mode=args.mode, duration_s=args.duration, logs=args.logs,
                       workers=args.workers, scheduler=args.scheduler, recycle_after=args.recycle_after)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: keep what finished
     try:
         plan, table, verdicts = run_campaign(spec, quiet=args.quiet)
     except KeyboardInterrupt:
         print(f"interrupted: finished members are in {spec.out_dir}/runs.parquet; the same command resumes",
               file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     n = len(plan.members)
     ends = table["end_reason"].value_counts().to_dict() if not table.empty else {}
     print(f"{spec.name}: {len(table)} of {n} members in {spec.out_dir}/runs.parquet; ends: "
@@ -85,6 +89,10 @@ def _campaign(args) -> int:
     if verdicts:
         print(f"JUnit XML: {Path(spec.out_dir) / 'expectations.xml'}")
     return 1 if failed else 0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def _rerun(args) -> int:
