@@ -236,6 +236,9 @@ def rerun(out: Path, index: int, rerun_out: Path | None = None) -> tuple[dict, d
         raise CampaignError(f"--index {index}: the member drawn now differs from the manifest's (the scenario "
                             "or its files changed since the campaign ran)")
     target = Path(rerun_out) if rerun_out is not None else Path(out) / "rerun"
+    if target.resolve() == Path(out).resolve():
+        raise CampaignError(f"--out {target}: a rerun must not write over the campaign's own runs — give "
+                            "another folder (default DIR/rerun)")
     # the rerun writes under target/runs/i, as the campaign did under out/runs/i
     new = run_member(spec, member, target)
     return old, new, results.row_differences(old, new)
