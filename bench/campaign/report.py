@@ -33,7 +33,7 @@ def _end_ok() -> tuple[str, ...]:
     from bench.run.runner import END_OK as RUN_END_OK
     # a run that stops on reaching its target energy did what it was asked (seed 000 Phase I)
     return (*RUN_END_OK, "target_energy")
-_MAX_METRICS = 16
+_MAX_METRICS = 40
 _BASE_COLUMNS = {"index", "run_seed", "cell", "end_reason", "end_detail", "sim_time_s", *results.NONDETERMINISTIC}
 
 
