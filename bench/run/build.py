@@ -164,11 +164,20 @@ def build_actuators(spec: SpacecraftSpec, plant: Plant, sensors: SensorSuite | N
     return ActuatorSuite.from_spec(spec, plant, codec, plant.tick_us, sensors=sensors, options=options)
 
 
+# fsw.gains key -> (FswConfig field, conversion): the one table of what a scenario's gains
+# set (bench.scenario checks their ranges; a campaign reads them back through it)
+GAIN_FIELDS = {
+    "attitude.kp": ("kp_Nm", float), "attitude.kd": ("kd_Nms", float),
+    "energy.c": ("energy_gain", float), "energy.off_when_surplus": ("energy_off_when_surplus", bool),
+    "energy.direction": ("energy_direction", lambda v: 1 if float(v) > 0 else -1),
+    "ekf.q_sqrt": ("ekf_q_sqrt_m_s1p5", float), "ekf.zonal_degree": ("orbit_zonal_degree", int),
+    "ekf.burn_q_frac": ("burn_q_frac", float),
+}
+
+
 def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:
     """The flight software's configuration table, as a flight team would write it."""
     m, com, inertia = spec.mass_properties()
-    g = scn.fsw.gains
-    att_g, energy_g, ekf_g = g.get("attitude", {}), g.get("energy", {}), g.get("ekf", {})
     th = spec.thrusters[0] if spec.thrusters else None
     cfg = FswConfig(
         mass_kg=m,
@@ -221,18 +230,10 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
         updates["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
         updates["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
-    if "zonal_degree" in ekf_g:
-        updates["orbit_zonal_degree"] = int(ekf_g["zonal_degree"])
-    if "burn_q_frac" in ekf_g:
-        updates["burn_q_frac"] = float(ekf_g["burn_q_frac"])
-    if "off_when_surplus" in energy_g:
-        updates["energy_off_when_surplus"] = bool(energy_g["off_when_surplus"])
-    if "direction" in energy_g:
-        updates["energy_direction"] = 1 if float(energy_g["direction"]) > 0 else -1
-    for key, value in {"kp_Nm": att_g.get("kp"), "kd_Nms": att_g.get("kd"),
-                       "energy_gain": energy_g.get("c"), "ekf_q_sqrt_m_s1p5": ekf_g.get("q_sqrt")}.items():
-        if value is not None:
-            updates[key] = float(value)
+    for group, table in scn.fsw.gains.items():
+        for key, value in table.items():
+            field, convert = GAIN_FIELDS[f"{group}.{key}"]
+            updates[field] = convert(value)
     if scn.fsw.target is not None:
         t = scn.fsw.target
         inc = t.inclination_deg if t.inclination_deg is not None else (scn.orbit.inclination_deg or 0.0)

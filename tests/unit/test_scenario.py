@@ -306,3 +306,13 @@ def test_scenario_hash_is_stable(tmp_path: Path, quickstart: Path):
         {"run": {"name": "t", "duration_s": 100.0, "seed": 3}, "epoch": {"utc": "2025-03-20T12:00:00Z"},
          "orbit": {"altitude_km": 400.0, "inclination_deg": 51.64}, "spacecraft": {"file": "sc.toml"}},
         scenario_dir=tmp_path).scenario_hash() != a.scenario_hash()
+
+
+def test_every_checked_gain_reaches_the_flight_software():
+    """The gains the scenario checks (bench.scenario.fsw, with their ranges) are exactly
+    those the build turns into flight-software configuration (bench.run.build.GAIN_FIELDS):
+    a gain accepted but never applied would be a silent no-op, and a campaign dispersing it
+    would read back nothing."""
+    from bench.run.build import GAIN_FIELDS
+    from bench.scenario.fsw import _GAINS
+    assert {f"{g}.{k}" for g, keys in _GAINS.items() for k in keys} == set(GAIN_FIELDS)
