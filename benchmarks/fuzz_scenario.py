@@ -63,6 +63,8 @@ def _seed_corpus() -> list[tuple[Path, str, dict, dict]]:
     for path in sorted(SCENARIO_DIR.glob("*.toml")):
         text = path.read_text(encoding="utf-8")
         raw = tomllib.loads(text)
+        if "campaign" in raw:   # a campaign file (bench.campaign) beside the scenarios, not a scenario
+            continue
         spec = tomllib.loads((REPO_ROOT / raw["spacecraft"]["file"]).read_text(encoding="utf-8"))
         corpus.append((path, text, raw, spec))
     return corpus
