@@ -16,8 +16,6 @@ as pandas DataFrames. Use it from a test module or a conftest:
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +24,7 @@ import pandas as pd
 import pytest
 
 from bench.run.runner import RunOptions, run_scenario
-from bench.scenario import REPO_ROOT, load_scenario
+from bench.scenario import REPO_ROOT, load_scenario, toml_literal
 
 
 @dataclass(frozen=True)
@@ -38,25 +36,6 @@ class BenchRun:
     summary: dict
     truth: pd.DataFrame
     fsw: pd.DataFrame
-
-
-def toml_literal(value: Any) -> str:
-    """A Python value as the TOML literal `--set` reads (bool, int, float, str, list)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise ValueError(f"{value!r} has no TOML literal in a scenario")
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a TOML basic string
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
-    if isinstance(value, Path):
-        return json.dumps(str(value))
-    raise TypeError(f"cannot write {type(value).__name__} {value!r} as a scenario value")
 
 
 def run_bench(scenario: str | Path, out_dir: str | Path, *, fsw_command: str | None = None,

@@ -28,6 +28,7 @@ def run() -> dict:
         figures = mod.run(FUZZ_INPUTS, seed=0)
         out[f"{name}_wall_s"] = time.perf_counter() - t0
         for key, value in _flat(figures).items():
+            key = key.removeprefix(f"{name}_")   # a fuzzer that already names its figures
             out[f"{name}_{key}"] = value
     return out
 

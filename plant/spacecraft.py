@@ -323,7 +323,10 @@ class SpecError(ValueError):
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 
 
-def _shown(value) -> str:
+def shown(value) -> str:
+    """A value as an error message shows it: its repr, cut to 60 characters (a number past
+    Python's 4300-digit str() limit is named, not converted); the scenario, sensor and
+    option checks word their messages with it too."""
     try:
         text = repr(value)
     except ValueError:  # an integer past Python's 4300-digit conversion limit
@@ -335,15 +338,15 @@ def _explain(e: dict) -> str:
     """One pydantic error record in the project's wording: problem — expected ..."""
     kind, ctx, value = e["type"], e.get("ctx") or {}, e.get("input")
     if kind == "finite_number":
-        return f"{_shown(value)} is not a finite number — expected a finite number"
+        return f"{shown(value)} is not a finite number — expected a finite number"
     if kind in _BOUNDS:
         bound = float(next(iter(ctx.values())))
-        return f"{_shown(value)} is out of range — expected a value {_BOUNDS[kind]} {bound:g}"
+        return f"{shown(value)} is out of range — expected a value {_BOUNDS[kind]} {bound:g}"
     if kind in ("float_type", "int_type", "bool_type", "string_type", "list_type", "model_type", "dict_type"):
         wanted = {"float_type": "a number", "int_type": "an integer", "bool_type": "true or false",
                   "string_type": "a quoted string", "list_type": "a list [..]", "model_type": "a table",
                   "dict_type": "a table"}[kind]
-        return f"expected {wanted}, got {type(value).__name__} {_shown(value)}"
+        return f"expected {wanted}, got {type(value).__name__} {shown(value)}"
     if kind == "missing":
         return "required key is missing — add it"
     if kind == "extra_forbidden":
@@ -352,7 +355,7 @@ def _explain(e: dict) -> str:
         return (f"has {ctx.get('actual_length')} item(s) — expected "
                 + (f"at least {ctx.get('min_length')}" if kind == "too_short" else f"at most {ctx.get('max_length')}"))
     if kind == "literal_error":
-        return f"{_shown(value)} is not allowed — expected one of {ctx.get('expected')}"
+        return f"{shown(value)} is not allowed — expected one of {ctx.get('expected')}"
     if kind == "value_error":
         return str(ctx.get("error", e["msg"]))
     return e["msg"]

@@ -14,6 +14,8 @@ import copy
 import math
 from types import MappingProxyType
 
+from plant.spacecraft import shown
+
 DEG = math.pi / 180.0
 DEG_PER_SQRT_H = DEG / 60.0          # ARW: 1 °/√h = (π/180)/60 rad/√s
 DEG_PER_H = DEG / 3600.0             # rate: 1 °/h in rad/s
@@ -141,23 +143,17 @@ _UNIT_INTERVAL = ("dropout_frac", "albedo", "eclipse_fraction")
 _MAX_MAGNITUDE = 1.0e15
 
 
-def _shown(value) -> str:
-    try:
-        text = repr(value)
-    except ValueError:  # an integer past Python's 4300-digit conversion limit
-        return "(a number too long to show)"
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _numbers(value, key: str, device_class: str) -> list[float]:
     """Every number of a value (a number or nested lists of numbers), each finite."""
     if isinstance(value, bool) or not isinstance(value, (int, float, list, tuple)):
         raise ParamsError(device_class, key, f"expected a number or a list of numbers, got "
-                                             f"{type(value).__name__} {_shown(value)}")
+                                             f"{type(value).__name__} {shown(value)}")
     if isinstance(value, (list, tuple)):
         return [x for item in value for x in _numbers(item, key, device_class)]
     if abs(value) > _MAX_MAGNITUDE or not math.isfinite(value):  # abs first: a huge int has no float
-        raise ParamsError(device_class, key, f"{_shown(value)} is not a finite number of sensible size — expected a "
+        raise ParamsError(device_class, key, f"{shown(value)} is not a finite number of sensible size — expected a "
                                              f"finite number within +-{_MAX_MAGNITUDE:g} (SI, the unit in the name)")
     return [float(value)]
 
@@ -184,29 +180,29 @@ def check_values(device_class: str, params: dict) -> None:
     for key, value in params.items():
         numbers = _numbers(value, key, device_class)
         if key == "rate_hz" and not (len(numbers) == 1 and numbers[0] > 0.0):
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected one rate > 0 Hz")
+            raise ParamsError(device_class, key, f"{shown(value)} — expected one rate > 0 Hz")
         if key == "n_wheels" and not (isinstance(value, int) and 1 <= value <= 6):
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected an integer 1..6 (the tachometer "
+            raise ParamsError(device_class, key, f"{shown(value)} — expected an integer 1..6 (the tachometer "
                                                  "frames carry six wheels)")
         if any(word in key for word in _NON_NEGATIVE) and min(numbers, default=0.0) < 0.0:
-            raise ParamsError(device_class, key, f"{_shown(value)} is negative — expected values >= 0")
+            raise ParamsError(device_class, key, f"{shown(value)} is negative — expected values >= 0")
         if any(word in key for word in _POSITIVE) and min(numbers, default=1.0) <= 0.0:
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected values > 0")
+            raise ParamsError(device_class, key, f"{shown(value)} — expected values > 0")
         if key == "q_sensor_body" and not (len(numbers) == 4 and abs(math.sqrt(sum(x * x for x in numbers)) - 1.0)
                                             <= 1e-3):
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected a unit quaternion [w, x, y, z] (norm "
+            raise ParamsError(device_class, key, f"{shown(value)} — expected a unit quaternion [w, x, y, z] (norm "
                                                  "within 1e-3 of 1), the mounting of the sensor in the body")
         if key in ("normals_body",) and not all(any(x != 0.0 for x in _numbers(row, key, device_class))
                                                  for row in (value if isinstance(value, (list, tuple)) else [value])):
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected non-zero normal vectors")
+            raise ParamsError(device_class, key, f"{shown(value)} — expected non-zero normal vectors")
         shape = _shape_in_sets(device_class, key)
         if shape is not None and _shape(value) != shape:
             wanted = "one number" if shape == () else f"a list of {shape[0]} numbers" if len(shape) == 1 \
                 else f"a {' x '.join(map(str, shape))} table of numbers"
-            raise ParamsError(device_class, key, f"{_shown(value)} has the wrong shape — expected {wanted}, as in "
+            raise ParamsError(device_class, key, f"{shown(value)} has the wrong shape — expected {wanted}, as in "
                                                  f"the {device_class} parameter sets")
         if key in _UNIT_INTERVAL and not all(0.0 <= x <= 1.0 for x in numbers):
-            raise ParamsError(device_class, key, f"{_shown(value)} — expected values in [0, 1]")
+            raise ParamsError(device_class, key, f"{shown(value)} — expected values in [0, 1]")
 
 
 def resolve_params(device_class: str, set_name: str | None = None, overrides: dict | None = None) -> dict:

@@ -33,6 +33,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from bench.run.build import GAIN_FIELDS
+from bench.scenario import toml_literal as scenario_toml_literal
 from bench.campaign.dispersions import (
     Dispersion,
     DispersionError,
@@ -249,26 +250,14 @@ def draw_rng(campaign_seed: int, index: int, key: str) -> np.random.Generator:
 # ------------------------------------------------------------------------------ keys
 
 def toml_literal(value: Any) -> str:
-    """A value as the TOML literal `--set` reads back to the same value (floats by repr)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_literal(v)}" for k, v in value.items()) + "}"
+    """A sampled value as the TOML literal `--set` reads back to the same value
+    (bench.scenario.toml_literal), or a CampaignError saying why it cannot be one."""
     if value is None:
         raise CampaignError("a value of None cannot be written to a scenario")
-    raise CampaignError(f"cannot write {value!r} ({type(value).__name__}) to a scenario")
+    try:
+        return scenario_toml_literal(value)
+    except (TypeError, ValueError) as err:
+        raise CampaignError(f"cannot write {value!r} ({type(value).__name__}) to a scenario: {err}") from None
 
 
 def _walk(data: Any, parts: Sequence[str]) -> Any:

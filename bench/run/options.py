@@ -23,6 +23,7 @@ from bench.scenario import (
     transport_problem,
 )
 from bench.scenario.model import magnetic_window_problem
+from plant.spacecraft import shown
 from protocols.transport import best_transport
 
 class RunOptionsError(ValueError):
@@ -71,7 +72,7 @@ def check_options(scn: Scenario, opts: RunOptions) -> None:
         raise RunOptionsError(f"run.mode: {mode!r} is not one of hil, inprocess, direct")
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
     if realtime is not None and not (_finite(realtime) and 0.0 < realtime <= MAX_REALTIME_FACTOR):
-        raise RunOptionsError(f"--realtime: {_shown(realtime)} — expected a factor > 0 and <= {MAX_REALTIME_FACTOR:g} "
+        raise RunOptionsError(f"--realtime: {shown(realtime)} — expected a factor > 0 and <= {MAX_REALTIME_FACTOR:g} "
                               "(sim seconds per wall second)")
     if realtime is not None and mode == "direct":
         raise RunOptionsError("--realtime: real-time pacing is the lockstep's on a bus; use --mode hil or inprocess")
@@ -106,18 +107,10 @@ def _finite(value) -> bool:
         return False
 
 
-def _shown(value) -> str:
-    try:
-        text = str(value)
-    except ValueError:  # an integer past Python's 4300-digit conversion limit
-        return "an integer of over 4300 digits"
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 def _check_duration(scn: Scenario, duration_s: float) -> None:
     """--duration takes the bounds of run.duration_s (bench.scenario)."""
     if not (_finite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
-        raise RunOptionsError(f"--duration: {_shown(duration_s)} — expected simulated seconds > 0 and "
+        raise RunOptionsError(f"--duration: {shown(duration_s)} — expected simulated seconds > 0 and "
                               f"<= {MAX_DURATION_S:g}")
     if n_ticks_of(duration_s, scn.run.tick_hz) < 1:
         raise RunOptionsError(f"--duration: {duration_s} s is shorter than one tick (1/run.tick_hz = "

@@ -33,7 +33,7 @@ from bench.scenario.base import (
 )
 from bench.scenario.errors import Problem, ScenarioError
 from bench.scenario.fsw import Burn, FswSection, TargetOrbit, fsw_command_problem, mavlink_url_problem
-from bench.scenario.loading import load_scenario, validate_scenario
+from bench.scenario.loading import load_scenario, toml_literal, validate_scenario
 from bench.scenario.model import Scenario
 from bench.scenario.parts import check_parts
 from bench.scenario.schema_walk import schema_key_paths
@@ -61,5 +61,5 @@ __all__ = [
     "FswSection", "KeplerianElements", "OrbitSection", "OutputSection", "Problem", "RunSection", "Scenario",
     "ScenarioError", "SensorDevice", "SensorsSection", "SpacecraftSection", "TargetOrbit", "ThrusterSet",
     "check_parts", "fsw_command_problem", "load_scenario", "mavlink_url_problem", "n_ticks_of",
-    "schema_key_paths", "transport_problem", "validate_scenario",
+    "schema_key_paths", "toml_literal", "transport_problem", "validate_scenario",
 ]

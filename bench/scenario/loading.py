@@ -5,6 +5,8 @@ as a `ScenarioError`.
 
 from __future__ import annotations
 
+import json
+import math
 import re
 import tomllib
 import typing
@@ -102,6 +104,35 @@ def _deep_copy(value: Any) -> Any:
     if isinstance(value, list):
         return [_deep_copy(v) for v in value]
     return value
+
+
+def toml_literal(value: Any, *, nonfinite: bool = False) -> str:
+    """A Python value as the TOML literal that `--set key=LITERAL` (and a scenario file)
+    reads back to the same value: bool, int, float (by repr, so it round-trips), str,
+    list, table, date/time, path. ``nonfinite``: write nan and ±inf (TOML has them; the
+    loader refuses them, which is what generated bad variants want), else refuse them."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            if not nonfinite:
+                raise ValueError(f"{value!r} has no TOML literal in a scenario (values are finite)")
+            return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)   # a TOML basic string
+    if isinstance(value, Path):
+        return json.dumps(str(value), ensure_ascii=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_literal(v, nonfinite=nonfinite) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_literal(v, nonfinite=nonfinite)}"
+                               for k, v in value.items()) + "}"
+    if hasattr(value, "isoformat"):
+        return value.isoformat()
+    raise TypeError(f"cannot write {type(value).__name__} {value!r} as a scenario value")
 
 
 def _parse_literal(text: str) -> Any:

@@ -20,6 +20,7 @@ from typing import Any, Iterator
 from pydantic import BaseModel
 
 from bench.scenario.base import REPO_ROOT
+from bench.scenario.loading import toml_literal
 from bench.scenario.fsw import _GAINS
 from bench.scenario.schema_walk import _node_of, _unwrap
 
@@ -193,37 +194,15 @@ def sensor_numeric_keys() -> dict[str, list[str]]:
 
 # ------------------------------------------------------------------ writing TOML
 
-def _literal(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_literal(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_literal(v)}" for k, v in value.items()) + "}"
-    if hasattr(value, "isoformat"):
-        return value.isoformat()
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
 def to_toml(raw: dict[str, Any]) -> str:
     """A scenario table as TOML: one [table] per top-level key, nested tables inline."""
     lines = []
     for table, content in raw.items():
         if not isinstance(content, dict):
-            lines.append(f"{json.dumps(table)} = {_literal(content)}")
+            lines.append(f"{json.dumps(table)} = {toml_literal(content, nonfinite=True)}")
             continue
         lines.append(f"[{json.dumps(table)}]")
-        lines += [f"{json.dumps(str(k))} = {_literal(v)}" for k, v in content.items()]
+        lines += [f"{json.dumps(str(k))} = {toml_literal(v, nonfinite=True)}" for k, v in content.items()]
         lines.append("")
     return "\n".join(lines) + "\n"
 
