@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.run.processes import children_of
+
 REPO = Path(__file__).resolve().parents[1]
 QUICKSTART = REPO / "scenarios" / "quickstart.toml"
 HANG_S = 60.0
@@ -40,20 +42,6 @@ CASES = {
     "relay_stopped": ("hil", "sigstop_relay", "bus_failed"),
     "bench_killed": ("hil", "sigkill_bench", "killed"),
 }
-
-
-def _children(pid: int) -> dict[int, str]:
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            if ppid == pid:
-                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except (OSError, ValueError, IndexError):
-            continue
-    return out
 
 
 def _alive(pid: int) -> bool:
@@ -96,7 +84,7 @@ def run_case(name: str, root: Path) -> dict:
         deadline = time.monotonic() + 180
         while _sim_time(out / "can.log") < 12.0 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
-        kids = _children(proc.pid)
+        kids = children_of(proc.pid)
         started = list(kids)
         fsw = [p for p, c in kids.items() if "firmware_sim" in c]
         relay = [p for p, c in kids.items() if "can_hub" in c or "can_remote" in c]

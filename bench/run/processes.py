@@ -36,6 +36,23 @@ from protocols.transport import FramePipe, die_with_parent, echoes_own_frames, o
 INTERRUPT_GRACE_S = 5.0   # a signalled tick loop stuck longer than this is interrupted where it is
 
 
+def children_of(pid: int) -> dict[int, str]:
+    """Live direct children of `pid` and their command lines, from /proc (empty without it):
+    what a run started, for the checks that it left nothing behind."""
+    out = {}
+    proc = Path("/proc")
+    for entry in (proc.iterdir() if proc.is_dir() else ()):
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            if fields[0] != "Z" and int(fields[1]) == pid:
+                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
 def group_members(pgid: int) -> list[int]:
     """Live (not zombie) processes of process group `pgid`, from /proc; without /proc,
     [pgid] while the group exists."""

@@ -24,29 +24,13 @@ import can
 import pandas as pd
 import pytest
 
-from bench.run.processes import group_members
+from bench.run.processes import children_of, group_members
 from bench.scenario import REPO_ROOT
 
 pytestmark = [pytest.mark.bus, pytest.mark.timeout(150),
               pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc for process checks")]
 
 QUICKSTART = REPO_ROOT / "scenarios" / "quickstart.toml"
-
-def _children(pid: int) -> dict[int, str]:
-    """Direct children of pid: {pid: command line} (from /proc)."""
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            ppid = int(stat.rsplit(")", 1)[1].split()[1])
-            if ppid == pid:
-                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except (OSError, ValueError, IndexError):
-            continue
-    return out
-
 
 def _gone(pid: int, timeout_s: float = 5.0) -> bool:
     deadline = time.monotonic() + timeout_s
@@ -93,7 +77,7 @@ def start_run(tmp_path):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, f"the run did not reach {min_sim_s} s of sim time"
             time.sleep(0.1)
-        kids = _children(proc.pid)
+        kids = children_of(proc.pid)
         fsw = [p for p, c in kids.items() if "firmware_sim" in c]
         relay = [p for p, c in kids.items() if "can_hub" in c or "can_remote" in c]
         if mode == "hil":
@@ -105,7 +89,7 @@ def start_run(tmp_path):
         yield start
     finally:
         for proc in procs:
-            kids = _children(proc.pid)
+            kids = children_of(proc.pid)
             if proc.poll() is None:
                 proc.kill()
             proc.communicate(timeout=30)
