@@ -29,7 +29,7 @@ FUZZ_CLASSES = (
     ("MAVLink handlers", "fuzz_mavlink",
      "random and mutated datagrams, signed and unsigned, valid messages with extreme fields, truncated and "
      "oversized packets, through the endpoint and the flight software's command and parameter handlers",
-     ("refused", "dropped", "ignored"), ("exceptions_escaped", "crashes", "handler_errors")),
+     ("refused", "dropped"), ("exceptions_escaped", "crashes", "handler_errors")),
     ("Scenario loader and run options", "fuzz_scenario",
      "mutations of the quick-start and seed scenarios: values, types, deleted and added keys, spacecraft "
      "and sensor overrides, --set, run options, byte garbage", ("refused",), ("escaped",)),
@@ -81,7 +81,7 @@ def render(r: dict) -> str:
         "the rest were valid inputs (random payloads on gyro, Sun-sensor and accelerometer ids mostly fall inside "
         "physical ranges and cannot be told from real data).",
         "",
-        "| class | what goes in | inputs | refused | escaped | wall [s] |",
+        "| class | what goes in | inputs | refused or dropped | escaped | wall [s] |",
         "|---|---|---|---|---|---|",
     ]
     for title, prefix, what, refused_keys, escaped_keys in FUZZ_CLASSES:
@@ -89,11 +89,15 @@ def render(r: dict) -> str:
         refused = sum(r.get(f"{prefix}_{k}", 0) for k in refused_keys)
         escaped = sum(r.get(f"{prefix}_{k}", 0) for k in escaped_keys)
         module = prefix.split("_")[0] + "_" + prefix.split("_")[1]
-        wall = r.get(f"{module}_wall_s")
+        wall = r.get(f"{prefix}_wall_s", r.get(f"{module}_wall_s"))
         lines.append(f"| {title} | {what} | {_get({'v': inputs}, 'v')} | {refused:,} | {escaped:,} | "
                      f"{wall:.0f} |" if isinstance(wall, (int, float)) else
                      f"| {title} | {what} | {_get({'v': inputs}, 'v')} | {refused:,} | {escaped:,} | — |")
     lines += [
+        "",
+        f"The MAVLink fuzzer's other inputs were accepted ({_get(r, 'fuzz_mavlink_accepted')}: valid, signed, in "
+        f"range) or ignored ({_get(r, 'fuzz_mavlink_ignored')}: addressed to another system or component, as MAVLink "
+        "routing says).",
         "",
         "Hangs: none — every fuzz input returned (a fuzzer that hung would not have written its figures).",
         "",
