@@ -473,6 +473,11 @@ class DirectLink:
         self._commands: dict = {}
         self.stats = Counter({"contract_violations": 0})   # none possible without a bus
 
+    def config_frames_due(self, t_us: int) -> int:
+        """How many BENCH_CONFIG / BENCH_EPOCH frames the tick at t_us carries (a fast path
+        that delivers the tick itself counts them as the wire would)."""
+        return len(self._config.due(t_us))
+
     def _frame(self, name: str, raw: Mapping[str, int]) -> DecodedFrame:
         if set(raw) != set(self.codec.signal_names(name)):
             raise ValueError(f"{name}: signals must be exactly {self.codec.signal_names(name)}")
