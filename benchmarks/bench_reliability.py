@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.outputs.records import can_log_sim_time_s
 from bench.run.processes import children_of
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,16 +53,6 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _sim_time(log: Path) -> float:
-    try:
-        with log.open("rb") as f:
-            f.seek(max(0, log.stat().st_size - 200))
-            lines = f.read().splitlines()
-        return float(lines[-2].split(b")")[0][1:]) if len(lines) >= 2 else 0.0
-    except (OSError, ValueError, IndexError):
-        return 0.0
-
-
 def _files_ok(out: Path) -> bool:
     import pandas as pd
     try:
@@ -82,7 +73,7 @@ def run_case(name: str, root: Path) -> dict:
     started = []
     try:
         deadline = time.monotonic() + 180
-        while _sim_time(out / "can.log") < 12.0 and proc.poll() is None and time.monotonic() < deadline:
+        while can_log_sim_time_s(out / "can.log") < 12.0 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
         kids = children_of(proc.pid)
         started = list(kids)

@@ -43,6 +43,18 @@ def truth_row(truth, plant) -> dict:
     row["energy_m2ps2"] = float(specific_energy_zonal(truth.r_eci_m, truth.v_eci_mps))
     return row
 
+def can_log_sim_time_s(path: Path) -> float:
+    """Sim time of the last complete line of a candump log being written (its stamps are
+    sim time), 0.0 when none is there yet: how far a running run has got, from outside."""
+    try:
+        with path.open("rb") as f:
+            f.seek(max(0, path.stat().st_size - 200))
+            lines = f.read().splitlines()
+        return float(lines[-2].split(b")")[0][1:]) if len(lines) >= 2 else 0.0
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 class CanLog:
     """Every frame as candump writes it (`(time) can0 ID#DATA`), time = sim time."""
 

@@ -24,6 +24,7 @@ import can
 import pandas as pd
 import pytest
 
+from bench.outputs.records import can_log_sim_time_s
 from bench.run.processes import children_of, group_members
 from bench.scenario import REPO_ROOT
 
@@ -45,16 +46,6 @@ def _gone(pid: int, timeout_s: float = 5.0) -> bool:
     return False
 
 
-def _last_sim_time(log: Path) -> float:
-    try:
-        with log.open("rb") as f:
-            f.seek(max(0, log.stat().st_size - 200))
-            lines = f.read().splitlines()
-        return float(lines[-2].split(b")")[0][1:]) if len(lines) >= 2 else 0.0
-    except (OSError, ValueError, IndexError):
-        return 0.0
-
-
 @pytest.fixture
 def start_run(tmp_path):
     """start_run(min_sim_s, own_group=False) -> (proc, out, fsw pid, relay pid): a
@@ -73,7 +64,7 @@ def start_run(tmp_path):
                                 start_new_session=own_group)
         procs.append(proc)
         deadline = time.monotonic() + 120
-        while _last_sim_time(out / "can.log") < min_sim_s:
+        while can_log_sim_time_s(out / "can.log") < min_sim_s:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, f"the run did not reach {min_sim_s} s of sim time"
             time.sleep(0.1)
@@ -267,7 +258,7 @@ def test_killed_bench_is_recovered(start_run, mode, command):
     proc.wait(timeout=30)
     _no_processes_left(fsw_pid, relay_pid)   # PR_SET_PDEATHSIG: they get SIGTERM when the bench dies
     assert (out / "truth.arrows").exists() and not (out / "summary.json").exists()
-    killed_at = _last_sim_time(out / "can.log")
+    killed_at = can_log_sim_time_s(out / "can.log")
     done = subprocess.run([sys.executable, "-m", "bench", command, str(out)], cwd=REPO_ROOT,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
