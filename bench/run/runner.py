@@ -281,6 +281,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         summary["fsw"] = _flight_software_stats(out, in_fsw, fsw_lockstep, foreign)
         summary["actuators"] = actuators.telemetry()
         summary["contract_violations"] = violations = _contract_violations(summary)
+        ended_as = end_reason   # what the run itself ended on (its figures, e.g. a fall time, follow it)
         if violations["total"] and end_reason in END_OK:
             # frames against the contract (spoofed, stray or on another node's ids) were on the
             # bus: the run may have flown on them, so it does not end as a clean one
@@ -293,7 +294,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         from bench.outputs.metrics import run_metrics
         summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
                                          propellant_used_kg=prop0 - plant.propellant_kg(),
-                                         end_reason=end_reason, sim_time_s=plant.t_us * 1e-6)
+                                         end_reason=ended_as, sim_time_s=plant.t_us * 1e-6)
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
         _render_key_instants(out, spec)
@@ -303,6 +304,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         except Exception as err:  # noqa: BLE001 - a failed plot must not lose the run
             (out / "report_error.txt").write_text(repr(err))
     return summary
+
 
 def _flight_software_stats(out: Path, in_fsw, fsw_lockstep, foreign: bool) -> dict:
     """The flight software's own counts of its input (firmware_sim.process.flight_stats):
