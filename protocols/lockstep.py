@@ -473,9 +473,10 @@ class DirectLink:
         self._commands: dict = {}
         self.stats = Counter({"contract_violations": 0})   # none possible without a bus
 
-    def config_frames_due(self, t_us: int) -> int:
-        """How many BENCH_CONFIG / BENCH_EPOCH frames the tick at t_us carries (a fast path
-        that delivers the tick itself counts them as the wire would)."""
+    def take_config_frames(self, t_us: int) -> int:
+        """The BENCH_CONFIG / BENCH_EPOCH frames the tick at t_us carries, taken as sent
+        (the schedule moves on to the next period, as `step` would) and counted: for a
+        fast path that delivers the tick itself."""
         return len(self._config.due(t_us))
 
     def _frame(self, name: str, raw: Mapping[str, int]) -> DecodedFrame:

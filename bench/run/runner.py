@@ -195,7 +195,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     if tick % truth_every == 0:
                         truth_log.append(truth_row(plant.truth(), plant))
                     span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
-                    n_done, code = express.run(tick, span, link.link.config_frames_due(plant.t_us), delta_v)
+                    n_done, code = express.run(tick, span, link.link.take_config_frames(plant.t_us), delta_v)
                     tick += n_done - 1
                     in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
                     delta_v = float(express.F[express_mod.F_DELTA_V])
