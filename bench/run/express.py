@@ -89,7 +89,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
         t_us = int(P[forces.T_US])
         # ---- what the Python tick would need from outside: leave it to the Python path
         if math.floor((t_us * 1e-6) / K[K_WIN]) != K[K_WIN_KEY]:
-            return n, STOP_REFILL               # a new reference window (FlightSoftware._slow_terms)
+            return n, STOP_REFILL               # a new reference window (FlightSoftware.slow_terms)
         gps_due = (tick - int(K[K_GPS_PHASE])) % int(K[K_GPS_PERIOD]) == 0
         if gps_due and C[C_GPS_ROW] >= gps_block.shape[0]:
             return n, STOP_REFILL
@@ -348,7 +348,7 @@ class ExpressTicks:
         K[K_DAT_DAY] = utc_day_key(jd_now)
         K[K_DT] = fsw.tick_us * 1e-6            # the flight software's tick (BENCH_CONFIG), = the plant's
         t_s = plant.t_us * 1e-6
-        slow = fsw._slow_terms(t_s)
+        slow = fsw.slow_terms(t_s)
         K[K_EQEQ] = slow.eqeq_rad
         K[K_WIN] = fsw.reference_window_s
         K[K_WIN_KEY] = math.floor(t_s / fsw.reference_window_s)
@@ -366,9 +366,9 @@ class ExpressTicks:
         F[F_THRUST_CMD] = fsw.thrust_cmd_N
         F[F_THRUST_ON] = float(fsw.thrust_on)
         F[F_ENERGY_ERR] = fsw.energy_error
-        F[F_WANTS] = float(fsw._energy_wants_thrust)
-        F[F_NEXT_THRUST_US] = fsw._next_thrust_us
-        F[F_GPS_USED_T] = fsw._gps_used_t_s
+        F[F_WANTS] = float(fsw.control.energy_wants_thrust)
+        F[F_NEXT_THRUST_US] = fsw.control.next_thrust_us
+        F[F_GPS_USED_T] = fsw.estimation.gps_used_t_s
         g = fsw.samples.get("gps")
         if g is not None:
             F[F_GPS_T], F[F_GPS_VALID], F[F_GPS_PRESENT] = g.t_s, float(g.valid), 1.0
@@ -396,9 +396,9 @@ class ExpressTicks:
         fsw.thrust_cmd_N = F[F_THRUST_CMD]
         fsw.thrust_on = bool(F[F_THRUST_ON])
         fsw.energy_error = F[F_ENERGY_ERR]
-        fsw._energy_wants_thrust = bool(F[F_WANTS])
-        fsw._next_thrust_us = int(F[F_NEXT_THRUST_US])
-        fsw._gps_used_t_s = F[F_GPS_USED_T]
+        fsw.control.energy_wants_thrust = bool(F[F_WANTS])
+        fsw.control.next_thrust_us = int(F[F_NEXT_THRUST_US])
+        fsw.estimation.gps_used_t_s = F[F_GPS_USED_T]
         if F[F_GPS_PRESENT] == 1.0:
             fsw.samples["gps"] = Sample(F[F_GPS_T], self.gps_value.copy(), bool(F[F_GPS_VALID]))
         if F[F_LAST_VALID_GPS] != 0.0 or "gps" in fsw.last_valid_t:

@@ -268,11 +268,11 @@ def test_thrust_level_held_at_10_hz_and_gps_taken_at_1_hz():
     fsw = FlightSoftware(FswConfig(mode_sequence=("nominal",)), CanCodec())
     fsw.tick_us = 50_000
     fsw.ekf = orbit_ekf.OrbitEkfState.initial(0.0, r, v)
-    fsw._set_energy_target(specific_energy(r, v, fsw.force) + 20.0)
+    fsw.control.set_energy_target(specific_energy(r, v, fsw.force) + 20.0)
     levels = []
     for k in range(8):
         fsw.ekf.x[3:] = v * (1.0 + 2e-8 * k)    # the energy deficit shrinks every tick
-        fsw._control(k * 0.05, k * 50_000)
+        fsw.control.step(k * 0.05, k * 50_000, "nominal", fsw.drivers, fsw.estimation, None, fsw.tick_us)
         levels.append(fsw.thrust_cmd_N)
     assert levels[0] == levels[1] and levels[2] == levels[3] and levels[4] == levels[5]
     assert levels[0] > levels[2] > levels[4] > levels[6]

@@ -239,7 +239,7 @@ def test_a_programming_error_is_counted_logged_and_answered_with_zero_commands(m
 
     def broken(*args):
         raise TypeError("unsupported operand")
-    monkeypatch.setattr(fsw, "_control", broken)
+    monkeypatch.setattr(fsw.control, "step", broken)
     cmds = dict(fsw.cycle(*ticks[40]))
     assert cmds["WHEEL_TORQUE_CMD_0"]["torque_0"] == 0 and cmds["THRUST_CMD"]["on"] == 0
     assert cmds["MTQ_CMD"]["dipole_x"] == 0
@@ -263,10 +263,10 @@ def test_quest_on_collinear_vectors_keeps_the_estimate_and_counts_it(monkeypatch
     t_us = ticks[40][0]
     t_s = t_us * 1e-6
     u = np.array([0.6, 0.0, 0.8])
-    monkeypatch.setattr(fsw, "_references", lambda t: (u, 3e-5 * u))
+    monkeypatch.setattr(fsw.estimation, "references", lambda t, clock: (u, 3e-5 * u))
     fsw.samples["mag"] = Sample(t_s, 3e-5 * u, True)
     fsw.samples["fss"] = Sample(t_s, u.copy(), True)
-    monkeypatch.setattr(fsw, "_ingest", lambda *a: None)
+    monkeypatch.setattr(fsw.drivers, "ingest", lambda *a: None)
     fsw.cycle(t_us, ticks[40][1], ())
     assert fsw.q_quest is None and fsw.faults[("attitude", "collinear_vectors")] == 1
     assert np.isfinite(fsw.att.q_ib).all() and fsw.counters["estimator_faults"] == 0
