@@ -11,8 +11,11 @@ device's quantisation; the codec's rounding is the only one), the check of a com
 against the device's rating, counted in raw counts, the command latency in plant
 ticks, the watchdog that returns the device to its safe output when it hears no
 accepted command for its watchdog time, and the counters and last-applied values a
-device reports. What a command means is the subclass's business (`_decode`,
-`_apply`, `_safe`); every output reaches the plant through its public command methods.
+device reports, and the faults armed on it (`add_fault` / `remove_fault`, the types of
+`sensors.faults.ACTUATOR_FAULTS`), which a subclass applies between what it was
+commanded and what reaches the plant (`_faults_changed`). What a command means is the
+subclass's business (`_decode`, `_apply`, `_safe`); every output reaches the plant
+through its public command methods.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
 
 from protocols.can_codec import CanCodec
+
+from .faults import ACTUATOR_FAULTS, ArmedFault
 
 # A drive watchdog of 1 s: the flight software sends every actuator command every
 # cycle (one cycle per plant tick in all three run modes), so a clean run never
@@ -111,6 +116,7 @@ class ActuatorDevice:
         self.last_heard_us: int | None = None    # sim time of the last accepted command
         self.timed_out = False
         self._pending: deque = deque()           # (due t_us, command), in arrival order
+        self.faults: list[ArmedFault] = []       # armed, in arming order
 
     def receive(self, message: str, raw: Mapping[str, int], t_us: int) -> bool:
         """Take one command message heard at sim time t_us; False if refused (counted).
@@ -163,6 +169,39 @@ class ActuatorDevice:
         out["pending"] = len(self._pending)
         out.update(self._applied())
         return out
+
+    # -- faults -----------------------------------------------------------------------
+    def add_fault(self, index: int, kind: str, params: dict | None = None) -> ArmedFault:
+        """Arm fault `index` of a plan (a type of `ACTUATOR_FAULTS[device_class]`, its
+        parameters checked by the scenario); it acts from now on, commands or not."""
+        known = ACTUATOR_FAULTS.get(self.device_class, {})
+        if kind not in known:
+            raise ValueError(f"{self.name}: no fault type {kind!r}; implemented: {sorted(known)}")
+        params = dict(params or {})
+        unknown = set(params) - set(known[kind])
+        if unknown:
+            raise ValueError(f"{self.name}: fault {kind} has no parameters {sorted(unknown)}; "
+                             f"known: {sorted(known[kind])}")
+        self._check_fault(kind, params)
+        fault = ArmedFault(int(index), kind, params)
+        self.faults.append(fault)
+        self._faults_changed()
+        return fault
+
+    def remove_fault(self, index: int) -> ArmedFault | None:
+        """Disarm fault `index`; the device goes back to its commanded output."""
+        for k, f in enumerate(self.faults):
+            if f.index == index:
+                del self.faults[k]
+                self._faults_changed()
+                return f
+        return None
+
+    def _check_fault(self, kind: str, params: dict) -> None:
+        """Refuse a fault this device cannot carry (an index beyond what is fitted)."""
+
+    def _faults_changed(self) -> None:
+        raise NotImplementedError
 
     # -- subclass hooks ---------------------------------------------------------------
     def _decode(self, message: str, raw: Mapping[str, int]) -> Any:

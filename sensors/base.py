@@ -5,7 +5,7 @@ short ring buffer of past truth so that a sample emitted at tick k describes tic
 k − L (transport and processing latency, L ticks, stamped into ``epoch_mod``), emits only
 on its own ticks (period and phase in ticks of the plant period), can lose samples
 (dropout probability) or report them invalid (outage windows), and accepts an injected
-fault. What a sample contains is the subclass's business (`Sensor._sample`). The frozen
+fault (`sensors.faults`: the plan's types, several at once). What a sample contains is the subclass's business (`Sensor._sample`). The frozen
 part (`SensorTiming`, `Availability`, the device spec) never changes during a run; the
 mutable part lives in `SensorState` and the error states, in the MjModel/MjData manner.
 Random numbers come from streams named after the sensor, so adding or removing a sensor
@@ -23,13 +23,12 @@ import numpy as np
 from plant.truth import TruthSample
 
 from .errors import BLOCK_SAMPLES, update_block
+from .faults import SENSOR_FAULTS, ArmedFault, apply_sensor_faults, fault_rng
 
 Frame = tuple[str, dict[str, int]]
 
-FAULT_KINDS = ("stuck", "bias_step", "noise_scale", "dead")
-
-# Signals a stuck device keeps updating: its counters still run, its data is frozen.
-_LIVE_SIGNALS = frozenset({"epoch_mod", "seq", "fault"})
+# the kinds `set_fault` takes: the plan's sensor fault types, and "dead" for "off"
+FAULT_KINDS = (*SENSOR_FAULTS, "dead")
 
 
 def stable_hash(text: str) -> int:
@@ -100,9 +99,10 @@ class SensorState:
     dropout_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
     dropout_row: int = 0
     seq: int = 0                        # rolling 4-bit counter of the next sample
-    fault_kind: str | None = None
+    fault_kind: str | None = None       # the last fault armed (None: healthy)
     fault_reported: bool = False        # whether the device sets its fault bit
     last_frames: list | None = None     # last emitted frames (for the stuck fault)
+    faults: list = field(default_factory=list)   # armed faults (sensors.faults.ArmedFault), in arming order
 
 
 class Sensor:
@@ -130,6 +130,13 @@ class Sensor:
     # -- per tick ---------------------------------------------------------------------
     def step(self, truth: TruthSample) -> list[Frame]:
         """Advance one plant tick; return the frames this device emits at this tick."""
+        frames = self._emit(truth)
+        faults = self.state.faults
+        if faults:
+            frames = apply_sensor_faults(self.device_class, faults, truth.tick, frames, self.spec.timing.tick_us)
+        return frames
+
+    def _emit(self, truth: TruthSample) -> list[Frame]:
         st = self.state
         timing = self.spec.timing
         hist = st.history
@@ -148,13 +155,9 @@ class Sensor:
         trailer = {"epoch_mod": measured_tick & 0xFF, "seq": seq, "fault": 1 if st.fault_reported else 0}
         # The sample is always computed so that every sample consumes its random draws.
         frames = self._sample(sample, available, trailer)
-        if dropped or st.fault_kind == "dead":
+        if dropped:
             return []
-        if st.fault_kind == "stuck" and st.last_frames is not None:
-            frames = [(msg, {**old, **{k: v for k, v in new.items() if k in _LIVE_SIGNALS}})
-                      for (msg, new), (_, old) in zip(frames, st.last_frames)]
-        else:
-            st.last_frames = frames
+        st.last_frames = frames   # what a stuck fault armed later freezes
         return frames
 
     def _next_dropout_u(self) -> float:
@@ -167,38 +170,83 @@ class Sensor:
         return float(u)
 
     # -- faults -----------------------------------------------------------------------
+    def add_fault(self, index: int, kind: str, params: dict | None = None) -> ArmedFault:
+        """Arm fault `index` of a plan: a type of `sensors.faults.SENSOR_FAULTS` with its
+        checked parameters (``report`` sets the device's fault bit). Faults add up: a
+        bias step and an intermittent fault may be armed together."""
+        if kind == "dead":
+            kind = "off"
+        if kind not in SENSOR_FAULTS:
+            raise ValueError(f"unknown fault kind {kind!r}; expected one of {FAULT_KINDS}")
+        params = dict(params or {})
+        unknown = set(params) - set(SENSOR_FAULTS[kind])
+        if unknown:
+            raise ValueError(f"{self.name}: fault {kind} has no parameters {sorted(unknown)}; "
+                             f"known: {sorted(SENSOR_FAULTS[kind])}")
+        errors = self._error_states()
+        if kind == "bias_step":
+            channels = params.get("channels") or next(iter(errors))
+            if channels not in errors:
+                raise ValueError(f"{self.name}: bias_step channels {channels!r} unknown; known: {sorted(errors)}")
+            shape = errors[channels].fault_bias.shape
+            bias = np.asarray(params["bias"], dtype=float)
+            if bias.size not in (1, shape[0]):
+                raise ValueError(f"{self.name}: bias_step bias has {bias.size} values, channel set {channels!r} "
+                                 f"has {shape[0]}: give one value or {shape[0]}")
+            params["channels"] = channels
+        elif kind == "noise_scale":
+            params["k"] = float(params["k"])
+        fault = ArmedFault(int(index), kind, params, rng=fault_rng(self.run_seed, self.name, int(index)))
+        if kind == "stuck" and self.state.last_frames is not None:
+            fault.held = {msg: dict(sig) for msg, sig in self.state.last_frames}
+        self.state.faults.append(fault)
+        self._refresh_faults()
+        return fault
+
+    def remove_fault(self, index: int) -> ArmedFault | None:
+        """Disarm fault `index` (None if it is not armed). Frames a delayed fault still
+        holds are lost, as a device reset loses its queue."""
+        st = self.state
+        for k, f in enumerate(st.faults):
+            if f.index == index:
+                del st.faults[k]
+                self._refresh_faults()
+                return f
+        return None
+
+    def _refresh_faults(self) -> None:
+        """The error states and flags from the faults armed now."""
+        st = self.state
+        st.fault_kind = st.faults[-1].kind if st.faults else None
+        st.fault_reported = any(f.params.get("report", False) for f in st.faults)
+        for name, err in self._error_states().items():
+            bias = np.zeros_like(err.fault_bias)
+            k = 1.0
+            for f in st.faults:
+                if f.kind == "bias_step" and f.params["channels"] == name:
+                    bias = bias + np.broadcast_to(np.asarray(f.params["bias"], dtype=float), bias.shape)
+                elif f.kind == "noise_scale":
+                    k *= f.params["k"]
+            err.fault_bias = bias
+            err.noise_scale = k
+            update_block(err)
+
     def set_fault(self, kind: str, *, report: bool = False, **params: Any) -> None:
-        """Inject a fault: ``stuck`` (data frozen at the last emitted value), ``bias_step``
-        (``bias=`` array added to a channel set, ``channels=`` which set, default the
-        first), ``noise_scale`` (``k=`` multiplies the white noise), ``dead`` (no output).
-        ``report=True`` makes the device set its fault bit. A new fault replaces the old."""
+        """Inject one fault, replacing any other: ``stuck`` (data frozen at the last
+        emitted value), ``bias_step`` (``bias=`` array added to a channel set,
+        ``channels=`` which set, default the first), ``noise_scale`` (``k=`` multiplies
+        the white noise), ``dead`` or ``off`` (no output), or any other type of
+        `sensors.faults.SENSOR_FAULTS`. ``report=True`` makes the device set its fault bit."""
         if kind not in FAULT_KINDS:
             raise ValueError(f"unknown fault kind {kind!r}; expected one of {FAULT_KINDS}")
         self.clear_fault()
-        st = self.state
-        st.fault_kind = kind
-        st.fault_reported = bool(report)
-        errors = self._error_states()
-        if kind == "bias_step":
-            channels = params.get("channels", next(iter(errors)))
-            err = errors[channels]
-            err.fault_bias = np.broadcast_to(np.asarray(params["bias"], dtype=float), err.fault_bias.shape).copy()
-            update_block(err)
-        elif kind == "noise_scale":
-            for err in errors.values():
-                err.noise_scale = float(params["k"])
-                update_block(err)
+        self.add_fault(-1, kind, {**params, "report": bool(report)})
 
     def clear_fault(self) -> None:
-        """Remove any injected fault. The device goes on with its own random stream,
-        exactly as if the fault had never happened (faults consume no draws)."""
-        st = self.state
-        st.fault_kind = None
-        st.fault_reported = False
-        for err in self._error_states().values():
-            err.fault_bias = np.zeros_like(err.fault_bias)
-            err.noise_scale = 1.0
-            update_block(err)
+        """Remove every injected fault. The device goes on with its own random stream,
+        exactly as if the fault had never happened (faults consume no draws of it)."""
+        self.state.faults.clear()
+        self._refresh_faults()
 
     # -- subclass hooks ---------------------------------------------------------------
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:

@@ -9,6 +9,11 @@ raw counts: the codec's rounding of the rating is the last accepted count), or a
 non-zero dipole on a spacecraft with no rods, is refused and counted; a value the
 quantisation rounded just past the rating saturates at it. With no accepted command
 for its watchdog time the driver switches the rods off (zero dipole).
+
+Faults (`sensors.faults.ACTUATOR_FAULTS["mtq_driver"]`): ``off`` (the rods of
+``axes`` deliver no dipole) and ``reversed`` (their dipole has the opposite sign, a rod
+wired the wrong way round). What the rods deliver is what the plant and the
+magnetometer see; the telemetry shows it.
 """
 
 from __future__ import annotations
@@ -35,7 +40,8 @@ class MtqDriver(ActuatorDevice):
             raise ValueError(f"{name}: max_dipole_Am2 must be >= 0 per axis")
         # per axis: (signal, largest accepted raw count, rating)
         self._axes = tuple((a, rating_counts(codec, MESSAGE, a, m), float(m)) for a, m in zip(AXES, self.max_dipole_Am2))
-        self.dipole_body_Am2 = np.zeros(3)    # applied now
+        self.dipole_body_Am2 = np.zeros(3)    # delivered now (after any fault)
+        self._commanded_Am2 = np.zeros(3)     # the last dipole commanded
         self._listeners: list[Callable[[np.ndarray], None]] = []
 
     @classmethod
@@ -61,6 +67,13 @@ class MtqDriver(ActuatorDevice):
         return np.array(dipole)
 
     def _apply(self, dipole_body_Am2: np.ndarray) -> None:
+        self._commanded_Am2 = dipole_body_Am2
+        for f in self.faults:
+            f.affected += 1   # outputs overridden
+            axes = f.params.get("axes")
+            mask = np.zeros(3, bool)
+            mask[list(range(3)) if axes is None else list(axes)] = True
+            dipole_body_Am2 = np.where(mask, 0.0 if f.kind == "off" else -dipole_body_Am2, dipole_body_Am2)
         self.dipole_body_Am2 = dipole_body_Am2
         self.plant.command_dipole(dipole_body_Am2)
         for listener in self._listeners:
@@ -68,6 +81,14 @@ class MtqDriver(ActuatorDevice):
 
     def _safe(self) -> None:
         self._apply(np.zeros(3))
+
+    def _check_fault(self, kind: str, params: dict) -> None:
+        bad = [a for a in params.get("axes") or () if not 0 <= a < 3]
+        if bad:
+            raise ValueError(f"{self.name}: axes {bad} are not rods: give axes among 0 (x), 1 (y), 2 (z)")
+
+    def _faults_changed(self) -> None:
+        self._apply(self._commanded_Am2)
 
     def _applied(self) -> dict[str, Any]:
         return {"dipole_body_Am2": [float(v) for v in self.dipole_body_Am2]}

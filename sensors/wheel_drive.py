@@ -13,6 +13,15 @@ mode, max_speed_radps in speed mode, in raw counts: the codec's rounding of the
 rating is the last accepted count) is refused as a whole and counted; a value the
 quantisation rounded just past the rating saturates at it. With no accepted command
 for its watchdog time the drive returns every wheel to zero torque.
+
+Faults (`sensors.faults.ACTUATOR_FAULTS["wheel_drive"]`): ``off`` (the wheel's motor
+delivers no torque whatever it is commanded: the rotor coasts down under its bearing
+friction), ``stiction`` (the bearing's Coulomb friction raised to ``torque_Nm``),
+``friction`` (the bearing's Coulomb and viscous friction × ``k``) and ``power_limited``
+(the motor's mechanical power |τ ω| held under ``power_W``: the drive turns a speed
+command into the torque of the wheel's own speed loop and clamps it, every tick, at
+the speed the wheel has then). Friction is the plant's (its parameter block, per
+wheel); the drive changes it for the fault's duration and restores it after.
 """
 
 from __future__ import annotations
@@ -21,6 +30,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from plant import forces as plant_forces
+from plant.actuators import WHEEL_SPEED_GAIN_NMS
 from protocols.can_codec import CanCodec
 
 from .actuator import ActuatorDevice, ActuatorTiming, CommandRefused, rating_counts
@@ -61,6 +72,8 @@ class WheelDrive(ActuatorDevice):
                 for k in range(SLOTS_PER_FRAME)))
         self.mode = np.zeros(n, dtype=np.int8)     # applied now, per wheel
         self.value = np.zeros(n)                   # N·m (torque mode) or rad/s (speed mode)
+        self._friction0: list | None = None        # the plant's bearing friction before any fault
+        self._power_limited = False
 
     @classmethod
     def from_spec(cls, spacecraft, timing: ActuatorTiming, codec: CanCodec, plant,
@@ -94,12 +107,60 @@ class WheelDrive(ActuatorDevice):
         for wheel, mode, value in command:
             self.mode[wheel] = mode
             self.value[wheel] = value
-        self.plant.command_wheels(self.mode, self.value)
+        self._output()
 
     def _safe(self) -> None:
         self.mode[:] = MODE_TORQUE
         self.value[:] = 0.0
-        self.plant.command_wheels(self.mode, self.value)
+        self._output()
+
+    def tick(self, t_us: int) -> None:
+        super().tick(t_us)
+        if self._power_limited:   # the limit follows the wheel's speed, tick by tick
+            self._output()
+
+    def _output(self) -> None:
+        """What the motors are asked for: the commands, through the armed faults."""
+        if not self.faults:
+            self.plant.command_wheels(self.mode, self.value)
+            return
+        mode, value = self.mode.copy(), self.value.copy()
+        speeds = None
+        for f in self.faults:
+            w = f.params["wheel"]
+            if f.kind in ("off", "power_limited"):
+                f.affected += 1   # outputs overridden
+            if f.kind == "off":
+                mode[w], value[w] = MODE_TORQUE, 0.0
+            elif f.kind == "power_limited":
+                if speeds is None:
+                    speeds = self.plant.wheel_speeds()
+                tau = value[w] if mode[w] == MODE_TORQUE else WHEEL_SPEED_GAIN_NMS * (value[w] - speeds[w])
+                limit = f.params["power_W"] / max(abs(float(speeds[w])), 1e-9)
+                mode[w], value[w] = MODE_TORQUE, min(max(tau, -limit), limit)
+        self.plant.command_wheels(mode, value)
+
+    def _check_fault(self, kind: str, params: dict) -> None:
+        if not 0 <= params["wheel"] < self.n_wheels:
+            raise ValueError(f"{self.name}: wheel {params['wheel']} is not fitted ({self.n_wheels} wheels): "
+                             f"give wheel = 0..{self.n_wheels - 1}")
+
+    def _faults_changed(self) -> None:
+        P = self.plant.P
+        base = plant_forces.WHEEL_FRICTION
+        if self._friction0 is None:
+            self._friction0 = [(float(P[base + 2 * k]), float(P[base + 2 * k + 1])) for k in range(self.n_wheels)]
+        for k, (coulomb, viscous) in enumerate(self._friction0):
+            for f in self.faults:
+                if f.params["wheel"] != k:
+                    continue
+                if f.kind == "stiction":
+                    coulomb = f.params["torque_Nm"]
+                elif f.kind == "friction":
+                    coulomb, viscous = coulomb * f.params["k"], viscous * f.params["k"]
+            P[base + 2 * k], P[base + 2 * k + 1] = coulomb, viscous
+        self._power_limited = any(f.kind == "power_limited" for f in self.faults)
+        self._output()
 
     def _applied(self) -> dict[str, Any]:
         return {"mode": [int(m) for m in self.mode], "value": [float(v) for v in self.value]}

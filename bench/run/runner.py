@@ -41,6 +41,7 @@ import numpy as np
 
 from bench.run import express as express_mod
 from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
+from bench.run.faults import FaultLayer, check_plan
 from bench.run.progress import Progress
 from bench.scenario import Scenario
 from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
@@ -91,6 +92,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     duration = opts.duration_s if opts.duration_s is not None else scn.run.duration_s
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
     spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
+    check_plan(scn, spec)      # as is a fault the spacecraft cannot carry
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
     cfg = fsw_config(scn, spec, suite)
@@ -99,6 +101,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     (out / "scenario.json").write_text(json.dumps(scn.to_dict(), indent=1, default=str))
     codec = CanCodec()
     actuators = build_actuators(spec, plant, suite, codec)  # each device decodes its own command frames
+    faults = FaultLayer(scn.faults, suite=suite, actuators=actuators, run_seed=scn.run.seed,
+                        tick_us=tick_us_of(scn)) if scn.faults else None
     tick_us = tick_us_of(scn)
     n_ticks = int(round(duration * 1e6 / tick_us))
     truth_every = max(1, int(round(scn.run.tick_hz / scn.output.truth_rate_hz)))
@@ -135,6 +139,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 summary["transport"] = "none (direct)"
                 warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
                 why_not = express_mod.eligible(plant, suite, in_fsw.fsw) if opts.express else "switched off"
+                if why_not is None and faults is not None:
+                    why_not = "faults planned (the fault layer runs on the Python path)"
                 if why_not is None and scn.output.can_log:
                     why_not = "can.log requested (every frame is written from the Python path)"
                 if why_not is None:
@@ -214,9 +220,13 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 t0 = perf()
                 try:
                     t_us = plant.t_us
+                    if faults is not None:
+                        faults.at_tick(tick, t_us)
                     truth = plant.truth()
                     t1 = perf()
                     samples = suite.step(truth)
+                    if faults is not None:
+                        samples = faults.to_fsw(tick, samples)
                 except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
                     raise RunAborted("plant_crashed", f"truth or sensors at tick {tick}: {err!r}") from err
                 t2 = perf()
@@ -225,6 +235,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     cmds = link.exchange(tick, t_us, samples, log_truth)
                 except (can.CanError, OSError) as err:
                     raise RunAborted("bus_failed", f"at tick {tick}: {err!r}") from err
+                if faults is not None:
+                    cmds = faults.to_devices(tick, cmds)
                 t3 = perf()
                 if tick % 50 == 0:
                     link.check_peer()
@@ -280,6 +292,10 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         summary.update(_figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1))
         summary["fsw"] = _flight_software_stats(out, in_fsw, fsw_lockstep, foreign)
         summary["actuators"] = actuators.telemetry()
+        if faults is not None:
+            from bench.outputs.faults import write_faults
+            write_faults(out, faults.records())
+            summary["faults"] = faults.summary()
         summary["contract_violations"] = violations = _contract_violations(summary)
         ended_as = end_reason   # what the run itself ended on (its figures, e.g. a fall time, follow it)
         if violations["total"] and end_reason in END_OK:

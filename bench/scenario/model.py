@@ -13,6 +13,7 @@ from typing import Any
 from pydantic import PrivateAttr, model_validator
 
 from bench.scenario.base import _MAGNETIC_MODEL_VALIDITY, _divides_tick, _rule, _Spec
+from bench.scenario.faults import FaultEntry, plan_problems
 from bench.scenario.fsw import FswSection
 from bench.scenario.sections import (
     ActuatorsSection,
@@ -53,6 +54,7 @@ class Scenario(_Spec):
     actuators: ActuatorsSection = ActuatorsSection()
     fsw: FswSection = FswSection()
     output: OutputSection = OutputSection()
+    faults: list[FaultEntry] = []
 
     _source: Path | None = PrivateAttr(default=None)
     # SHA-256 of each referenced file's content as it was when the scenario was loaded
@@ -79,6 +81,8 @@ class Scenario(_Spec):
             if burn.start_s is not None and burn.start_s >= self.run.duration_s:
                 raise _rule(f"burn starts at {burn.start_s} s, after the run ends "
                             f"(run.duration_s = {self.run.duration_s} s)", f"fsw.burns.{n}.start_s")
+        for key, message in plan_problems(self)[:1]:
+            raise _rule(message, key)
         if self.environment.magnetic_model == "none":
             if self.sensors.devices()["mag"].enabled:
                 raise _rule("a magnetometer needs a field — set environment.magnetic_model = \"WMM2025\" "
@@ -108,6 +112,8 @@ class Scenario(_Spec):
         """
         data = self.to_dict()
         data["output"].pop("dir", None)
+        if not data["faults"]:
+            del data["faults"]   # a scenario without faults hashes as it did before the plan existed
         data["spacecraft"]["file"] = self._file_digests[self.spacecraft.file]
         if self.environment.atmosphere_table is not None:
             data["environment"]["atmosphere_table"] = self._file_digests[self.environment.atmosphere_table]
