@@ -102,8 +102,8 @@ ACTUATOR_FAULTS: dict[str, dict[str, dict[str, FaultParam]]] = {
     "wheel_drive": {
         "off": {"wheel": FaultParam("int", None, 0, 5, "", "wheel index", required=True)},
         "stiction": {"wheel": FaultParam("int", None, 0, 5, "", "wheel index", required=True),
-                     "torque_Nm": FaultParam("float", None, 0.0, 10.0, "N m", "Coulomb (breakaway) friction "
-                                             "of the bearing", required=True)},
+                     "torque_Nm": FaultParam("float", None, 0.0, 10.0, "N m", "breakaway torque: a rotor at "
+                                             "rest does not start below it", required=True)},
         "friction": {"wheel": FaultParam("int", None, 0, 5, "", "wheel index", required=True),
                      "k": FaultParam("float", None, 0.0, 1e6, "", "bearing friction × k", required=True)},
         "power_limited": {"wheel": FaultParam("int", None, 0, 5, "", "wheel index", required=True),

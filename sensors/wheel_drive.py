@@ -16,8 +16,10 @@ for its watchdog time the drive returns every wheel to zero torque.
 
 Faults (`sensors.faults.ACTUATOR_FAULTS["wheel_drive"]`): ``off`` (the wheel's motor
 delivers no torque whatever it is commanded: the rotor coasts down under its bearing
-friction), ``stiction`` (the bearing's Coulomb friction raised to ``torque_Nm``),
-``friction`` (the bearing's Coulomb and viscous friction × ``k``) and ``power_limited``
+friction), ``stiction`` (a rotor at rest, |ω| < 0.1 rad/s, does not break free
+below the breakaway torque ``torque_Nm``: the bearing takes the motor's torque; static
+friction is a drive-side rule, as the plant's smoothed Coulomb law, raised that high,
+would be too stiff for its integrator), ``friction`` (the bearing's Coulomb and viscous friction × ``k``) and ``power_limited``
 (the motor's mechanical power |τ ω| held under ``power_W``: the drive turns a speed
 command into the torque of the wheel's own speed loop and clamps it, every tick, at
 the speed the wheel has then). Friction is the plant's (its parameter block, per
@@ -38,6 +40,7 @@ from .actuator import ActuatorDevice, ActuatorTiming, CommandRefused, rating_cou
 
 MODE_TORQUE, MODE_SPEED = 0, 1
 MAX_WHEELS = 6
+STICTION_SPEED_RADPS = 0.1   # below it a rotor with stiction counts as at rest
 SLOTS_PER_FRAME = 3
 
 # message -> (first wheel index, mode, value signal prefix)
@@ -116,7 +119,7 @@ class WheelDrive(ActuatorDevice):
 
     def tick(self, t_us: int) -> None:
         super().tick(t_us)
-        if self._power_limited:   # the limit follows the wheel's speed, tick by tick
+        if self._power_limited:   # the limit (or the breakaway) follows the wheel's speed, tick by tick
             self._output()
 
     def _output(self) -> None:
@@ -132,6 +135,13 @@ class WheelDrive(ActuatorDevice):
                 f.affected += 1   # outputs overridden
             if f.kind == "off":
                 mode[w], value[w] = MODE_TORQUE, 0.0
+            elif f.kind == "stiction":
+                if speeds is None:
+                    speeds = self.plant.wheel_speeds()
+                tau = value[w] if mode[w] == MODE_TORQUE else WHEEL_SPEED_GAIN_NMS * (value[w] - speeds[w])
+                if abs(float(speeds[w])) < STICTION_SPEED_RADPS and abs(tau) < f.params["torque_Nm"]:
+                    f.affected += 1
+                    mode[w], value[w] = MODE_TORQUE, 0.0
             elif f.kind == "power_limited":
                 if speeds is None:
                     speeds = self.plant.wheel_speeds()
@@ -154,12 +164,10 @@ class WheelDrive(ActuatorDevice):
             for f in self.faults:
                 if f.params["wheel"] != k:
                     continue
-                if f.kind == "stiction":
-                    coulomb = f.params["torque_Nm"]
-                elif f.kind == "friction":
+                if f.kind == "friction":
                     coulomb, viscous = coulomb * f.params["k"], viscous * f.params["k"]
             P[base + 2 * k], P[base + 2 * k + 1] = coulomb, viscous
-        self._power_limited = any(f.kind == "power_limited" for f in self.faults)
+        self._power_limited = any(f.kind in ("power_limited", "stiction") for f in self.faults)
         self._output()
 
     def _applied(self) -> dict[str, Any]:
