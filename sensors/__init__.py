@@ -9,7 +9,9 @@ the quick-start set. Each actuator device (wheel drive electronics, thruster val
 power-processing unit, magnetorquer driver) decodes its own command messages through
 the wire contract's codec, with latency, quantisation, saturation at its rating, a
 watchdog and its own counts; `ActuatorSuite` builds them from the spacecraft spec and
-routes each command frame to its owner. A device speaks the wire contract, so this
+routes each command frame to its owner. `sensors.faults` holds the fault types each
+device implements (a scenario's [[faults]]) and how a sensor fault changes its frames;
+the devices arm them (`add_fault`, `remove_fault`). A device speaks the wire contract, so this
 package imports the plant and `protocols`, nothing else in-project.
 """
 

@@ -32,6 +32,8 @@ def check_parts(scn: Scenario) -> None:
     except ValidationError as err:  # the [actuators.thruster] settings applied to the spec's thrusters
         raise ScenarioError(source, [Problem("actuators.thruster", f"{'.'.join(map(str, e['loc']))}: {e['msg']}")
                                      for e in err.errors()]) from None
+    from bench.run.faults import check_plan
+    check_plan(scn, spec)   # a fault on a wheel, thruster or rods the spacecraft does not have
     problems: list[Problem] = []
     entries = sensor_config(scn, spec)
     if scn.sensors.tach.enabled and not spec.wheels:
