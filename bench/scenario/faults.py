@@ -227,3 +227,57 @@ def plan_problems(scn) -> list[tuple[str, str]]:
                 problems.append((f"faults.{n}.unit", f"sensors.{t} is not fitted (enabled = false) — enable it "
                                                      "or drop the fault"))
     return problems
+
+
+# PX4's MAV_CMD_INJECT_FAILURE (common.xml: param1 FAILURE_UNIT, param2 FAILURE_TYPE,
+# param3 instance, 0 = all) in this bench's terms: the unit a FAILURE_UNIT names (the
+# IMU's gyro and accelerometer are its channels 0-2 and 3-5; a motor is a reaction wheel,
+# instance k its wheel k - 1) and the FAILURE_TYPEs that carry over by name. Names, not
+# numbers: the numbers are pymavlink's (`px4_enum_values`).
+PX4_FAILURE_UNITS = {
+    "FAILURE_UNIT_SENSOR_GYRO": ("imu", [0, 1, 2]),
+    "FAILURE_UNIT_SENSOR_ACCEL": ("imu", [3, 4, 5]),
+    "FAILURE_UNIT_SENSOR_MAG": ("mag", None),
+    "FAILURE_UNIT_SENSOR_GPS": ("gps", None),
+    "FAILURE_UNIT_SYSTEM_MOTOR": ("wheel_drive", None),
+}
+PX4_FAILURE_TYPES = ("FAILURE_TYPE_OFF", "FAILURE_TYPE_STUCK", "FAILURE_TYPE_GARBAGE", "FAILURE_TYPE_WRONG",
+                     "FAILURE_TYPE_SLOW", "FAILURE_TYPE_DELAYED", "FAILURE_TYPE_INTERMITTENT")
+# parameters a MAVLink injection cannot carry, for the types that need them
+_PX4_DEFAULTS = {"delayed": {"delay_s": 1.0}}
+
+
+def px4_enum_values() -> dict[str, int]:
+    """The FAILURE_UNIT / FAILURE_TYPE numbers of the names above, from pymavlink's common dialect."""
+    from pymavlink.dialects.v20 import common
+    return {name: int(getattr(common, name)) for name in (*PX4_FAILURE_UNITS, *PX4_FAILURE_TYPES)}
+
+
+def from_inject_failure(failure_unit: int, failure_type: int, instance: int = 0) -> tuple[str, str, dict]:
+    """(unit, type, parameters) of a MAV_CMD_INJECT_FAILURE, or ValueError naming what is
+    implemented (PX4 accepts combinations its simulator ignores; this bench refuses them)."""
+    values = px4_enum_values()
+    unit_name = next((n for n in PX4_FAILURE_UNITS if values[n] == int(failure_unit)), None)
+    type_name = next((n for n in PX4_FAILURE_TYPES if values[n] == int(failure_type)), None)
+    supported = (f"units {', '.join(f'{n} ({values[n]})' for n in PX4_FAILURE_UNITS)}; types "
+                 f"{', '.join(f'{n} ({values[n]})' for n in PX4_FAILURE_TYPES)}; a motor takes only "
+                 f"FAILURE_TYPE_OFF with instance = wheel + 1")
+    if unit_name not in PX4_FAILURE_UNITS or type_name not in PX4_FAILURE_TYPES:
+        raise ValueError(f"MAV_CMD_INJECT_FAILURE unit {failure_unit}, type {failure_type} is not implemented; "
+                         f"implemented: {supported}")
+    unit, axes = PX4_FAILURE_UNITS[unit_name]
+    kind = type_name.removeprefix("FAILURE_TYPE_").lower()
+    if unit == "wheel_drive":
+        if kind != "off" or instance < 1:
+            raise ValueError(f"MAV_CMD_INJECT_FAILURE on a motor: only FAILURE_TYPE_OFF of one wheel "
+                             f"(instance = wheel + 1) is implemented; implemented: {supported}")
+        return unit, "off", {"wheel": int(instance) - 1}
+    if instance not in (0, 1):
+        raise ValueError(f"MAV_CMD_INJECT_FAILURE instance {instance}: the spacecraft has one {unit} (give 0 or 1)")
+    params = dict(_PX4_DEFAULTS.get(kind, {}))
+    if axes is not None and "axes" in SENSOR_FAULTS[kind]:
+        params["axes"] = list(axes)
+    elif axes is not None:
+        raise ValueError(f"MAV_CMD_INJECT_FAILURE {type_name} of {unit_name}: the IMU's gyro and accelerometer "
+                         f"share one device, {kind} acts on both; implemented per triad: stuck, garbage, wrong")
+    return unit, kind, params

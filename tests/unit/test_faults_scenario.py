@@ -130,3 +130,21 @@ def test_set_and_campaign_address_entries_by_index(tmp_path):
         assert 0.2 <= m.faults[1].parameters["rate"] <= 0.8
         seen_types.add(m.faults[0].type)
     assert seen_types <= {"stuck", "off"}
+
+
+def test_mav_cmd_inject_failure_maps_onto_the_plan():
+    """PX4's FAILURE_UNIT × FAILURE_TYPE (numbers from pymavlink's common.xml: GYRO 0,
+    MAG 2, GPS 4, MOTOR 101; OFF 1, STUCK 2, DELAYED 6) become plan entries; a
+    combination the bench does not implement is refused with the list."""
+    from bench.scenario.faults import check_fault, from_inject_failure, px4_enum_values
+    v = px4_enum_values()
+    assert (v["FAILURE_UNIT_SENSOR_GYRO"], v["FAILURE_UNIT_SENSOR_MAG"], v["FAILURE_UNIT_SYSTEM_MOTOR"]) == (0, 2, 101)
+    assert from_inject_failure(2, 2) == ("mag", "stuck", {})
+    assert from_inject_failure(0, 3) == ("imu", "garbage", {"axes": [0, 1, 2]})
+    assert from_inject_failure(101, 1, 2) == ("wheel_drive", "off", {"wheel": 1})
+    unit, kind, params = from_inject_failure(4, 6)
+    assert (unit, kind) == ("gps", "delayed") and check_fault(unit, kind, params)[1] == []
+    with pytest.raises(ValueError, match="not implemented; implemented: units FAILURE_UNIT_SENSOR_GYRO"):
+        from_inject_failure(3, 1)   # barometer
+    with pytest.raises(ValueError, match="only FAILURE_TYPE_OFF"):
+        from_inject_failure(101, 2, 1)
