@@ -5,7 +5,8 @@ short ring buffer of past truth so that a sample emitted at tick k describes tic
 k − L (transport and processing latency, L ticks, stamped into ``epoch_mod``), emits only
 on its own ticks (period and phase in ticks of the plant period), can lose samples
 (dropout probability) or report them invalid (outage windows), and accepts an injected
-fault (`sensors.faults`: the plan's types, several at once). What a sample contains is the subclass's business (`Sensor._sample`). The frozen
+faults (`sensors.faults`: the plan's types, several at once). What a sample contains
+is the subclass's business (`Sensor._sample`). The frozen
 part (`SensorTiming`, `Availability`, the device spec) never changes during a run; the
 mutable part lives in `SensorState` and the error states, in the MjModel/MjData manner.
 Random numbers come from streams named after the sensor, so adding or removing a sensor

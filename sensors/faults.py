@@ -149,7 +149,8 @@ def fault_rng(run_seed: int, device: str, fault_index: int) -> np.random.Generat
     """The stream of one planned fault on one device: SeedSequence(run_seed, spawn_key=
     (crc32(device), crc32("fault"), index)); independent of the device's own streams."""
     from .base import stable_hash
-    ss = np.random.SeedSequence(run_seed, spawn_key=(stable_hash(device), stable_hash("fault"), int(fault_index) & 0xFFFFFFFF))
+    key = (stable_hash(device), stable_hash("fault"), int(fault_index) & 0xFFFFFFFF)
+    ss = np.random.SeedSequence(run_seed, spawn_key=key)
     return np.random.Generator(np.random.PCG64(ss))
 
 

@@ -19,11 +19,12 @@ delivers no torque whatever it is commanded: the rotor coasts down under its bea
 friction), ``stiction`` (a rotor at rest, |ω| < 0.1 rad/s, does not break free
 below the breakaway torque ``torque_Nm``: the bearing takes the motor's torque; static
 friction is a drive-side rule, as the plant's smoothed Coulomb law, raised that high,
-would be too stiff for its integrator), ``friction`` (the bearing's Coulomb and viscous friction × ``k``) and ``power_limited``
-(the motor's mechanical power |τ ω| held under ``power_W``: the drive turns a speed
-command into the torque of the wheel's own speed loop and clamps it, every tick, at
-the speed the wheel has then). Friction is the plant's (its parameter block, per
-wheel); the drive changes it for the fault's duration and restores it after.
+would be too stiff for its integrator), ``friction`` (the bearing's Coulomb and
+viscous friction × ``k``) and ``power_limited`` (the motor's mechanical power |τ ω|
+held under ``power_W``: the drive turns a speed command into the torque of the wheel's
+own speed loop and clamps it, every tick, at the speed the wheel has then). Friction
+is the plant's (its parameter block, per wheel); the drive changes it for the fault's
+duration and restores it after.
 """
 
 from __future__ import annotations
