@@ -155,3 +155,24 @@ def test_fault_window_and_records():
     (row,) = layer.records()
     assert (row["t_start_s"], row["t_end_s"], row["affected"]) == (pytest.approx(1.0), pytest.approx(2.0), 10)
     assert '"direction": "both"' in row["parameters"]
+
+
+def test_bit_flip_in_a_command_reaches_the_device_changed():
+    """bit_flip on the command frames (direction to_devices): a wheel-torque command the
+    devices hear differs from the one sent in at most the one bit flipped (none when it
+    hit a spare bit), or is lost where the flip leaves the DBC's limits; sensor frames
+    are untouched."""
+    cmd = ("WHEEL_TORQUE_CMD_0", {"torque_0": 5000, "torque_1": -3000, "torque_2": 0, "tick_mod": 0,
+                                  "enable_mask": 7})
+    layer = _layer({"unit": "bus", "type": "bit_flip", "start_s": 0.0, "parameters": {"direction": "to_devices"}})
+    out = _through(layer, [[cmd]] * 100, direction="to_devices")
+    sent = CODEC.encode_payload(*cmd)
+    changed = 0
+    for frames in out:
+        for name, raw in frames:
+            d = sum(bin(x ^ y).count("1") for x, y in zip(sent, CODEC.encode_payload(name, raw)))
+            assert d <= 1
+            changed += d
+    assert changed >= 80   # 100 flips, a few in spare bits or refused by the limits
+    fresh = _layer({"unit": "bus", "type": "bit_flip", "start_s": 0.0, "parameters": {"direction": "to_devices"}})
+    assert _through(fresh, _frames(5)) == _frames(5)
