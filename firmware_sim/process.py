@@ -35,7 +35,7 @@ import numpy as np
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODES, BurnConfig, FswConfig
-from firmware_sim.core import FlightSoftware
+from firmware_sim.core import STALE_BIT, FlightSoftware
 from firmware_sim.log import RowLog
 from firmware_sim.orbit.models import specific_energy
 from protocols.can_codec import CanCodec
@@ -49,8 +49,19 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_BURN = 31010   # MAV_CMD_USER_1
 TELEMETRY_PERIOD_US = 1_000_000   # 1 Hz in sim time
 IDLE_HEARTBEAT_S = 1.0            # wall-clock heartbeat while no tick arrives
-# SYS_STATUS sensor bits (common.xml MAV_SYS_STATUS_SENSOR) of the drivers that have one
-_SENSOR_BITS = {"gyro": 1, "accel": 2, "mag": 4, "gps": 32}
+UNIX_EPOCH_JD = 2440587.5         # 1970-01-01T00:00 UTC as a Julian date
+# SYS_STATUS onboard_control_sensors_* bits (common.xml MAV_SYS_STATUS_SENSOR) of each
+# device the flight software reads, its health its driver's stale bit (FSW_HEALTH).
+# common.xml has no bit for a Sun sensor: the closest are the optical ones, the fine
+# Sun sensor (a direction from an image of the Sun) as VISION_POSITION and the coarse
+# Sun sensors (photocurrents) as OPTICAL_FLOW; the reaction wheels are MOTOR_OUTPUTS,
+# their health that of their tachometers, the only wheel telemetry the flight software reads.
+_SENSOR_BITS = {"gyro": 1, "accel": 2, "mag": 4, "gps": 32, "fss": 128, "css": 64, "tach": 32768}
+SENSOR_BIT_PROPULSION = 1 << 30            # the thruster (no health telemetry: healthy when fitted)
+SENSOR_BIT_AHRS = 1 << 21                  # the attitude filter: healthy while it has an estimate
+SENSOR_BIT_RATE_CONTROL = 1024             # ANGULAR_RATE_CONTROL: detumble
+SENSOR_BIT_ATTITUDE_CONTROL = 2048         # ATTITUDE_STABILIZATION: Sun, nominal and burn pointing
+_ATTITUDE_CONTROL_MODES = ("sun_point", "nominal", "manoeuvre")
 
 
 class FswRunner:
@@ -74,6 +85,7 @@ class FswRunner:
         self._unfinished_t_us: int | None = None   # a cycle answered, not yet logged
         self._health_frame = None                  # FSW_HEALTH of that cycle, not yet sent
         self.last_cycle_wall = -math.inf
+        self._mode_announced: int | None = None    # the mode the ground station last heard
 
     def on_tick(self, tick) -> list:
         """LockstepClient callback: one cycle, its command frames.  The cycle's log row
@@ -139,28 +151,87 @@ class FswRunner:
             _, text = fsw.events[self._events_sent]
             mav.send_statustext(text[:50])
             self._events_sent += 1
-        if t_us >= self._next_tm_us:   # 1 Hz telemetry in sim time
-            self._next_tm_us = t_us - t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
+        due = t_us >= self._next_tm_us
+        if due or fsw.mode != self._mode_announced:
+            # a mode change is announced at once (the standard modes protocol asks it
+            # of CURRENT_MODE); the rest waits for the 1 Hz telemetry in sim time
+            self._mode_announced = fsw.mode
             self._mav_heartbeat()
+            mav.send_current_mode()
+        if due:
+            self._next_tm_us = t_us - t_us % TELEMETRY_PERIOD_US + TELEMETRY_PERIOD_US
             self.send_telemetry(t_us)
 
+    def sensor_bits(self) -> tuple[int, int, int]:
+        """SYS_STATUS (present, enabled, health) bits of the devices and the onboard
+        control, from the configuration and the last cycle's telemetry row."""
+        fsw = self.fsw
+        c, tm = fsw.cfg, fsw.telemetry
+        stale = int(tm.get("stale_sensor_mask", 0))
+        present = health = 0
+        for k, bit in _SENSOR_BITS.items():
+            if k in c.sensors_fitted and (k != "tach" or len(c.wheel_axes_body) > 0):
+                present |= bit
+                if not stale >> STALE_BIT[k] & 1:
+                    health |= bit
+        enabled = present
+        if c.thrust_max_N > 0:
+            present |= SENSOR_BIT_PROPULSION
+            enabled |= SENSOR_BIT_PROPULSION
+            health |= SENSOR_BIT_PROPULSION
+        if c.adcs != "external":
+            present |= SENSOR_BIT_AHRS | SENSOR_BIT_RATE_CONTROL | SENSOR_BIT_ATTITUDE_CONTROL
+            enabled |= SENSOR_BIT_AHRS
+            if math.isfinite(tm.get("q_est_w", math.nan)):
+                health |= SENSOR_BIT_AHRS
+            mode = tm.get("mode_name", MODES[fsw.mode])
+            on = (SENSOR_BIT_RATE_CONTROL if mode == "detumble" else 0) | \
+                (SENSOR_BIT_ATTITUDE_CONTROL if mode in _ATTITUDE_CONTROL_MODES else 0)
+            enabled |= on
+            if not tm.get("degraded", False):
+                health |= on
+        return present, enabled, health
+
+    def epoch_unix_s(self) -> float | None:
+        """The scenario epoch as Unix seconds, once the bench's epoch frames are in."""
+        jd = self.fsw.jd_utc(0.0)
+        return (jd - UNIX_EPOCH_JD) * 86400.0 if math.isfinite(jd) else None
+
+    def _send_gps(self, t_us: int) -> None:
+        """GPS_RAW_INT, GLOBAL_POSITION_INT and the exact CUBESAT_ORBIT_STATE (ECEF, source
+        GPS) of the receiver's latest valid fix; GPS_RAW_INT without a fix when it is stale."""
+        from protocols.mavlink_link import mavlink as D
+        fsw, mav = self.fsw, self.mav
+        c = fsw.cfg
+        if "gps" not in c.sensors_fitted:
+            return
+        epoch = self.epoch_unix_s()
+        fix = fsw.fresh("gps", t_us * 1e-6)
+        boot_ms = (t_us // 1000) & 0xFFFFFFFF
+        if fix is None:
+            mav.send_gps(None, None, time_usec=int(round(((epoch or 0.0) + t_us * 1e-6) * 1e6)), time_boot_ms=boot_ms)
+            return
+        rv = fix.value
+        # GPS_RAW_INT.time_usec: Unix time of the fix on the mission clock (since boot
+        # while the epoch is unknown; the message tells the two apart by magnitude)
+        t_fix_us = int(round(((epoch or 0.0) + fix.t_s) * 1e6))
+        mav.send_gps(rv[0:3], rv[3:6], time_usec=t_fix_us, time_boot_ms=boot_ms,
+                     sigma_r_m=c.gps_sigma_r_m, sigma_v_mps=c.gps_sigma_v_mps)
+        mav.send(mav.mav.cubesat_orbit_state_encode(int(round(fix.t_s * 1e6)), *map(float, rv[0:6]),
+                                                    D.CUBESAT_FRAME_ECEF_ITRF, D.CUBESAT_SOURCE_GPS))
+
     def send_telemetry(self, t_us: int) -> None:
-        """SYS_STATUS, ATTITUDE_QUATERNION and every dialect message, from the cycle's state."""
+        """SYS_STATUS, ATTITUDE_QUATERNION and ATTITUDE, GPS_RAW_INT and GLOBAL_POSITION_INT,
+        every dialect message, from the cycle's state."""
         from protocols.mavlink_link import mavlink as D
         fsw, mav = self.fsw, self.mav
         m = mav.mav
         c = fsw.cfg
-        present = 0
-        for k, bit in _SENSOR_BITS.items():
-            if k in c.sensors_fitted:
-                present |= bit
-        stale = 0
-        for k, bit in _SENSOR_BITS.items():
-            if fsw.stale_mask >> {"gps": 0, "mag": 1, "gyro": 4, "accel": 5}[k] & 1:
-                stale |= bit
+        present, enabled, health = self.sensor_bits()
         malformed = _malformed(self.codec)
-        mav.send_sys_status(sensors_present=present, sensors_enabled=present, sensors_health=present & ~stale,
+        mav.send_sys_status(sensors_present=present, sensors_enabled=enabled, sensors_health=health,
                             errors_comm=min(malformed, 65535))
+        self._send_gps(t_us)
         if fsw.att is not None:
             mav.send_attitude(fsw.att.q_ib, fsw.w_body_radps, time_boot_ms=(t_us // 1000) & 0xFFFFFFFF)
             sd = np.sqrt(np.maximum(np.diag(fsw.att.P)[:3], 0.0))
@@ -218,15 +289,32 @@ def _f4(v) -> list:
     return [float(v[i]) for i in range(4)]
 
 
+def mission_clock(fsw: FlightSoftware):
+    """Unix seconds of the flight software's last cycle on the mission clock (scenario
+    epoch + sim time), None until the bench's epoch frames have set the epoch."""
+    def clock() -> float | None:
+        jd = fsw.jd_utc(0.0)
+        if not math.isfinite(jd):
+            return None
+        return (jd - UNIX_EPOCH_JD) * 86400.0 + float(fsw.telemetry.get("t_s", 0.0))
+    return clock
+
+
 def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key: bytes | None, *,
-                   system_id: int = 1, bind_address: str = "127.0.0.1"):
+                   system_id: int = 1, bind_address: str = "127.0.0.1", tlog_clock: str = "sim"):
     """MAVLink endpoint serving every float gain and limit of FswConfig as a parameter
     (firmware_sim.params, each with its range) and the signed mode and burn commands,
     all checked in full before they are answered and queued into the flight software
-    for its next cycle."""
+    for its next cycle.  The tlog is stamped on the mission clock (``tlog_clock="sim"``:
+    a log viewer plots a run over its sim time) or the wall clock (``"wall"``: to lay
+    it beside a live capture of the same link)."""
     from protocols import mavlink_link as ml
     D = ml.mavlink
-    tlog = ml.TlogWriter(tlog_path) if tlog_path else None
+    if tlog_clock not in ("sim", "wall"):
+        raise ValueError(f"tlog clock {tlog_clock!r}: expected \"sim\" or \"wall\"")
+    tlog = None
+    if tlog_path:
+        tlog = ml.TlogWriter(tlog_path, clock=mission_clock(fsw) if tlog_clock == "sim" else time.time)
     ranges = fsw_params.ranges(fsw.cfg)   # fixed at start: a series of sets cannot walk a bound away
 
     def pending_cfg() -> FswConfig:
@@ -292,7 +380,18 @@ def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key: b
 
     mav.register_command(MAV_CMD_DO_SET_MODE, set_mode, changes_spacecraft=True)
     mav.register_command(MAV_CMD_BURN, burn, changes_spacecraft=True)
+    # the modes by name; the manoeuvre mode is entered by a burn command, not selected
+    names = ml.mode_names()
+    if [names.get(k) for k in range(len(MODES))] != [_WIRE_MODE_NAME[m] for m in MODES]:
+        raise RuntimeError(f"the dialect's CUBESAT_MODE {names} does not name the flight software's modes {MODES}")
+    mav.available_modes = [ml.ModeInfo(k, names[k], D.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+                                        if MODES[k] == "manoeuvre" else 0) for k in range(len(MODES))]
     return mav
+
+
+# the name of each flight-software mode on the ground link (the dialect's CUBESAT_MODE)
+_WIRE_MODE_NAME = {"safe": "SAFE", "detumble": "DETUMBLE", "sun_point": "SUN_ACQ", "nominal": "NOMINAL",
+                   "manoeuvre": "MANOEUVRE"}
 
 
 def _integer_refusal(label: str, value: float, top: int) -> str | None:
@@ -342,6 +441,8 @@ def main(argv=None) -> int:
     # a key on the command line is readable by every user of the machine (ps, /proc)
     ap.add_argument("--signing-key", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help="directory for fsw.parquet and mavlink.tlog")
+    ap.add_argument("--tlog-clock", choices=("sim", "wall"), default="sim",
+                    help="mavlink.tlog stamps: sim = scenario epoch + sim time (default), wall = the wall clock")
     ap.add_argument("--log-every", type=int, default=1, help="log one cycle in N")
     args = ap.parse_args(argv)
     key = _signing_key(ap, args)
@@ -355,7 +456,8 @@ def main(argv=None) -> int:
     if args.mavlink:
         try:
             mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, key,
-                                 system_id=args.system_id, bind_address=args.mavlink_bind)
+                                 system_id=args.system_id, bind_address=args.mavlink_bind,
+                                 tlog_clock=args.tlog_clock)
         except ValueError as e:   # a bad URL or bind address: say so, no traceback
             ap.error(f"--mavlink {args.mavlink}: {e}")
         print(f"flight software: {mav.describe()}", file=sys.stderr, flush=True)

@@ -4,9 +4,13 @@
      dialects shipped with pymavlink 2.4.50).  Positions and velocities are
      float64 because common.xml's int16 cm/s velocity fields overflow at
      orbital speed (7.8 km/s).  Quaternions are Hamilton, scalar first,
-     q_ib maps body vectors into the inertial frame. -->
+     q_ib maps body vectors into the inertial frame.
+     It includes development.xml (for the standard modes protocol's AVAILABLE_MODES and
+     CURRENT_MODE, not yet in common.xml), which includes common.xml, standard.xml and
+     minimal.xml: the four ship beside this file, copied unchanged from pymavlink 2.4.50
+     (MAVLink message definitions, MIT licence), so mavgen runs on this file as shipped. -->
 <mavlink>
-  <include>common.xml</include>
+  <include>development.xml</include>
   <version>1</version>
   <dialect>54</dialect>
   <enums>
@@ -22,6 +26,16 @@
       <entry value="2" name="CUBESAT_SOURCE_ORBIT_EKF"><description>Flight-software orbit EKF.</description></entry>
       <entry value="3" name="CUBESAT_SOURCE_QUEST"><description>QUEST single-frame attitude.</description></entry>
       <entry value="4" name="CUBESAT_SOURCE_ATTITUDE_FILTER"><description>Flight-software attitude filter.</description></entry>
+    </enum>
+    <enum name="CUBESAT_MODE">
+      <description>Flight-software modes: HEARTBEAT.custom_mode, CURRENT_MODE.custom_mode and the
+        custom_mode of each AVAILABLE_MODES; the entry name less CUBESAT_MODE_ is the name a
+        ground station shows (AVAILABLE_MODES.mode_name, pymavlink's custom_mode_map.json).</description>
+      <entry value="0" name="CUBESAT_MODE_SAFE"><description>Safe: actuators off, waiting for the attitude sensors (entered on a sensor timeout, or commanded).</description></entry>
+      <entry value="1" name="CUBESAT_MODE_DETUMBLE"><description>Detumble: B-dot on the magnetorquers until the body rate is low.</description></entry>
+      <entry value="2" name="CUBESAT_MODE_SUN_ACQ"><description>Sun acquisition (flight software mode sun_point): point the panels at the Sun and hold it.</description></entry>
+      <entry value="3" name="CUBESAT_MODE_NOMINAL"><description>Nominal: velocity-aligned flight with the energy controller.</description></entry>
+      <entry value="4" name="CUBESAT_MODE_MANOEUVRE"><description>Manoeuvre: a planned or commanded burn; entered by the burn command (MAV_CMD_USER_1), not by a mode command.</description></entry>
     </enum>
     <enum name="CUBESAT_WHEEL_MODE">
       <description>Reaction wheel command mode.</description>
