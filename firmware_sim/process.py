@@ -206,7 +206,7 @@ class FswRunner:
         if "gps" not in c.sensors_fitted:
             return
         epoch = self.epoch_unix_s()
-        fix = fsw.fresh("gps", t_us * 1e-6)
+        fix = last_gps_fix(fsw, t_us * 1e-6)
         boot_ms = (t_us // 1000) & 0xFFFFFFFF
         if fix is None:
             mav.send_gps(None, None, time_usec=int(round(((epoch or 0.0) + t_us * 1e-6) * 1e6)), time_boot_ms=boot_ms)
@@ -274,6 +274,17 @@ class FswRunner:
             self.log.close()
         if self.mav is not None:
             self.mav.close()
+
+
+def last_gps_fix(fsw: FlightSoftware, t_s: float):
+    """The receiver's latest valid fix (a core Sample: ECEF r, v, GPS seconds), None when
+    there is none within sensor_timeout_s.  Not ``fresh("gps")``: the orbit EKF marks the
+    fix it has taken as used (valid False) in the same cycle, so after a cycle ``fresh``
+    seldom has one; a stored sample whose time is the driver's last valid one is a fix."""
+    s = fsw.samples.get("gps")
+    if s is None or fsw.last_valid_t.get("gps") != s.t_s or t_s - s.t_s > fsw.cfg.sensor_timeout_s:
+        return None
+    return s
 
 
 def _malformed(codec: CanCodec) -> int:
