@@ -62,6 +62,7 @@ SENSOR_BIT_AHRS = 1 << 21                  # the attitude filter: healthy while 
 SENSOR_BIT_RATE_CONTROL = 1024             # ANGULAR_RATE_CONTROL: detumble
 SENSOR_BIT_ATTITUDE_CONTROL = 2048         # ATTITUDE_STABILIZATION: Sun, nominal and burn pointing
 _ATTITUDE_CONTROL_MODES = ("sun_point", "nominal", "manoeuvre")
+SENSOR_BITS_DEFINED = (1 << 31) - 1        # every MAV_SYS_STATUS_SENSOR bit but EXTENSION_USED
 
 
 class FswRunner:
@@ -190,6 +191,10 @@ class FswRunner:
             enabled |= on
             if not tm.get("degraded", False):
                 health |= on
+        # what is not fitted reports no error (health 1, as ArduPilot does): stock tools
+        # flag a clear bit whether or not its device is present (MAVProxy's fence and
+        # warning modules: "fence breach" on a spacecraft without a geofence)
+        health |= SENSOR_BITS_DEFINED & ~present
         return present, enabled, health
 
     def epoch_unix_s(self) -> float | None:

@@ -196,6 +196,8 @@ def test_stock_pymavlink_sees_position_attitude_modes_and_health(pymavlink_sessi
     assert st.onboard_control_sensors_present == sensors | 1024 | 2048 | (1 << 21) | (1 << 30)
     assert st.onboard_control_sensors_enabled == sensors | 1024 | (1 << 21) | (1 << 30)
     assert st.onboard_control_sensors_health & sensors == sensors
+    # nothing not fitted reads as failed: no geofence (2^20), no airspeed sensor (16)
+    assert st.onboard_control_sensors_health & ((1 << 20) | 16) == (1 << 20) | 16
 
     # the modes by name, on request (unsigned: a request only reads)
     gcs.mav.command_long_send(1, 1, dialect.MAV_CMD_REQUEST_MESSAGE, 0, dialect.MAVLINK_MSG_ID_AVAILABLE_MODES,
@@ -288,6 +290,7 @@ def test_stock_mavproxy_shows_mode_position_and_parameters(tmp_path):
         assert state["flightmode"] == "DETUMBLE", text[-3000:]
         assert state["mode_mapping"] == ["DETUMBLE", "MANOEUVRE", "NOMINAL", "SAFE", "SUN_ACQ"]
         assert "Mode DETUMBLE" in text and "Mode(1)" not in text
+        assert "fence breach" not in text    # SYS_STATUS: no geofence is no breach
         assert set(state["params"]) == {p for p, _ in fsw_params.PARAMS}
         assert f"Received {len(fsw_params.PARAMS)} parameters" in text
         pos, raw = state["position"], state["gps_raw"]
