@@ -3,9 +3,11 @@
 This is what runs on the flight computer (`python -m firmware_sim`): it opens the CAN
 bus by configuration, answers the plant's lockstep (protocols.lockstep; in CAN FD
 packs when the plant's ticks come packed), runs one `FlightSoftware.cycle()` per tick,
-sends FSW_HEALTH once a second of sim time, and over MAVLink sends HEARTBEAT
-(custom_mode = mode), SYS_STATUS, ATTITUDE_QUATERNION and every message of the project
-dialect at 1 Hz of sim time, STATUSTEXT for every event, serves every float gain and
+sends FSW_HEALTH once a second of sim time, and over MAVLink sends HEARTBEAT and
+CURRENT_MODE (custom_mode = mode; at once on a mode change), SYS_STATUS (a bit per
+device, health from the drivers' stale mask), ATTITUDE_QUATERNION and ATTITUDE,
+GPS_RAW_INT and GLOBAL_POSITION_INT of the receiver's latest fix and every message of
+the project dialect at 1 Hz of sim time, STATUSTEXT for every event, serves every float gain and
 limit of FswConfig as a parameter (firmware_sim.params) and takes signed commands:
 MAV_CMD_DO_SET_MODE and a burn (MAV_CMD_USER_1). Every value is checked against its
 range, and a command against the state it would be applied in, before its one answer;
@@ -15,7 +17,9 @@ queued into the flight software and take effect at the start of its next cycle, 
 run depends on the cycles at which they arrived and on nothing else of the MAVLink
 traffic. Between ticks it keeps serving the ground station (and a wall-clock heartbeat
 while the plant is idle). It logs its state to `fsw.parquet` as it goes; on SIGTERM or
-SIGINT it finishes its logs, prints its counters and exits 0.
+SIGINT it finishes its logs, prints its counters and exits 0. Its mavlink.tlog is
+stamped on the mission clock (scenario epoch + sim time; ``--tlog-clock wall`` for the
+wall clock).
 """
 
 from __future__ import annotations

@@ -6,11 +6,15 @@ address its socket binds (127.0.0.1 unless asked otherwise), the run's signing
 secret on disk (written mode 0600, refused when others can read it, a passphrase
 derived as MAVProxy's ``signing setup``), the ``MavlinkEndpoint`` the flight
 software polls once per cycle (HEARTBEAT as MAV_TYPE_SPACECRAFT_ORBITER,
-SYS_STATUS, ATTITUDE_QUATERNION, the dialect messages, STATUSTEXT; the PARAM_*
-protocol against a ``ParamTable`` whose every value has a range; COMMAND_LONG and
-COMMAND_INT with one truthful COMMAND_ACK; SET_MODE; MISSION_* refused), and the
-tlog writer (8-byte big-endian microsecond timestamp + raw message, pymavlink's
-format).
+SYS_STATUS, ATTITUDE_QUATERNION with ATTITUDE, GPS_RAW_INT and GLOBAL_POSITION_INT
+of a receiver fix in the units and frames of common.xml (geodetic WGS-84 through
+ERFA's gc2gd, NED velocities), the dialect messages, STATUSTEXT; the modes by name
+(the dialect's CUBESAT_MODE as AVAILABLE_MODES and CURRENT_MODE of the standard
+modes protocol, and as pymavlink's custom_mode_map.json, which stock MAVProxy
+reads); MAV_CMD_REQUEST_MESSAGE; the PARAM_* protocol against a ``ParamTable``
+whose every value has a range; COMMAND_LONG and COMMAND_INT with one truthful
+COMMAND_ACK; SET_MODE; MISSION_* refused), and the tlog writer (8-byte big-endian
+microsecond timestamp + raw message, pymavlink's format) on the clock it is given.
 
 Every message addressed to this system that is not a read-only request
 (``READ_ONLY_MESSAGES``) writes, and is acted on only when MAVLink 2 signed with

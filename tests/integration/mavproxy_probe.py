@@ -1,11 +1,12 @@
 """A MAVProxy module for the ground-link tests: a few times a second it writes what a
 stock MAVProxy holds of the vehicle (the flight mode it shows, the parameters it has
-fetched, the last GLOBAL_POSITION_INT and GPS_RAW_INT) as JSON to the file named by $CUBESAT_PROBE_OUT.
+fetched, the last GLOBAL_POSITION_INT and GPS_RAW_INT) as JSON to the file named by
+$CUBESAT_PROBE_OUT, and types into MAVProxy's own command line each line the test
+leaves in $CUBESAT_PROBE_OUT.cmd (MAVProxy in --daemon mode reads no terminal).
 
 Loaded with ``mavproxy.py --load-module tests.integration.mavproxy_probe`` (MAVProxy's
 load_module imports a module by its name when it is not one of its own); it reads
-MAVProxy's state through the module API only (mp_module.MPModule) and never writes
-to the vehicle.
+MAVProxy's state through the module API only (mp_module.MPModule).
 """
 from __future__ import annotations
 
@@ -27,6 +28,13 @@ class ProbeModule(mp_module.MPModule):
         if now - self.last_write < 0.2:
             return
         self.last_write = now
+        cmd_path = self.path + ".cmd"
+        if os.path.exists(cmd_path):
+            with open(cmd_path) as f:
+                lines = [line.strip() for line in f if line.strip()]
+            os.remove(cmd_path)
+            for line in lines:
+                self.mpstate.functions.process_stdin(line)
         master = self.master
         pos = master.messages.get("GLOBAL_POSITION_INT") if master is not None else None
         raw = master.messages.get("GPS_RAW_INT") if master is not None else None

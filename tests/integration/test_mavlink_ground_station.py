@@ -12,13 +12,17 @@ sensor bits (common.xml MAV_SYS_STATUS_SENSOR) before and after the GPS goes sil
 for longer than the flight software's sensor_timeout_s (5 s), the modes by name
 (HEARTBEAT / CURRENT_MODE custom_mode 1 = DETUMBLE; AVAILABLE_MODES), and mavlink.tlog
 stamped on the mission clock (scenario epoch + sim time, within 1 ms: the epoch passes
-through a Julian date, ~50 us).
+through a Julian date, ~50 us). MAVProxy, given the shipped custom_mode_map.json in
+~/.pymavlink and the run's passphrase in ~/.mavproxy/signing.keys (mavproxy_signing's
+find_signing_passphrase), shows the mode by name, the 36 parameters and the position,
+and changes the mode by name (`mode SUN_ACQ`, signed).
 """
 from __future__ import annotations
 
 import json
 import math
 import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -32,7 +36,8 @@ from pymavlink.quaternion import Quaternion
 
 from firmware_sim import params as fsw_params
 from protocols.mavlink import cubesat as dialect
-from protocols.mavlink_link import CUSTOM_MODE_MAP_FILE
+from firmware_sim.config import MODE_ID
+from protocols.mavlink_link import CUSTOM_MODE_MAP_FILE, write_private_file
 from protocols.transport import RemoteServer, open_bus
 from tests.integration.test_fsw_process import Plant, _free_udp_port
 from tests.unit.test_mavlink_standard_messages import ecef_of_geodetic, ned_axes
@@ -42,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[2]
 UNIX_EPOCH_JD = 2440587.5
 GPS_NOISE_BOUND_M = 60.0      # receiver sigma 12.35 m (3-D) and its rounding: ~5 sigma
 SENSOR_TIMEOUT_S = 5.0        # FswConfig.sensor_timeout_s
+PASSPHRASE = secrets.token_urlsafe(24)
 
 
 def _stop(proc, timeout_s: float = 10.0) -> None:
@@ -65,7 +71,7 @@ class Bench:
     """Plant, bus server and the flight-software process sending MAVLink to ``port``;
     every tick's truth kept by sim time, and a filter that can silence a device's frames."""
 
-    def __init__(self, tmp_path: Path, port: int):
+    def __init__(self, tmp_path: Path, port: int, passphrase: str | None = None):
         self.server = RemoteServer().start()
         self.bus = self.proc = None
         self.truth: dict[int, object] = {}
@@ -74,10 +80,14 @@ class Bench:
             self.bus = open_bus(self.server.spec)
             self.plant = Plant(self.bus, tmp_path)
             self.out = tmp_path
+            signing = []
+            if passphrase is not None:
+                key_file = write_private_file(tmp_path / "signing_passphrase.txt", passphrase + "\n")
+                signing = ["--signing-passphrase-file", str(key_file)]
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "firmware_sim", "--can", self.server.spec,
                  "--config", str(tmp_path / "fsw_config.json"), "--mavlink", f"udpout:127.0.0.1:{port}",
-                 "--out", str(tmp_path)],
+                 "--out", str(tmp_path), *signing],
                 cwd=ROOT, stdout=subprocess.DEVNULL, stderr=(tmp_path / "fsw_stderr.log").open("w"))
             self.plant.wait_for_fsw(self.proc)
         except BaseException:
@@ -259,6 +269,11 @@ def test_stock_mavproxy_shows_mode_position_and_parameters(tmp_path):
     (home / ".pymavlink" / "custom_mode_map.json").write_text(CUSTOM_MODE_MAP_FILE.read_text())
     probe = tmp_path / "probe.json"
     port = _free_udp_port()
+    # the run's passphrase where MAVProxy looks for one per link (mavproxy_signing's
+    # ~/.mavproxy/signing.keys), never on a command line; the telemetry itself is unsigned
+    (home / ".mavproxy").mkdir()
+    write_private_file(home / ".mavproxy" / "signing.keys", f"udpin:127.0.0.1:{port} {PASSPHRASE}\n")
+    (home / ".mavinit.scr").write_text("set allow_unsigned 1\n")
     env = {k: v for k, v in os.environ.items() if k not in ("MAVLINK_DIALECT", "MAVLINK20")}
     env.update(HOME=str(home), PYTHONPATH=str(ROOT), CUBESAT_PROBE_OUT=str(probe))
     stdout = tmp_path / "mavproxy_stdout.log"
@@ -272,7 +287,7 @@ def test_stock_mavproxy_shows_mode_position_and_parameters(tmp_path):
             start_new_session=True)
         gcs.stop_signal = signal.SIGINT
         (tmp_path / "bench").mkdir()
-        bench = Bench(tmp_path / "bench", port)
+        bench = Bench(tmp_path / "bench", port, passphrase=PASSPHRASE)
         state, fixes = {}, 0
         deadline = time.monotonic() + 120
         # tick until MAVProxy holds the mode, every parameter and a position
@@ -282,8 +297,11 @@ def test_stock_mavproxy_shows_mode_position_and_parameters(tmp_path):
             time.sleep(0.1)
             if probe.exists():
                 state = json.loads(probe.read_text())
-            if (state.get("position") and len(state.get("params", [])) == len(fsw_params.PARAMS)
-                    and state.get("flightmode") == "DETUMBLE"):
+            # (GPS_RAW_INT and GLOBAL_POSITION_INT of one fix: the probe may run between the two)
+            one_fix = state.get("position") and state.get("gps_raw") and \
+                state["position"]["lat_degE7"] == state["gps_raw"]["lat_degE7"]
+            if one_fix and len(state.get("params", [])) == len(fsw_params.PARAMS) \
+                    and state.get("flightmode") == "DETUMBLE":
                 break
         text = stdout.read_text()
         assert state, f"MAVProxy never ran the probe module:\n{text[-3000:]}"
@@ -298,6 +316,18 @@ def test_stock_mavproxy_shows_mode_position_and_parameters(tmp_path):
         r = ecef_of_geodetic(pos["lat_degE7"] * 1e-7, pos["lon_degE7"] * 1e-7, pos["alt_mm"] * 1e-3)
         fix_truth = bench.truth_at(raw["time_usec"] * 1e-6 - bench.epoch_unix_s)
         assert np.linalg.norm(r - fix_truth.r_ecef_m) < GPS_NOISE_BOUND_M
+
+        # a mode by name from MAVProxy's own command line, signed with the run's key
+        Path(str(probe) + ".cmd").write_text("mode SUN_ACQ\n")
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and state.get("flightmode") != "SUN_ACQ":
+            bench.step()
+            time.sleep(0.05)
+            state = json.loads(probe.read_text())
+        text = stdout.read_text()
+        assert state["flightmode"] == "SUN_ACQ", text[-3000:]
+        assert "Mode SUN_ACQ" in text
+        assert bench.step().ack.signals["fsw_mode"] == MODE_ID["sun_point"]
     finally:
         if bench is not None:
             bench.close()
