@@ -201,11 +201,6 @@ class FswRunner:
         health |= SENSOR_BITS_DEFINED & ~present
         return present, enabled, health
 
-    def epoch_unix_s(self) -> float | None:
-        """The scenario epoch as Unix seconds, once the bench's epoch frames are in."""
-        jd = self.fsw.jd_utc(0.0)
-        return (jd - UNIX_EPOCH_JD) * 86400.0 if math.isfinite(jd) else None
-
     def _send_gps(self, t_us: int) -> None:
         """GPS_RAW_INT, GLOBAL_POSITION_INT and the exact CUBESAT_ORBIT_STATE (ECEF, source
         GPS) of the receiver's latest valid fix; GPS_RAW_INT without a fix when it is stale."""
@@ -214,7 +209,7 @@ class FswRunner:
         c = fsw.cfg
         if "gps" not in c.sensors_fitted:
             return
-        epoch = self.epoch_unix_s()
+        epoch = epoch_unix_s(fsw)
         fix = last_gps_fix(fsw, t_us * 1e-6)
         boot_ms = (t_us // 1000) & 0xFFFFFFFF
         if fix is None:
@@ -309,14 +304,19 @@ def _f4(v) -> list:
     return [float(v[i]) for i in range(4)]
 
 
+def epoch_unix_s(fsw: FlightSoftware) -> float | None:
+    """The scenario epoch as Unix seconds, None until the bench's epoch frames (or the
+    first GPS fix) have set it."""
+    jd = fsw.jd_utc(0.0)
+    return (jd - UNIX_EPOCH_JD) * 86400.0 if math.isfinite(jd) else None
+
+
 def mission_clock(fsw: FlightSoftware):
     """Unix seconds of the flight software's last cycle on the mission clock (scenario
-    epoch + sim time), None until the bench's epoch frames have set the epoch."""
+    epoch + sim time), None while the epoch is unknown."""
     def clock() -> float | None:
-        jd = fsw.jd_utc(0.0)
-        if not math.isfinite(jd):
-            return None
-        return (jd - UNIX_EPOCH_JD) * 86400.0 + float(fsw.telemetry.get("t_s", 0.0))
+        epoch = epoch_unix_s(fsw)
+        return None if epoch is None else epoch + float(fsw.telemetry.get("t_s", 0.0))
     return clock
 
 
@@ -400,18 +400,13 @@ def attach_mavlink(fsw: FlightSoftware, url: str, tlog_path: Path | None, key: b
 
     mav.register_command(MAV_CMD_DO_SET_MODE, set_mode, changes_spacecraft=True)
     mav.register_command(MAV_CMD_BURN, burn, changes_spacecraft=True)
-    # the modes by name; the manoeuvre mode is entered by a burn command, not selected
+    # the modes by name (the dialect's CUBESAT_MODE, whose values are the indices of
+    # MODES: tests/unit/test_mavlink_standard_messages.py); the manoeuvre mode is entered
+    # by a burn command, not selected
     names = ml.mode_names()
-    if [names.get(k) for k in range(len(MODES))] != [_WIRE_MODE_NAME[m] for m in MODES]:
-        raise RuntimeError(f"the dialect's CUBESAT_MODE {names} does not name the flight software's modes {MODES}")
-    mav.available_modes = [ml.ModeInfo(k, names[k], D.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+    mav.available_modes = [ml.ModeInfo(k, names.get(k, MODES[k].upper()), D.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
                                         if MODES[k] == "manoeuvre" else 0) for k in range(len(MODES))]
     return mav
-
-
-# the name of each flight-software mode on the ground link (the dialect's CUBESAT_MODE)
-_WIRE_MODE_NAME = {"safe": "SAFE", "detumble": "DETUMBLE", "sun_point": "SUN_ACQ", "nominal": "NOMINAL",
-                   "manoeuvre": "MANOEUVRE"}
 
 
 def _integer_refusal(label: str, value: float, top: int) -> str | None:

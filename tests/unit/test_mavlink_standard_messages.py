@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from pymavlink.quaternion import Quaternion
 
+from firmware_sim.config import MODE_ID, MODES
 from protocols.mavlink import cubesat as D
 from protocols.mavlink_link import (CUSTOM_MODE_MAP_FILE, MavlinkEndpoint, TlogWriter, custom_mode_map_text,
                                     mode_names)
@@ -179,8 +180,12 @@ def test_shipped_custom_mode_map_names_the_modes_for_stock_pymavlink(tmp_path):
         assert r.stdout.split() == expected
 
 
-def test_mode_names_come_from_the_dialect():
+def test_mode_names_come_from_the_dialect_and_name_the_flight_software_modes():
+    """CUBESAT_MODE's values are the flight software's mode indices (HEARTBEAT.custom_mode)."""
     assert mode_names() == {0: "SAFE", 1: "DETUMBLE", 2: "SUN_ACQ", 3: "NOMINAL", 4: "MANOEUVRE"}
+    wire = {"safe": "SAFE", "detumble": "DETUMBLE", "sun_point": "SUN_ACQ", "nominal": "NOMINAL",
+            "manoeuvre": "MANOEUVRE"}
+    assert [mode_names()[MODE_ID[m]] for m in MODES] == [wire[m] for m in MODES]
 
 
 def test_tlog_holds_messages_until_the_clock_is_known(tmp_path):
