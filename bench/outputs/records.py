@@ -1,8 +1,8 @@
 """The run's records as it goes: truth rows, the candump log, tick profiles, jitter figures.
 
 Owns what a run writes besides the flight software's own log: one truth row per
-logged tick (`truth_row`), every CAN frame in candump format on the sim clock
-(`CanLog`), the wall time per phase of the tick loop (`TickProfile`), real-time
+logged tick (`truth_row`), every CAN frame in candump format on the mission clock
+(`CanLog`: scenario epoch + sim time, as Unix time), the wall time per phase of the tick loop (`TickProfile`), real-time
 jitter figures, an empty readable table where a log never started, and the count of
 a tlog's messages.
 """
@@ -43,25 +43,45 @@ def truth_row(truth, plant) -> dict:
     row["energy_m2ps2"] = float(specific_energy_zonal(truth.r_eci_m, truth.v_eci_mps))
     return row
 
+_UNIX_EPOCH_JD = 2440587.5  # 1970-01-01T00:00:00 UTC
+
+
+def epoch_unix_us(epoch) -> int:
+    """The scenario epoch (plant.environment.time.Epoch) as integer Unix microseconds: the
+    zero of can.log's clock. Unix time counts no leap seconds, as UTC days read."""
+    return int(round(((epoch.jd1_utc - _UNIX_EPOCH_JD) + epoch.jd2_utc) * 86400e6))
+
+
 def can_log_sim_time_s(path: Path) -> float:
-    """Sim time of the last complete line of a candump log being written (its stamps are
-    sim time), 0.0 when none is there yet: how far a running run has got, from outside."""
+    """Sim time of the last complete line of a candump log being written, 0.0 when none is
+    there yet: how far a running run has got, from outside. The log's stamps are epoch +
+    sim time and its first frame is sent at sim time 0, so sim time = last stamp - first."""
     try:
         with path.open("rb") as f:
+            first = f.readline()
             f.seek(max(0, path.stat().st_size - 200))
             lines = f.read().splitlines()
-        return float(lines[-2].split(b")")[0][1:]) if len(lines) >= 2 else 0.0
+        if len(lines) < 2 or not first.endswith(b"\n"):
+            return 0.0
+        return _stamp_s(lines[-2]) - _stamp_s(first)
     except (OSError, ValueError, IndexError):
         return 0.0
 
 
-class CanLog:
-    """Every frame as candump writes it (`(time) can0 ID#DATA`), time = sim time."""
+def _stamp_s(line: bytes) -> float:
+    return float(line.split(b")")[0][1:])
 
-    def __init__(self, path: Path | None):
+
+class CanLog:
+    """Every frame as candump writes it (`(time) can0 ID#DATA`), time = the mission clock:
+    `epoch_us` (Unix microseconds of the scenario epoch, `epoch_unix_us`) + sim time, so
+    python-can's and can-utils' tools show the date of the mission (0 gives sim time)."""
+
+    def __init__(self, path: Path | None, epoch_us: int = 0):
         self.f = path.open("w") if path else None
         self.frames = 0
         self.bits = 0
+        self.epoch_us = int(epoch_us)
 
     def write(self, t_s: float, msg: can.Message) -> None:
         self.write_all(t_s, (msg,))
@@ -73,7 +93,9 @@ class CanLog:
             n = len(msg.data)
             self.bits += 8 * n + 44 + (34 + 8 * n - 1) // 4  # worst-case stuffed classic frame
         if self.f is not None:
-            stamp = f"({t_s:.6f}) can0 "
+            # integer µs: epoch + sim time in one float would round the last digit
+            us = self.epoch_us + round(t_s * 1e6)
+            stamp = f"({us // 1_000_000}.{us % 1_000_000:06d}) can0 "
             self.f.write("".join([f"{stamp}{m.arbitration_id:03X}#{m.data.hex().upper()}\n" for m in msgs]))
 
     def close(self) -> None:

@@ -43,7 +43,8 @@ from bench.run import express as express_mod
 from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
 from bench.run.progress import Progress
 from bench.scenario import Scenario
-from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
+from bench.outputs.records import (CanLog, TickProfile, count_tlog, epoch_unix_us, jitter_figures, truth_row,
+                                   write_empty_table)
 from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
@@ -105,7 +106,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     fsw_every = max(1, int(round(scn.run.tick_hz / scn.output.fsw_rate_hz)))
     foreign = bool(opts.fsw_command or scn.fsw.command)
     truth_log = RowLog(out / "truth.parquet")
-    can_log = CanLog(out / "can.log" if scn.output.can_log else None)
+    can_log = CanLog(out / "can.log" if scn.output.can_log else None, epoch_unix_us(plant.epoch))
     summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
                "mode": mode, "fidelity": scn.run.fidelity, "versions": _versions(), "end_reason": "running"}
     procs: list[subprocess.Popen] = []
@@ -255,6 +256,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     link.finish_pacing(n_ticks)
                 progress.mode = MODES[link.fsw_mode] if 0 <= link.fsw_mode < len(MODES) else f"mode {link.fsw_mode}"
                 progress.update(plant.t_us * 1e-6)
+            # the state after the last step is no tick's start: without this row truth.parquet
+            # would end one logging interval short of the run (a 1-day run reading 0.9931 d)
+            truth_log.append(truth_row(plant.truth(), plant))
         except KeyboardInterrupt as err:
             end_reason, detail = "interrupted", str(err) or "SIGINT"
         except (RunAborted, PlantDiverged) as err:

@@ -67,10 +67,10 @@ def _check_outputs(out: Path, transport_prefix: str) -> None:
     assert summary["missed_ticks"] == 0
     # pandas and pyarrow: truth at output.truth_rate_hz = 2 Hz, one row per 5 ticks
     truth = pd.read_parquet(out / "truth.parquet")
-    assert len(truth) == round(DURATION_S * 2.0)
+    assert len(truth) == round(DURATION_S * 2.0) + 1  # and the state after the last step
     assert np.allclose(np.diff(truth["t_s"]), 0.5, atol=1e-9)
     fsw = pq.read_table(out / "fsw.parquet").to_pandas()
-    assert len(fsw) == round(DURATION_S * 2.0) and set(fsw["tick"]) == set(truth["tick"])
+    assert len(fsw) == round(DURATION_S * 2.0) and set(fsw["tick"]) == set(truth["tick"].iloc[:-1])
     # |r| of a 400 km circular orbit (quickstart) on the truth, WGS-84 a = 6378.137 km
     r = np.linalg.norm(truth[["r_eci_m_x", "r_eci_m_y", "r_eci_m_z"]].to_numpy(), axis=1)
     assert np.allclose(r, 6778.137e3, rtol=2e-4)

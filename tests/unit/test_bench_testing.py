@@ -27,7 +27,7 @@ def test_fixture_runs_with_dotted_overrides(bench_run, tmp_path):
     assert run.summary["end_reason"] == "completed"
     assert run.summary["seed"] == 7 and run.summary["mode"] == "direct"
     assert run.summary["ticks"] == 200                     # 20 s x tick_hz 10
-    assert isinstance(run.truth, pd.DataFrame) and len(run.truth) == 200   # truth at 10 Hz
+    assert isinstance(run.truth, pd.DataFrame) and len(run.truth) == 201   # truth at 10 Hz, and the state after the last step
     assert isinstance(run.fsw, pd.DataFrame) and len(run.fsw) == 40        # fsw at the quickstart's 2 Hz
     assert json.loads((run.out_dir / "summary.json").read_text())["ticks"] == 200
     # the initial tumble of the quickstart: w_body = [3, -2, 1.5] deg/s

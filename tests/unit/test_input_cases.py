@@ -281,7 +281,7 @@ def test_plant_survives_the_limits(tmp_path):
                      "--set", "output.plots=false"])
     assert code == 0
     truth = pd.read_parquet(out / "truth.parquet")
-    assert len(truth) == 40  # 20 s at output.truth_rate_hz = 2
+    assert len(truth) == 41  # 20 s at output.truth_rate_hz = 2, and the state after the last step
     assert np.isfinite(truth.select_dtypes("number").to_numpy()).all()
     assert truth["altitude_m"].iloc[0] == pytest.approx(100e3, abs=1.0)  # a circular start at the bound
 
