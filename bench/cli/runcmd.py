@@ -60,10 +60,8 @@ def _doctor(args) -> int:
     from protocols.transport import RemoteServer, best_transport, vcan_available
     spec, why = best_transport()
     lines = ["transports:"]
-    af_can = getattr(socket, "AF_CAN", None) is not None
-    lines.append(f"  socketcan:vcan0   {'available' if vcan_available('vcan0') else 'not available'}"
-                 f" (socket.AF_CAN {'exists' if af_can else 'missing'}; `make vcan` creates vcan0 where the "
-                 f"kernel has the vcan module)")
+    vcan = vcan_available("vcan0")
+    lines.append(f"  socketcan:vcan0   {'available' if vcan else 'not available'} ({_socketcan_state(socket)})")
     for impl, name in (("hub", "protocols.can_hub"), ("can_remote", "python -m can_remote")):
         try:
             with RemoteServer(impl=impl) as srv:
@@ -81,11 +79,50 @@ def _doctor(args) -> int:
     else:
         lines.append(f"`make run` (transport = \"auto\") uses: {spec}")
     lines.append(f"  because: {why}")
+    if not vcan:
+        lines += [""] + _without_vcan_advice(socket)
     lines.append("")
     lines.append("versions: " + ", ".join(f"{p} {_version(md, p)}" for p in (
         "cubesat-bench", "mujoco", "python-can", "python-can-remote", "cantools", "pymavlink", "numpy", "numba")))
     print("\n".join(lines))
     return 0
+
+
+# udp_multicast echoes a sender's own frames and needs multicast on a loopback, which a
+# private network namespace gives without touching the host's interfaces
+_NAMESPACE_RUN = ("unshare -rn sh -c 'ip link set lo up multicast on && ip route add 224.0.0.0/4 dev lo && "
+                  "cubesat-bench run scenarios/quickstart.toml --transport udp_multicast:239.74.163.2'")
+
+
+def _kernel_has_can(socket) -> bool:
+    af_can = getattr(socket, "AF_CAN", None)
+    if af_can is None:
+        return False
+    try:
+        socket.socket(af_can, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except OSError:
+        return False
+    return True
+
+
+def _socketcan_state(socket) -> str:
+    if getattr(socket, "AF_CAN", None) is None:
+        return "this Python has no socket.AF_CAN"
+    if not _kernel_has_can(socket):
+        return "this kernel has no CAN support: an AF_CAN socket cannot be opened"
+    return "the kernel has SocketCAN"
+
+
+def _without_vcan_advice(socket) -> list[str]:
+    """What to do without vcan0: `make vcan` only where the kernel has CAN at all (it
+    loads the vcan module and adds the interface); elsewhere the transports that need
+    no kernel CAN."""
+    if _kernel_has_can(socket):
+        return ["to use SocketCAN: `make vcan` creates vcan0 (needs the vcan kernel module and root)"]
+    return ["no kernel CAN here, so `make vcan` cannot help; a bus between processes without it:",
+            "  python-can-remote on 127.0.0.1 (what `make run` uses: --transport auto, or remote)",
+            "  udp_multicast inside a private network namespace, e.g.",
+            f"    {_NAMESPACE_RUN}"]
 
 
 def _version(md, package: str) -> str:
