@@ -91,6 +91,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     mode = opts.mode or scn.run.mode
     duration = opts.duration_s if opts.duration_s is not None else scn.run.duration_s
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
+    progress = Progress(duration, quiet=opts.quiet)   # start-up stages now, the bar from the first tick
+    progress.stage(f"building the plant ({scn.run.fidelity}, {scn.spacecraft.file}) and its sensors")
     spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
@@ -123,7 +125,6 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     delta_v = 0.0
     prop0 = plant.propellant_kg()
     end_reason, detail = "completed", ""
-    progress = None
     t_loop0 = t_loop1 = None
     perf = time.perf_counter
     signals: list[str] = []
@@ -134,6 +135,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
                 link = DirectPlantLink(in_fsw, codec, plant, can_log)
                 summary["transport"] = "none (direct)"
+                progress.stage("loading the flight software's compiled kernels")
                 warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
                 why_not = express_mod.eligible(plant, suite, in_fsw.fsw) if opts.express else "switched off"
                 if why_not is None and scn.output.can_log:
@@ -147,6 +149,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             else:
                 tspec, why, serve = resolve_transport(scn, opts, mode)
                 if serve:
+                    progress.stage("starting the bus relay")
                     server = RemoteServer(impl=opts.server_impl).start()
                     tspec = server.spec
                     why += f" Relay: {'protocols.can_hub' if opts.server_impl == 'hub' else 'python -m can_remote'}."
@@ -166,21 +169,28 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     fsw_thread, fsw_lockstep = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
                     link.alive = fsw_thread.is_alive
                     link.describe_death = lambda: thread_failure[0] if thread_failure else "the thread ended"
+                    progress.stage("starting the flight software (a thread on the virtual bus)")
                     fsw_thread.start()
                 else:
+                    progress.stage("starting the flight-software process")
                     proc = start_fsw(scn, opts, tspec, out, fsw_every, summary)
                     procs.append(proc)
                     summary["fsw_command"] = shlex.join(proc.args) if foreign else "python -m firmware_sim (bundled)"
                     link.alive = lambda: proc.poll() is None
                     link.describe_death = lambda: (f"flight-software process exited with code {proc.returncode} "
                                                    f"(see fsw_stderr.log)")
+                if realtime:
+                    progress.stage("compiling the plant's tick (real time: before the first deadline)")
+                    _warm_plant(scn, spec, codec)   # meanwhile the flight software warms up its own
+                progress.stage("waiting for the flight software's first heartbeat (its compiled kernels loading)")
                 link.wait_for_peer(opts.startup_timeout_s)
             stop_alt = scn.run.stop_on_reentry_altitude_km
             # everything built so far lives for the whole run: keep it out of the collector's
             # scans, which otherwise walk the plant, the flight software and their imports
             gc.collect()
             gc.freeze()
-            progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
+            progress.stage(f"running {n_ticks} ticks ({mode})")
+            progress.start()  # its RTF and ETA: the tick loop's
             t_loop0 = perf()
             in_loop.append(True)
             tick = -1
@@ -363,10 +373,24 @@ def _render_key_instants(out: Path, spec) -> None:
     except Exception as err:  # noqa: BLE001 - pictures never cost a run
         (out / "render_unavailable.txt").write_text(repr(err) + "\n")
 
+def _warm_plant(scn, spec, codec) -> None:
+    """Run one tick on a throwaway plant, its sensors and actuators: the first call of a
+    compiled kernel compiles it or loads it from the cache (about 3 s for the 6dof tick),
+    once per process; in a real-time run that would fall inside the first deadlines and
+    make the first tens of ticks late. The run's own objects are not touched."""
+    plant = build_plant(scn, spec)
+    suite = build_sensors(scn, spec)
+    actuators = build_actuators(spec, plant, suite, codec)
+    suite.step(plant.truth())
+    actuators.apply([], plant.t_us)
+    plant.step()
+    truth_row(plant.truth(), plant)
+
+
 def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw, can_log):
     """Stop everything the run started and close every record; each step runs even when
     an earlier one fails (the run is already ending)."""
-    steps = [lambda: progress is not None and progress.close(plant.t_us * 1e-6), stop_thread.set,
+    steps = [lambda: progress.close(plant.t_us * 1e-6), stop_thread.set,
              lambda: fsw_thread is not None and fsw_thread.join(5.0)]
     steps += [lambda p=p: stop_process(p) for p in procs]
     steps += [lambda: isinstance(link, BusLink) and link.pipe.bus.shutdown(),

@@ -282,10 +282,11 @@ def test_progress_is_rate_limited_and_quiet_off_a_tty():
 
     out = io.StringIO()
     p = Progress(100.0, enabled=True, stream=out, check_every=10, min_interval_s=0.25, clock=clock)
+    p.start()
     for k in range(10000):
         p.update(k * 0.01)
     assert 3 <= p.redraws <= 5
-    assert out.getvalue().count("\r") == p.redraws
+    assert out.getvalue().count("\r") == p.redraws + 1   # and tqdm's first draw, at start()
     p.close(100.0)
     assert "100.0%" in out.getvalue().rsplit("\r", 1)[-1] and out.getvalue().endswith("\n")
 
@@ -295,6 +296,43 @@ def test_progress_is_rate_limited_and_quiet_off_a_tty():
         q.update(k * 0.1)
     q.close(100.0)
     assert silent.getvalue() == "" and q.enabled is False
+
+
+def test_startup_stages_show_at_once_with_their_wall_time():
+    """Each start-up stage is a line of its own as it begins, stamped with the wall time
+    since the run started (a fake clock reading 1.5 s per call after the first); the bar
+    (tqdm, ASCII) follows from start(); off a terminal nothing is written."""
+    now = [0.0]
+
+    def clock():
+        t = now[0]
+        now[0] += 1.5
+        return t
+
+    out = io.StringIO()
+    p = Progress(30.0, enabled=True, stream=out, check_every=1, min_interval_s=0.0, clock=clock)
+    p.stage("building the plant")
+    assert out.getvalue() == "[   1.5 s] building the plant\n"   # written before the next stage begins
+    p.stage("starting the flight-software process")
+    p.start()
+    p.mode = "DETUMBLE"
+    p.update(15.0)
+    lines = out.getvalue().split("\n")
+    assert lines[1] == "[   3.0 s] starting the flight-software process"
+    last = out.getvalue().rsplit("\r", 1)[-1]
+    # 15 s of sim in 1.5 s of wall since start(): RTF 10x, ETA 15 s / 10 = 0:00:01
+    assert last.startswith(" 50.0% |") and "| 0:00:15 / 0:00:30  RTF 10.0x  ETA 0:00:01  DETUMBLE" in last
+    bar = last.split("|")[1]
+    assert bar.count("#") == len(bar) // 2   # half full (tqdm's ASCII bar: a digit for the fraction of a cell)
+    p.close(30.0)
+    assert p.stages == ["building the plant", "starting the flight-software process"]
+
+    silent = io.StringIO()
+    q = Progress(30.0, stream=silent)
+    q.stage("building the plant")
+    q.start()
+    q.close(30.0)
+    assert silent.getvalue() == ""
 
 
 def test_bus_plot_counts_frames_by_sender(tmp_path: Path):
