@@ -6,7 +6,9 @@ the plant's frames of each tick to the current flight software (configured from 
 run's `fsw_config.json`, optionally changed with `--set field=value`) and compares
 what it answers, command by command and signal by signal, with what was recorded;
 then its estimates with the recorded `fsw.parquet`. It prints the first divergence
-(time, signal, recorded and replayed values) or "identical".
+(time, signal, recorded and replayed values) or "identical". An answer is matched to
+its tick by its own stamps, so a real-time run's late answers (a missed deadline)
+replay as recorded.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
@@ -46,34 +49,63 @@ def _config(run_dir: Path, set_params: list[str]) -> FswConfig:
     return dataclasses.replace(cfg, **changes) if changes else cfg
 
 
+@dataclass
+class _Tick:
+    sync: object                     # the tick's SYNC (DecodedFrame)
+    frames: list = field(default_factory=list)
+    cmds: dict = field(default_factory=dict)
+    closed: bool = False             # its TICK_END was sent
+    answered: bool = False           # its TICK_ACK is in the log
+
+
+# how many ticks after its own a late answer is still taken as its tick's (25.6 s at 10 Hz):
+# the commands carry tick_mod mod 256, so an answer 256 ticks late could not be told apart
+_ANSWER_WINDOW = 255
+
+
 def _ticks(codec: CanCodec, path: Path):
-    """(sync, plant frames, recorded commands) per tick, from a candump log."""
+    """Each tick of a candump log as the flight software saw it: its SYNC, the plant's
+    frames up to its TICK_END, and the answer recorded for it. An answer is the tick's by
+    its own stamps (commands: tick_mod mod 256; TICK_ACK: the SYNC's t_us), not by where
+    it lies in the log: in a real-time run an answer that missed its deadline arrives
+    during a later tick. Yields `_Tick`s in order, once no later frame can belong to them."""
     plant_ids = codec.ids_sent_by("PLANT")
-    sync = None
-    frames: list = []
-    cmds: dict = {}
-    closed = False
+    window: deque[_Tick] = deque()
     for msg in can.LogReader(str(path)):
         d = codec.decode(msg)
         if d is None:
             continue
+        cur = window[-1] if window else None
         if d.name == "SYNC":
-            if sync is not None and d.signals["t_us"] == sync.signals["t_us"]:
+            if cur is not None and d.signals["t_us"] == cur.sync.signals["t_us"]:
                 continue  # a resent SYNC: the same tick
-            if sync is not None and closed:
-                yield sync, frames, cmds
-            sync, frames, cmds, closed = d, [], {}, False
-        elif d.name == "TICK_END":
-            closed = True
-        elif sync is None:
+            window.append(_Tick(d))
+            while len(window) > _ANSWER_WINDOW:
+                yield window.popleft()
+        elif cur is None:
             continue
+        elif d.name == "TICK_END":
+            cur.closed = True
         elif msg.arbitration_id in plant_ids:
-            if not closed:
-                frames.append(d)
+            if not cur.closed:
+                cur.frames.append(d)
         elif d.name in COMMAND_MESSAGES:
-            cmds.setdefault(command_key(d), d)  # a resent answer repeats the first
-    if sync is not None and closed:
-        yield sync, frames, cmds
+            tick = _tick_of(window, lambda t: t.sync.signals["tick_mod"] % 256 == d.signals["tick_mod"])
+            if tick is not None:
+                tick.cmds.setdefault(command_key(d), d)  # a resent answer repeats the first
+        elif d.name == "TICK_ACK":
+            tick = _tick_of(window, lambda t: t.sync.signals["t_us"] == d.signals["t_us"])
+            if tick is not None:
+                tick.answered = True
+    yield from window
+
+
+def _tick_of(window: deque, is_it) -> _Tick | None:
+    """The latest tick of the window an answer frame belongs to (None: older than the window)."""
+    for tick in reversed(window):
+        if is_it(tick):
+            return tick
+    return None
 
 
 def _first_estimate_divergence(recorded: pd.DataFrame, replayed: list[dict]) -> dict | None:
@@ -104,14 +136,22 @@ def replay(run_dir: Path, set_params: list[str] = ()) -> ReplayResult:
         recorded_fsw = None
     log_ticks = set(recorded_fsw["tick"]) if recorded_fsw is not None and "tick" in recorded_fsw else set()
     replayed_tm: list[dict] = []
-    n = 0
-    for sync, frames, recorded in _ticks(codec, log):
+    n = unanswered = 0
+    for rec_tick in _ticks(codec, log):
+        if not rec_tick.closed:
+            continue  # the run ended while this tick's frames went out: the flight software never ran it
+        sync, frames, recorded = rec_tick.sync, rec_tick.frames, rec_tick.cmds
         t_us, tick_mod = sync.signals["t_us"], sync.signals["tick_mod"]
         cmds = fsw.cycle(t_us, tick_mod, frames)
         tick = t_us // fsw.tick_us
         if tick in log_ticks:
             replayed_tm.append(dict(fsw.telemetry, tick=int(tick)))
         n += 1
+        if not rec_tick.answered:
+            # no answer of this tick reached the plant (the run ended first, or it was lost):
+            # the flight software still ran the cycle, so the replay does, with nothing to compare
+            unanswered += 1
+            continue
         mine = {}
         for name, raw in cmds:
             key = ("THRUST_CMD", raw["thruster_id"]) if name == "THRUST_CMD" else name
@@ -137,4 +177,5 @@ def replay(run_dir: Path, set_params: list[str] = ()) -> ReplayResult:
         return ReplayResult(False, f"commands identical over {n} ticks; first estimate divergence at "
                             f"t = {est['t_s']:.1f} s: {est['signal']} recorded {est['recorded']}, "
                             f"replayed {est['replayed']}", n, est)
-    return ReplayResult(True, f"identical: {n} ticks, every command and logged estimate", n)
+    tail = f" ({unanswered} ticks without a recorded answer: cycled, not compared)" if unanswered else ""
+    return ReplayResult(True, f"identical: {n} ticks, every command and logged estimate{tail}", n)
