@@ -1,4 +1,4 @@
-"""The `cubesat-bench` command line: run, env, model, doctor, replay, report, recover.
+"""The `cubesat-bench` command line: run, env, model, doctor, replay, report, view, recover.
 
 One entry point for everything a user does with the bench. Each subcommand lives in
 its own module of `bench/`; this one only parses arguments and dispatches, so that
@@ -37,7 +37,7 @@ def _model(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from bench.cli import envquery, runcmd
-    from bench.outputs import recover
+    from bench.outputs import recover, view
     from bench.validation import validate
     ap = argparse.ArgumentParser(prog="cubesat-bench", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     envquery.add_parser(sub)
     validate.add_parser(sub)
     recover.add_parser(sub)
+    view.add_parser(sub)
     from bench.campaign import cli as campaign_cli
     campaign_cli.add_parser(sub)
     m = sub.add_parser("model", help="write the MuJoCo model (MJCF) of a spacecraft spec")

@@ -87,6 +87,26 @@ def _read_parquet(path: Path, notes: list[str]) -> pd.DataFrame | None:
         return None
 
 
+def _animation_html(out_dir: Path) -> str:
+    """The attitude animation (attitude.gif, made at the end of the run), or why there is none."""
+    gif = out_dir / "attitude.gif"
+    if gif.is_file():
+        try:
+            times = json.loads((out_dir / "attitude_times.json").read_text())
+            span = f" {len(times)} frames from t = {times[0]:.0f} s to {times[-1]:.0f} s, evenly spaced in sim time."
+        except (OSError, ValueError, IndexError, TypeError):
+            span = ""
+        return ('<figure data-animation="attitude"><img src="attitude.gif" alt="attitude animation" '
+                'style="width:480px"><figcaption class="caption">Attitude over the run in inertial axes '
+                '(camera fixed in the inertial frame): body axes x, y, z in red, green, blue; the Sun '
+                f'direction yellow; the velocity direction magenta.{html.escape(span)} '
+                '<code>cubesat-bench view</code> plays it interactively.</figcaption></figure>')
+    why = out_dir / "animation_unavailable.txt"
+    reason = why.read_text().strip() if why.is_file() else "it is made at the end of a run with plots on"
+    return (f'<p class="note" data-skipped="animation">Attitude animation not shown: '
+            f'{html.escape(reason)}.</p>')
+
+
 def build_report(out_dir: Path) -> Path:
     """Write report.html and its PNGs into ``out_dir`` from the run's files; return the HTML path."""
     out_dir = Path(out_dir)
@@ -143,7 +163,7 @@ def build_report(out_dir: Path) -> Path:
         why = out_dir / "render_unavailable.txt"
         reason = f" ({why.read_text().strip()})" if why.exists() else ""
         views = f'<p class="note">Rendering not available on this machine{html.escape(reason)}.</p>'
-    sections.append(f"<h2>Spacecraft views</h2>{views}")
+    sections.append(f"<h2>Spacecraft views</h2>{views}{_animation_html(out_dir)}")
 
     name = _scenario_name(summary)
     note_html = "".join(f'<li class="note">{html.escape(n)}</li>' for n in notes)

@@ -312,6 +312,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
         _render_key_instants(out, spec)
+        _render_attitude_animation(out, spec)
         try:
             from bench.outputs.report import build_report
             build_report(out)
@@ -372,6 +373,30 @@ def _render_key_instants(out: Path, spec) -> None:
         (out / "render_unavailable.txt").write_text(str(err) + "\n")
     except Exception as err:  # noqa: BLE001 - pictures never cost a run
         (out / "render_unavailable.txt").write_text(repr(err) + "\n")
+
+ANIMATION_FRAMES = 48   # evenly spaced in sim time over the whole run, 0.1 s each: a 5 s loop
+
+
+def _render_attitude_animation(out: Path, spec) -> None:
+    """attitude.gif for the report: the spacecraft with its body axes, the Sun and the
+    velocity directions over the run; or animation_unavailable.txt saying why not."""
+    import pandas as pd
+    from bench.outputs.view import attitude_frames, marks_of
+    from plant.render import RenderingUnavailable, render_animation
+    (out / "animation_unavailable.txt").unlink(missing_ok=True)
+    try:
+        truth = pd.read_parquet(out / "truth.parquet")
+        if truth.empty or "q_ib_w" not in truth.columns:
+            raise ValueError("truth.parquet has no attitude rows")
+        rows = truth.iloc[attitude_frames(truth, ANIMATION_FRAMES)].reset_index(drop=True)
+        q, marks = marks_of(rows)
+        render_animation(spec, list(q), out / "attitude.gif", marks=marks)
+        (out / "attitude_times.json").write_text(json.dumps([float(t) for t in rows["t_s"]]))
+    except RenderingUnavailable as err:
+        (out / "animation_unavailable.txt").write_text(str(err) + "\n")
+    except Exception as err:  # noqa: BLE001 - an animation never costs a run
+        (out / "animation_unavailable.txt").write_text(repr(err) + "\n")
+
 
 def _warm_plant(scn, spec, codec) -> None:
     """Run one tick on a throwaway plant, its sensors and actuators: the first call of a
