@@ -392,3 +392,38 @@ def test_filter_axis_range_is_not_set_by_a_start_up_spike(tmp_path: Path):
     # the bulk is the 2 deg error and the 3 deg 3σ: limit 1.3 x 3 = 3.9 deg
     assert float(m.group(1)) == pytest.approx(3.9, rel=1e-3)
     assert int(m.group(2)) == 20   # the common instants (truth at 1 Hz) of the first 20 s
+
+
+def test_bus_plot_counts_sim_time_from_the_epoch_stamped_log(tmp_path: Path):
+    """can.log is stamped epoch + sim time (Unix seconds: 2025-03-20T12:00:00Z is
+    1 742 472 000 s); the traffic plot's time axis still starts at sim time 0 and ends at
+    the run's 1200 s (20 min), with the same 25 000 frames."""
+    from bench.outputs.plots import PLOTS, RunFiles
+    write_run(tmp_path)
+    epoch_s = 1_742_472_000
+    lines = (tmp_path / "can.log").read_text().splitlines()
+    shifted = [f"({epoch_s + float(line.split(')')[0][1:]):.6f}){line.split(')', 1)[1]}" for line in lines]
+    (tmp_path / "can.log").write_text("\n".join(shifted) + "\n")
+    plot_bus = dict((stem, fn) for stem, _, fn in PLOTS)["bus"]
+    fig, caption = plot_bus(RunFiles(tmp_path, {}, None, None))
+    lo, hi = fig.axes[0].get_xlim()
+    assert fig.axes[0].get_xlabel() == "sim time [min]"
+    assert -1.5 < lo <= 0.0 and 20.0 <= hi < 21.5
+    assert "(25,000 frames)" in caption
+
+
+def test_report_shows_the_attitude_animation_or_why_not(tmp_path: Path):
+    """attitude.gif (made at the end of a run) is shown with what its arrows are and its
+    frames' span (attitude_times.json); without it, the line saying why."""
+    write_run(tmp_path)
+    (tmp_path / "animation_unavailable.txt").write_text("no headless OpenGL back-end works on this machine (egl: x)\n")
+    text = build_report(tmp_path).read_text()
+    assert 'data-skipped="animation"' in text and "no headless OpenGL back-end works" in text
+    assert "attitude.gif" not in text
+    (tmp_path / "animation_unavailable.txt").unlink()
+    (tmp_path / "attitude.gif").write_bytes(b"GIF89a")
+    (tmp_path / "attitude_times.json").write_text(json.dumps([0.0, 600.0, 1200.0]))
+    text = build_report(tmp_path).read_text()
+    assert 'data-animation="attitude"' in text and '<img src="attitude.gif"' in text
+    assert "3 frames from t = 0 s to 1200 s" in text
+    assert "red, green, blue" in text and "Sun direction yellow" in text and "velocity direction magenta" in text
