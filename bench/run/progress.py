@@ -141,10 +141,11 @@ class Progress:
         """Draw the final state and end the line."""
         if not self.enabled:
             return
+        if self._bar is None:   # the run ended during start-up: its stages said how far it got
+            self.enabled = False
+            return
         if sim_time_s is not None:
             self._last_sim_s = sim_time_s
-        if self._bar is None:
-            self.start()
         self._draw(self._clock())
         self._bar.close()
         self.enabled = False
