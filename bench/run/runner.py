@@ -44,7 +44,8 @@ from bench.run.build import build_actuators, build_plant, build_sensors, fsw_con
 from bench.run.faults import FaultLayer, check_plan
 from bench.run.progress import Progress
 from bench.scenario import Scenario
-from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figures, truth_row, write_empty_table
+from bench.outputs.records import (CanLog, TickProfile, count_tlog, epoch_unix_us, jitter_figures, truth_row,
+                                   write_empty_table)
 from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
@@ -91,6 +92,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     mode = opts.mode or scn.run.mode
     duration = opts.duration_s if opts.duration_s is not None else scn.run.duration_s
     realtime = opts.realtime if opts.realtime is not None else scn.run.realtime_factor
+    progress = Progress(duration, quiet=opts.quiet)   # start-up stages now, the bar from the first tick
+    progress.stage(f"building the plant ({scn.run.fidelity}, {scn.spacecraft.file}) and its sensors")
     spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
     check_plan(scn, spec)      # as is a fault the spacecraft cannot carry
     plant = build_plant(scn, spec)
@@ -109,7 +112,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     fsw_every = max(1, int(round(scn.run.tick_hz / scn.output.fsw_rate_hz)))
     foreign = bool(opts.fsw_command or scn.fsw.command)
     truth_log = RowLog(out / "truth.parquet")
-    can_log = CanLog(out / "can.log" if scn.output.can_log else None)
+    can_log = CanLog(out / "can.log" if scn.output.can_log else None, epoch_unix_us(plant.epoch))
     summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
                "mode": mode, "fidelity": scn.run.fidelity, "versions": _versions(), "end_reason": "running"}
     procs: list[subprocess.Popen] = []
@@ -126,7 +129,6 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     delta_v = 0.0
     prop0 = plant.propellant_kg()
     end_reason, detail = "completed", ""
-    progress = None
     t_loop0 = t_loop1 = None
     perf = time.perf_counter
     signals: list[str] = []
@@ -137,6 +139,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
                 link = DirectPlantLink(in_fsw, codec, plant, can_log)
                 summary["transport"] = "none (direct)"
+                progress.stage("loading the flight software's compiled kernels")
                 warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
                 why_not = express_mod.eligible(plant, suite, in_fsw.fsw) if opts.express else "switched off"
                 if why_not is None and faults is not None:
@@ -152,6 +155,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             else:
                 tspec, why, serve = resolve_transport(scn, opts, mode)
                 if serve:
+                    progress.stage("starting the bus relay")
                     server = RemoteServer(impl=opts.server_impl).start()
                     tspec = server.spec
                     why += f" Relay: {'protocols.can_hub' if opts.server_impl == 'hub' else 'python -m can_remote'}."
@@ -171,21 +175,28 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     fsw_thread, fsw_lockstep = fsw_thread_of(cfg, codec, tspec, in_fsw, stop_thread, thread_failure)
                     link.alive = fsw_thread.is_alive
                     link.describe_death = lambda: thread_failure[0] if thread_failure else "the thread ended"
+                    progress.stage("starting the flight software (a thread on the virtual bus)")
                     fsw_thread.start()
                 else:
+                    progress.stage("starting the flight-software process")
                     proc = start_fsw(scn, opts, tspec, out, fsw_every, summary)
                     procs.append(proc)
                     summary["fsw_command"] = shlex.join(proc.args) if foreign else "python -m firmware_sim (bundled)"
                     link.alive = lambda: proc.poll() is None
                     link.describe_death = lambda: (f"flight-software process exited with code {proc.returncode} "
                                                    f"(see fsw_stderr.log)")
+                if realtime:
+                    progress.stage("compiling the plant's tick (real time: before the first deadline)")
+                    _warm_plant(scn, spec, codec)   # meanwhile the flight software warms up its own
+                progress.stage("waiting for the flight software's first heartbeat (its compiled kernels loading)")
                 link.wait_for_peer(opts.startup_timeout_s)
             stop_alt = scn.run.stop_on_reentry_altitude_km
             # everything built so far lives for the whole run: keep it out of the collector's
             # scans, which otherwise walk the plant, the flight software and their imports
             gc.collect()
             gc.freeze()
-            progress = Progress(duration, quiet=opts.quiet)  # its RTF and ETA: the tick loop's
+            progress.stage(f"running {n_ticks} ticks ({mode})")
+            progress.start()  # its RTF and ETA: the tick loop's
             t_loop0 = perf()
             in_loop.append(True)
             tick = -1
@@ -267,6 +278,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     link.finish_pacing(n_ticks)
                 progress.mode = MODES[link.fsw_mode] if 0 <= link.fsw_mode < len(MODES) else f"mode {link.fsw_mode}"
                 progress.update(plant.t_us * 1e-6)
+            # the state after the last step is no tick's start: without this row truth.parquet
+            # would end one logging interval short of the run (a 1-day run reading 0.9931 d)
+            truth_log.append(truth_row(plant.truth(), plant))
         except KeyboardInterrupt as err:
             end_reason, detail = "interrupted", str(err) or "SIGINT"
         except (RunAborted, PlantDiverged) as err:
@@ -313,7 +327,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                                          end_reason=ended_as, sim_time_s=plant.t_us * 1e-6)
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if opts.report and scn.output.plots:
-        _render_key_instants(out, spec)
+        from bench.outputs.pictures import render_run_pictures
+        render_run_pictures(out, spec)
         try:
             from bench.outputs.report import build_report
             build_report(out)
@@ -346,39 +361,24 @@ def _contract_violations(summary: dict) -> dict:
     return {"total": sum(plant.values()) + sum(fsw.values()), "plant": plant, "fsw": fsw}
 
 
-def _render_key_instants(out: Path, spec) -> None:
-    """MuJoCo pictures of the spacecraft at the start, at each mode change and at the end."""
-    import pandas as pd
-    from plant.render import RenderingUnavailable, render_views
-    try:
-        truth = pd.read_parquet(out / "truth.parquet", columns=["t_s", "q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"])
-    except Exception:  # noqa: BLE001 - no truth, no pictures
-        return
-    if truth.empty:
-        return
-    times = [float(truth["t_s"].iloc[0])]
-    try:
-        fsw = pd.read_parquet(out / "fsw.parquet", columns=["t_s", "mode_name"])
-        change = fsw["mode_name"].ne(fsw["mode_name"].shift())
-        times += [float(t) for t in fsw.loc[change, "t_s"].iloc[1:4]]
-    except Exception:  # noqa: BLE001 - a foreign flight software may log nothing
-        pass
-    times.append(float(truth["t_s"].iloc[-1]))
-    idx = sorted({int((truth["t_s"] - t).abs().idxmin()) for t in times})
-    q = truth.loc[idx, ["q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"]].to_numpy()
-    try:
-        paths = render_views(spec, list(q), out, prefix="render_")
-        (out / "render_times.json").write_text(json.dumps(
-            {p.name: float(truth.loc[i, "t_s"]) for p, i in zip(paths, idx)}))
-    except RenderingUnavailable as err:
-        (out / "render_unavailable.txt").write_text(str(err) + "\n")
-    except Exception as err:  # noqa: BLE001 - pictures never cost a run
-        (out / "render_unavailable.txt").write_text(repr(err) + "\n")
+def _warm_plant(scn, spec, codec) -> None:
+    """Run one tick on a throwaway plant, its sensors and actuators: the first call of a
+    compiled kernel compiles it or loads it from the cache (about 3 s for the 6dof tick),
+    once per process; in a real-time run that would fall inside the first deadlines and
+    make the first tens of ticks late. The run's own objects are not touched."""
+    plant = build_plant(scn, spec)
+    suite = build_sensors(scn, spec)
+    actuators = build_actuators(spec, plant, suite, codec)
+    suite.step(plant.truth())
+    actuators.apply([], plant.t_us)
+    plant.step()
+    truth_row(plant.truth(), plant)
+
 
 def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, truth_log, in_fsw, can_log):
     """Stop everything the run started and close every record; each step runs even when
     an earlier one fails (the run is already ending)."""
-    steps = [lambda: progress is not None and progress.close(plant.t_us * 1e-6), stop_thread.set,
+    steps = [lambda: progress.close(plant.t_us * 1e-6), stop_thread.set,
              lambda: fsw_thread is not None and fsw_thread.join(5.0)]
     steps += [lambda p=p: stop_process(p) for p in procs]
     steps += [lambda: isinstance(link, BusLink) and link.pipe.bus.shutdown(),

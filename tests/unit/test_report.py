@@ -282,10 +282,11 @@ def test_progress_is_rate_limited_and_quiet_off_a_tty():
 
     out = io.StringIO()
     p = Progress(100.0, enabled=True, stream=out, check_every=10, min_interval_s=0.25, clock=clock)
+    p.start()
     for k in range(10000):
         p.update(k * 0.01)
     assert 3 <= p.redraws <= 5
-    assert out.getvalue().count("\r") == p.redraws
+    assert out.getvalue().count("\r") == p.redraws + 1   # and tqdm's first draw, at start()
     p.close(100.0)
     assert "100.0%" in out.getvalue().rsplit("\r", 1)[-1] and out.getvalue().endswith("\n")
 
@@ -295,6 +296,43 @@ def test_progress_is_rate_limited_and_quiet_off_a_tty():
         q.update(k * 0.1)
     q.close(100.0)
     assert silent.getvalue() == "" and q.enabled is False
+
+
+def test_startup_stages_show_at_once_with_their_wall_time():
+    """Each start-up stage is a line of its own as it begins, stamped with the wall time
+    since the run started (a fake clock reading 1.5 s per call after the first); the bar
+    (tqdm, ASCII) follows from start(); off a terminal nothing is written."""
+    now = [0.0]
+
+    def clock():
+        t = now[0]
+        now[0] += 1.5
+        return t
+
+    out = io.StringIO()
+    p = Progress(30.0, enabled=True, stream=out, check_every=1, min_interval_s=0.0, clock=clock)
+    p.stage("building the plant")
+    assert out.getvalue() == "[   1.5 s] building the plant\n"   # written before the next stage begins
+    p.stage("starting the flight-software process")
+    p.start()
+    p.mode = "DETUMBLE"
+    p.update(15.0)
+    lines = out.getvalue().split("\n")
+    assert lines[1] == "[   3.0 s] starting the flight-software process"
+    last = out.getvalue().rsplit("\r", 1)[-1]
+    # 15 s of sim in 1.5 s of wall since start(): RTF 10x, ETA 15 s / 10 = 0:00:01
+    assert last.startswith(" 50.0% |") and "| 0:00:15 / 0:00:30  RTF 10.0x  ETA 0:00:01  DETUMBLE" in last
+    bar = last.split("|")[1]
+    assert bar.count("#") == len(bar) // 2   # half full (tqdm's ASCII bar: a digit for the fraction of a cell)
+    p.close(30.0)
+    assert p.stages == ["building the plant", "starting the flight-software process"]
+
+    silent = io.StringIO()
+    q = Progress(30.0, stream=silent)
+    q.stage("building the plant")
+    q.start()
+    q.close(30.0)
+    assert silent.getvalue() == ""
 
 
 def test_bus_plot_counts_frames_by_sender(tmp_path: Path):
@@ -354,3 +392,38 @@ def test_filter_axis_range_is_not_set_by_a_start_up_spike(tmp_path: Path):
     # the bulk is the 2 deg error and the 3 deg 3σ: limit 1.3 x 3 = 3.9 deg
     assert float(m.group(1)) == pytest.approx(3.9, rel=1e-3)
     assert int(m.group(2)) == 20   # the common instants (truth at 1 Hz) of the first 20 s
+
+
+def test_bus_plot_counts_sim_time_from_the_epoch_stamped_log(tmp_path: Path):
+    """can.log is stamped epoch + sim time (Unix seconds: 2025-03-20T12:00:00Z is
+    1 742 472 000 s); the traffic plot's time axis still starts at sim time 0 and ends at
+    the run's 1200 s (20 min), with the same 25 000 frames."""
+    from bench.outputs.plots import PLOTS, RunFiles
+    write_run(tmp_path)
+    epoch_s = 1_742_472_000
+    lines = (tmp_path / "can.log").read_text().splitlines()
+    shifted = [f"({epoch_s + float(line.split(')')[0][1:]):.6f}){line.split(')', 1)[1]}" for line in lines]
+    (tmp_path / "can.log").write_text("\n".join(shifted) + "\n")
+    plot_bus = dict((stem, fn) for stem, _, fn in PLOTS)["bus"]
+    fig, caption = plot_bus(RunFiles(tmp_path, {}, None, None))
+    lo, hi = fig.axes[0].get_xlim()
+    assert fig.axes[0].get_xlabel() == "sim time [min]"
+    assert -1.5 < lo <= 0.0 and 20.0 <= hi < 21.5
+    assert "(25,000 frames)" in caption
+
+
+def test_report_shows_the_attitude_animation_or_why_not(tmp_path: Path):
+    """attitude.gif (made at the end of a run) is shown with what its arrows are and its
+    frames' span (attitude_times.json); without it, the line saying why."""
+    write_run(tmp_path)
+    (tmp_path / "animation_unavailable.txt").write_text("no headless OpenGL back-end works on this machine (egl: x)\n")
+    text = build_report(tmp_path).read_text()
+    assert 'data-skipped="animation"' in text and "no headless OpenGL back-end works" in text
+    assert "attitude.gif" not in text
+    (tmp_path / "animation_unavailable.txt").unlink()
+    (tmp_path / "attitude.gif").write_bytes(b"GIF89a")
+    (tmp_path / "attitude_times.json").write_text(json.dumps([0.0, 600.0, 1200.0]))
+    text = build_report(tmp_path).read_text()
+    assert 'data-animation="attitude"' in text and '<img src="attitude.gif"' in text
+    assert "3 frames from t = 0 s to 1200 s" in text
+    assert "red, green, blue" in text and "Sun direction yellow" in text and "velocity direction magenta" in text
