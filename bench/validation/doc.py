@@ -3,13 +3,29 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 
-from bench.validation.cases import BEYOND, PENDING, VALIDATE_CMD, CaseResult
+from bench.validation.cases import (BEYOND, CALIBRATED, CROSS_CHECK, PENDING, REPRODUCED, SENSITIVITY,
+                                    VALIDATE_CMD, CaseResult)
+
+# a number in a note: {case/metric:format} or {case/metric*scale:format}, from that case's run
+_REF = re.compile(r"\{([A-Za-z0-9_.]+)/([A-Za-z0-9_]+)(?:\*([0-9.eE+-]+))?(?::([^{}]*))?\}")
 
 
-
+def fill_numbers(text: str, by_name: dict[str, CaseResult]) -> str:
+    """A note with every {case/metric[*scale][:fmt]} replaced by that run's value (or
+    "(not run)"): the notes quote no number typed by hand."""
+    def one(m: re.Match) -> str:
+        r = by_name.get(m.group(1))
+        values = {} if r is None or r.error else {**r.metrics, "wall_time_s": r.wall_time_s,
+                                                   "sim_time_s": r.sim_time_s}
+        if m.group(2) not in values:
+            return f"(not run: {m.group(1)})"
+        v = float(values[m.group(2)]) * float(m.group(3) or 1.0)
+        return format(v, m.group(4) or ".4g").replace("-", "−")
+    return _REF.sub(one, text)
 
 
 def _fmt(x: float, digits: int = 6) -> str:
@@ -18,15 +34,50 @@ def _fmt(x: float, digits: int = 6) -> str:
     return f"{x:.{digits}g}" if abs(x) < 1e6 else f"{x:.0f}"
 
 
-def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None) -> None:
+def _counts(results: list[CaseResult], kind: str) -> tuple[int, int]:
+    rows = [f.within(float(r.metrics.get(f.metric, math.nan))) if not r.error else False
+            for r in results for f in r.case.figures if f.kind == kind]
+    return sum(1 for w in rows if w), len(rows)
+
+
+def headline(results: list[CaseResult]) -> list[str]:
+    """The counts a reader sees first: reproduced rows only; the others apart."""
+    by_seed: dict[str, list[CaseResult]] = {}
+    for r in results:
+        by_seed.setdefault(r.case.seed, []).append(r)
+    ok, n = _counts(results, REPRODUCED)
+    per = ", ".join(f"seed {s}: {_counts(rs, REPRODUCED)[0]} of {_counts(rs, REPRODUCED)[1]}"
+                    for s, rs in sorted(by_seed.items()))
+    c_ok, c_n = _counts(results, CALIBRATED)
+    x_ok, x_n = _counts(results, CROSS_CHECK)
+    return [f"**Reproduced figures within their tolerance: {ok} of {n}** ({per}). A reproduced row takes the "
+            "thesis's inputs and gives the thesis's figure with no bench parameter fitted to that figure. "
+            f"Not counted: {c_n} calibrated rows ({c_ok} within), where a parameter was fitted to the figure "
+            f"(each names it); {x_n} cross-checks ({x_ok} within), the same physics flown another way; "
+            "sensitivity and beyond-the-thesis rows, which have no thesis value.", ""]
+
+
+def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None,
+              current_source_hash: str | None = None) -> None:
     """docs/validation.md from the results (every number from the listed command)."""
     notes = notes or {}
+    by_name = {r.case.name: r for r in results}
     lines = ["# Validation against the seed theses", "",
              f"Written by `make validate` (`{VALIDATE_CMD} --out out/validation --doc "
-             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below comes from "
-             "the command on its row, run on this checkout; each run's files are in its "
-             "`--out` folder. The tolerances are those of the reproduction issue; "
-             "tests/regression/ asserts them on single rows and short slices.", ""]
+             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below, in the "
+             "tables and in the notes, comes from the command on its row; each run's files are in its `--out` "
+             "folder, and the column *run on* gives the commit and the source hash it ran on. `make validate` "
+             "reruns a case when its source hash (plant, sensors, protocols, flight software, runner, metrics, "
+             "cases) or its scenario hash differs from the checkout's, and reuses it otherwise; a row marked "
+             "*stale* was run on other code than this checkout's. The data of this page is docs/validation.json; "
+             "tests/regression/test_seed_rows.py asserts every row's bench value against it (whole cases when "
+             "slow, each long case's fast slice in `make test`).", "",
+             "Kinds: **reproduced** (thesis inputs in, thesis figure out, nothing fitted to it), **calibrated** "
+             "(a bench parameter was fitted to this figure: the note under the table names it and the figure), "
+             "**cross-check** (the same physics as another row, flown another way), **sensitivity** (one "
+             "parameter moved, no thesis value), **beyond** (not in the thesis). Each tolerance gives its "
+             "reason under the table.", ""]
+    lines += headline(results)
     by_seed: dict[str, list[CaseResult]] = {}
     for r in results:
         by_seed.setdefault(r.case.seed, []).append(r)
@@ -36,15 +87,29 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
     for seed in sorted(set(by_seed) | {p[0] for p in PENDING}):
         lines += [f"## {titles.get(seed, 'Seed ' + seed)}", ""]
         rs = by_seed.get(seed, [])
+        reasons: dict[str, str] = {}
+        cals: dict[str, str] = {}
         if rs:
-            lines += ["| figure | thesis | bench | difference | tolerance | within | wall (s) | command |",
-                      "|---|---|---|---|---|---|---|---|"]
+            lines += ["| figure | kind | thesis | bench | difference | tolerance | within | run on | wall (s) | "
+                      "command |", "|---|---|---|---|---|---|---|---|---|---|"]
             for r in rs:
+                stale = bool(current_source_hash) and r.source_hash != current_source_hash
+                run_on = (f"{r.commit[:12]}{'+mod' if r.commit.endswith('+modified') else ''} "
+                          f"src {r.source_hash[:8]}" if r.commit else "unknown") + (" **stale**" if stale else "")
                 for f in r.case.figures:
                     v = float(r.metrics.get(f.metric, math.nan))
                     ok = f.within(v)
+                    kind = f.kind
+                    if f.kind == CALIBRATED:
+                        key = cals.setdefault(f.calibration, f"c{len(cals) + 1}")
+                        kind = f"calibrated ({key})"
+                    tol = f.tolerance_text()
+                    if f.tol_reason:
+                        tol += f" ({reasons.setdefault(f.tol_reason, f't{len(reasons) + 1}')})"
                     if r.error:
                         bench, diff, mark = f"failed: {r.error}", "—", "no"
+                    elif f.undefined:
+                        bench, diff, mark = f.undefined, "—", "**no**"
                     else:
                         bench = f"{_fmt(v * f.scale)} {f.unit}".strip()
                         d = v - f.thesis
@@ -53,18 +118,24 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                         diff = "—" if f.bound or not math.isfinite(f.thesis) else \
                             f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
                         mark = {True: "yes", False: "**no**", None: "—"}[ok]
-                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else BEYOND
-                    lines.append(f"| {f.label} | {thesis} | {bench} | {diff} | "
-                                 f"{f.tolerance_text()} | {mark} | {r.wall_time_s:.1f} | "
-                                 f"`{r.case.command(out_root)}` |")
+                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else \
+                        ("—" if f.kind == SENSITIVITY else BEYOND)
+                    lines.append(f"| {f.label} | {kind} | {thesis} | {bench} | {diff} | {tol} | {mark} | "
+                                 f"{run_on} | {r.wall_time_s:.1f} | `{r.case.command(out_root)}` |")
             lines.append("")
+            if cals:
+                lines += ["Calibrations (the parameter fitted, and the figure it was fitted to):", ""]
+                lines += [f"- ({k}) {text}" for text, k in cals.items()] + [""]
+            if reasons:
+                lines += ["Tolerances:", ""]
+                lines += [f"- ({k}) {text}" for text, k in reasons.items()] + [""]
         for text in notes.get(seed, ()):
-            lines += [text, ""]
+            lines += [fill_numbers(text, by_name), ""]
         pend = [p for p in PENDING if p[0] == seed]
         if pend:
             lines += ["Not yet reproduced:", ""]
             for _, what, value, why in pend:
-                lines.append(f"- **{what}** (thesis: {value}) — {why.format(**notes.get('_fmt', {}))}")
+                lines.append(f"- **{what}** (thesis: {value}) — {fill_numbers(why, by_name)}")
             lines.append("")
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text("\n".join(lines))

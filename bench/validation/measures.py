@@ -1,7 +1,8 @@
-"""The figures a validation case reads from its run (steady-state, mission, thrust), and the open-loop burn driver.
+"""The figures a validation case reads from its run (steady-state, mission, thrust), and the drivers that are not a run.
 
 `run_open_loop_burn` steps the plant with the scenario's planned burn held on, for
-seed thesis 000's open-loop Phase I rows.
+seed thesis 000's open-loop Phase I rows; `run_orbit_filter_comparison` runs the orbit
+EKF and the UKF on the same GPS fixes of an open-loop orbit.
 """
 
 from __future__ import annotations
@@ -192,3 +193,81 @@ def run_open_loop_burn(scn, out_dir: Path, stop_energy_m2ps2: float | None = Non
     return summary
 
 
+
+
+def run_orbit_filter_comparison(scn, out_dir: Path, orbit_filters: tuple[str, ...] = ("ekf", "ukf")) -> dict:
+    """The orbit EKF and the UKF (firmware_sim.orbit.ukf) on the same fixes, open loop.
+
+    The plant flies the scenario's orbit with the thruster off for run.duration_s; the
+    GPS device's own error model (sensors.gps.GpsReceiver from the scenario's GPS
+    parameter set, its noise stream from the run seed) draws each fix at the GPS rate.
+    Its white noise is isotropic, so it is drawn on the ECI state directly, sparing the
+    frame round trip. Each filter starts on the first fix with the GPS σ as P₀, predicts
+    with the flight software's onboard model (the scenario's zonal degree and drag) and
+    updates on every fix. Metrics per filter, over the second half of the run (after
+    the transient): position and velocity error RMS against the truth, the mean NEES
+    (χ² with 6 dof: 6 for a consistent filter) and the mean NIS of the updates."""
+    from bench.run.build import build_plant
+    from firmware_sim.orbit.ekf import Q_SQRT_DEFAULT
+    from firmware_sim.orbit.models import ForceModelSpec
+    from firmware_sim.orbit.ukf import select_orbit_filter
+    from sensors.errors import measure
+    from sensors.gps import GpsReceiver
+    from sensors.params import resolve_params
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plant = build_plant(scn)
+    dt = plant.dt_s
+    gps_cfg = scn.sensors.gps
+    params = resolve_params("gps", gps_cfg.params, dict(gps_cfg.overrides or {}))
+    rate_hz = float(gps_cfg.rate_hz or params.get("rate_hz", 1.0))
+    rx = GpsReceiver.from_params("gps", params, int(round(dt * 1e6)), scn.run.seed)
+    err = rx.err
+    every = max(1, int(round(1.0 / (rate_hz * dt))))
+    n_ticks = int(round(scn.run.duration_s / dt))
+    g_ekf = dict(scn.fsw.gains.get("ekf", {}))
+    force = ForceModelSpec(zonal_degree=int(g_ekf.get("zonal_degree", 6)))
+    truth, fixes = [], []
+    t_wall0 = time.perf_counter()
+    for tick in range(n_ticks + 1):
+        if tick % every == 0:
+            r, v = plant.com_state()
+            x = np.concatenate([r, v])
+            truth.append((plant.t_us * 1e-6, x))
+            fixes.append(measure(rx.spec.errors, err, x))
+        if tick < n_ticks:
+            plant.step()
+    t_truth = time.perf_counter() - t_wall0
+    metrics: dict = {}
+    k0 = len(truth) // 2
+    for name in orbit_filters:
+        flt = select_orbit_filter(name)
+        spec = flt.spec(force=force, q_sqrt_m_s1p5=float(g_ekf.get("q_sqrt", Q_SQRT_DEFAULT)))
+        sr, sv = float(np.sqrt(spec.R[0, 0])), float(np.sqrt(spec.R[3, 3]))
+        st = flt.initial(spec, truth[0][0], fixes[0][:3], fixes[0][3:], sr, sv)
+        dr, dv, nees, nis = [], [], [], []
+        t1 = time.perf_counter()
+        for k in range(1, len(truth)):
+            flt.predict(spec, st, truth[k][0] - truth[k - 1][0])
+            upd = flt.update_gps(spec, st, fixes[k][:3], fixes[k][3:])
+            if k >= k0:
+                e = st.x - truth[k][1]
+                dr.append(float(np.sum(e[:3] ** 2)))
+                dv.append(float(np.sum(e[3:] ** 2)))
+                nees.append(float(e @ np.linalg.solve(st.P, e)))
+                nis.append(upd.nis)
+        metrics[f"{name}_pos_rms_m"] = float(np.sqrt(np.mean(dr)))
+        metrics[f"{name}_vel_rms_mps"] = float(np.sqrt(np.mean(dv)))
+        metrics[f"{name}_nees_mean"] = float(np.mean(nees))
+        metrics[f"{name}_nis_mean"] = float(np.mean(nis))
+        metrics[f"{name}_wall_per_step_us"] = (time.perf_counter() - t1) / max(len(truth) - 1, 1) * 1e6
+    if {"ekf", "ukf"} <= set(orbit_filters):
+        metrics["ukf_minus_ekf_pos_rms_m"] = metrics["ukf_pos_rms_m"] - metrics["ekf_pos_rms_m"]
+    wall = time.perf_counter() - t_wall0
+    summary = {"scenario": scn.run.name, "scenario_hash": scn.scenario_hash(), "seed": scn.run.seed,
+               "mode": "orbit_filter_comparison", "fidelity": scn.run.fidelity, "end_reason": "completed",
+               "sim_time_s": plant.t_us * 1e-6, "wall_time_s": wall, "truth_wall_s": t_truth,
+               "ticks": int(plant.tick), "metrics": metrics}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    return summary
