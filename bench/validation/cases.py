@@ -132,6 +132,7 @@ class CaseResult:
     commit: str = ""           # the commit it ran on ("+modified": with local changes)
     source_hash: str = ""      # bench.validation.validate.source_hash of the code it ran on
     scenario_hash: str = ""    # the scenario's hash, overrides applied
+    case_hash: str = ""        # bench.validation.validate.case_hash: what the case runs
     slice_metrics: dict = field(default_factory=dict)   # metrics of the fast slice (Case.slice_s)
 
 
@@ -541,8 +542,8 @@ PENDING: tuple[tuple[str, str, str, str], ...] = (
      "not run as figures: the RAAN rows above hold α constant (the orbit fidelity), and the drift comes from "
      "the thesis's PD loop, whose gains are not given (seed extract 001 §8 item 4). The 6-DOF fidelity flies "
      "it closed loop: `cubesat-bench run scenarios/seed001_raan_chemical.toml --set run.fidelity=6dof` "
-     "(the 4.1e-3 N m bias torque of the centre-of-mass offset beats the 1e-3 N m wheels: α grows to about "
-     "15° in 5 s, F_h,true = 0.247 N, Eq. 3.4 ends at +0.65 %). The STK 10 N case needs STK's fuel "
+     "(the 4.1e-3 N m bias torque of the centre-of-mass offset, from the spacecraft file, beats the "
+     "1e-3 N m wheels and α grows through the burn; not a row yet). The STK 10 N case needs STK's fuel "
      "settings (extract §8 item 16)."),
     ("002", "Table 3.5 (controlled angle of attack, 3555 s)", "3555 s",
      "not yet run: the thesis's altitude-hold α loop is not in the bundled flight software; "

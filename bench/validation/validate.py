@@ -7,7 +7,8 @@ command that reproduced it; for figures that cannot be reproduced, or are not ru
 yet, the reason. `cubesat-bench validate --out out/validation --doc docs/validation.md`
 (`make validate`) reruns every stale case (never run, failed, or run on other code or
 another scenario than the checkout's: each result carries the commit, a hash of the
-source it ran on and its scenario hash) and reuses the fresh ones; `--only NAME`
+source it ran on, of what the case runs, and its scenario hash) and reuses the fresh
+ones; `--only NAME`
 reruns the cases whose name starts with NAME, `--force` all of them, `--stale` lists
 what would be rerun. Beside the document it writes its data (docs/validation.json),
 which tests/regression/test_seed_rows.py asserts row by row, on each case's fast slice
@@ -41,12 +42,13 @@ from bench.validation.measures import (fall_time_s, mission_figures, raan_thrust
 
 # ------------------------------------------------------------------------------ provenance
 
-# What a validation run's numbers depend on besides its scenario: the physics, the
-# devices, the wire, the flight software, the runner and the metrics, and the case
-# definitions and measures. The document's own writer (doc.py) and this driver are
-# left out: rewording a note does not make a number stale.
+# What a validation run's numbers depend on besides its scenario and its case: the
+# physics, the devices, the wire, the flight software, the runner, the metrics and the
+# measures. The case definitions enter through case_hash (what a case runs, not how its
+# rows are labelled), and the document's writer (doc.py) and this driver not at all:
+# rewording a label, a tolerance or a note does not make a number stale.
 SOURCE_PATHS = ("plant", "sensors", "protocols", "firmware_sim", "bench/run", "bench/scenario", "bench/outputs",
-                "bench/validation/cases.py", "bench/validation/measures.py", "spacecraft")
+                "bench/validation/measures.py", "spacecraft")
 _SOURCE_SUFFIXES = {".py", ".toml", ".csv", ".dbc", ".xml", ".json", ".txt", ".npz", ".npy", ".bin"}
 
 
@@ -76,6 +78,15 @@ def checkout_commit(repo: Path = REPO) -> str:
     return head + ("+modified" if dirty else "")
 
 
+def case_hash(case: Case) -> str:
+    """SHA-256 of what the case runs: scenario file, overrides, driver, the figures it
+    computes and its slice (not its labels, tolerances or notes)."""
+    what = {"scenario": case.scenario, "overrides": list(case.overrides), "driver": case.driver,
+            "steady_from_s": case.steady_from_s, "raan_burn": case.raan_burn, "mission": case.mission,
+            "slice_s": case.slice_s}
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
+
+
 def case_scenario_hash(case: Case) -> str:
     """The scenario hash (bench.scenario's, overrides applied) the case runs on."""
     from bench.scenario import load_scenario
@@ -90,6 +101,8 @@ def stale_reason(prev: CaseResult | None, case: Case, src_hash: str) -> str:
         return "failed before"
     if prev.source_hash != src_hash:
         return "code changed"
+    if prev.case_hash != case_hash(case):
+        return "case changed"
     try:
         scn_hash = case_scenario_hash(case)
     except Exception as err:  # noqa: BLE001 - a scenario that no longer loads is stale, the run will say why
@@ -145,6 +158,7 @@ def run_case(case: Case, out_root: Path, with_slice: bool = True) -> CaseResult:
     res = CaseResult(case)
     out = Path(out_root) / case.name
     res.source_hash = source_hash()
+    res.case_hash = case_hash(case)
     res.commit = checkout_commit()
     try:
         scn = load_scenario(REPO / case.scenario, list(case.overrides))
@@ -166,6 +180,7 @@ def _result_from_json(case: Case, d: dict) -> CaseResult:
     return CaseResult(case, d.get("metrics", {}), d.get("end_reason", ""), float(d.get("sim_time_s", math.nan)),
                       float(d.get("wall_time_s", math.nan)), d.get("error", ""), commit=d.get("commit", ""),
                       source_hash=d.get("source_hash", ""), scenario_hash=d.get("scenario_hash", ""),
+                      case_hash=d.get("case_hash", ""),
                       slice_metrics=d.get("slice_metrics", {}))
 
 
@@ -184,7 +199,8 @@ def results_json(results: list[CaseResult], out_root: str) -> dict:
     """What validation.json (and its committed copy beside the document) holds."""
     return {"cases": [
         {"case": r.case.name, "command": r.case.command(str(out_root)), "commit": r.commit,
-         "source_hash": r.source_hash, "scenario_hash": r.scenario_hash, "end_reason": r.end_reason,
+         "source_hash": r.source_hash, "case_hash": r.case_hash, "scenario_hash": r.scenario_hash,
+         "end_reason": r.end_reason,
          "error": r.error, "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s, "metrics": r.metrics,
          "slice_s": r.case.slice_s, "slice_metrics": r.slice_metrics,
          "figures": [{"label": f.label, "metric": f.metric, "kind": f.kind, "thesis": f.thesis,
