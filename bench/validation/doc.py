@@ -184,8 +184,9 @@ SEED_NOTES = {
         "(item 4), its orbit propagated along the estimated attitude (item 13), an unstated mass. The peak "
         "rows are the first estimates (the first seconds after thrust-on, the RAAN change still tiny). The "
         "bench's coast-referenced estimate (`firmware_sim.thrust.raan_thrust_coast_referenced`, J2 drift from "
-        "a coasting copy of the onboard model) is checked against the thesis's bound in "
-        "tests/regression/test_seed001_raan.py.",
+        "a coasting copy of the onboard model) meets the thesis's bound in the same runs: "
+        "{seed001_chem_u90_a00_ideal/thrust_error_final_raan_coast_pct:+.3f} % at α = 0° "
+        "(`thrust_error_final_raan_coast_pct` in the case's metrics; tests/regression/test_seed001_raan.py).",
         "Electric mode at θ = 180°, not reproduced: the Eq. 3.4 denominator cos θ_i − cos θ_f vanishes at the "
         "end of a burn centred on the node (extract §8 item 14), so the estimate over the whole burn has no "
         "value (its rows say so instead of printing the diverging number); over the first half of the burn "

@@ -209,6 +209,16 @@ def results_json(results: list[CaseResult], out_root: str) -> dict:
         for r in results]}
 
 
+def _save(out_root: Path, by_name: dict[str, CaseResult]) -> dict:
+    results = [by_name[c.name] for c in CASES if c.name in by_name]
+    data = results_json(results, str(out_root))
+    out_root.mkdir(parents=True, exist_ok=True)
+    tmp = out_root / "validation.json.tmp"
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    tmp.replace(out_root / "validation.json")
+    return data
+
+
 def validate(out_root: Path, doc: Path | None, only: str | None = None, quiet: bool = False,
              doc_only: bool = False, force: bool = False) -> list[CaseResult]:
     """Run the stale cases (those never run, failed, or run on other code or another
@@ -230,6 +240,7 @@ def validate(out_root: Path, doc: Path | None, only: str | None = None, quiet: b
         t0 = time.perf_counter()
         r = run_case(c, out_root)
         prev[c.name] = r
+        _save(out_root, prev)    # after each case: an interrupted validate keeps what it ran
         if not quiet:
             figs = ", ".join(f"{f.metric} = {r.metrics.get(f.metric, math.nan):.6g}" for f in c.figures)
             print(f"{c.name} ({why}): {r.end_reason or r.error} ({time.perf_counter() - t0:.1f} s): {figs}",
@@ -238,9 +249,7 @@ def validate(out_root: Path, doc: Path | None, only: str | None = None, quiet: b
         print(f"validate: {time.perf_counter() - t_all:.0f} s", flush=True)
     add_attitude_cost(prev)
     results = [prev[c.name] for c in CASES if c.name in prev]
-    out_root.mkdir(parents=True, exist_ok=True)
-    data = results_json(results, str(out_root))
-    (out_root / "validation.json").write_text(json.dumps(data, indent=1, default=float))
+    data = _save(out_root, prev)
     if doc is not None:
         notes = {seed: [*SEED_NOTES.get(seed, ()), *BEYOND_NOTES.get(seed, ())]
                  for seed in {*SEED_NOTES, *BEYOND_NOTES}}

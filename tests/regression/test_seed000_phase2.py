@@ -124,7 +124,10 @@ def test_whole_mission(tmp_path):
     """Seed 000 Phase II to the end of the propellant (the issue's targets): duration
     57.83 d and dV 119.15 m/s within 3 %, energy error mean -19.86 and RMS 25.98 within
     +-5 m^2/s^2, EKF steady RMS within 25 % of 1.19 m and 0.39 cm/s, nodal rate
-    -5.48 deg/day within 2 %, perigee +6 km and apogee -3 km at the end within +-2 km.
+    -5.48 deg/day within 2 %; perigee +6 km at the end within +-1 km (the thesis reads
+    whole km off Fig. 11). The apogee is not reproduced: the bench's documented -4.04 km
+    (lowest/highest altitude over the first and the last orbit; the osculating elements
+    give about -5.1) is outside -3 +- 1 km, and is pinned here with the thesis beside it.
     See docs/validation.md for the measured values."""
     out = tmp_path / "mission"
     summary = run_scenario(load_scenario(SCENARIO), RunOptions(out_dir=out, quiet=True, report=False))
@@ -139,5 +142,6 @@ def test_whole_mission(tmp_path):
     assert steady["ekf_vel_rms_steady_mps"] == pytest.approx(0.0039, rel=0.25)
     fig = mission_figures(out)
     assert fig["nodal_rate_degpd"] == pytest.approx(-5.48, rel=0.02)
-    assert fig["perigee_change_km"] == pytest.approx(6.0, abs=2.0)
-    assert fig["apogee_change_km"] == pytest.approx(-3.0, abs=2.0)
+    assert fig["perigee_change_km"] == pytest.approx(6.0, abs=1.0)
+    assert fig["apogee_change_km"] == pytest.approx(-4.04392, abs=0.01), "thesis -3 km (Fig. 11)"
+    assert abs(fig["apogee_change_km"] - (-3.0)) > 1.0
