@@ -67,8 +67,9 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
              "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below, in the "
              "tables and in the notes, comes from the command on its row; each run's files are in its `--out` "
              "folder, and the column *run on* gives the commit and the source hash it ran on. `make validate` "
-             "reruns a case when its source hash (plant, sensors, protocols, flight software, runner, metrics, "
-             "cases) or its scenario hash differs from the checkout's, and reuses it otherwise; a row marked "
+             "reruns a case when its source hash (plant, sensors, protocols, flight software, runner, scenario "
+             "loader, metrics, measures, spacecraft files), what it runs (scenario, overrides, driver) or its "
+             "scenario hash differs from the checkout's, and reuses it otherwise; a row marked "
              "*stale* was run on other code than this checkout's. The data of this page is docs/validation.json; "
              "tests/regression/test_seed_rows.py asserts every row's bench value against it (whole cases when "
              "slow, each long case's fast slice in `make test`).", "",
