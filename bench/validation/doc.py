@@ -3,13 +3,29 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 
-from bench.validation.cases import BEYOND, PENDING, VALIDATE_CMD, CaseResult
+from bench.validation.cases import (BEYOND, CALIBRATED, CROSS_CHECK, PENDING, REPRODUCED, SENSITIVITY,
+                                    VALIDATE_CMD, CaseResult)
+
+# a number in a note: {case/metric:format} or {case/metric*scale:format}, from that case's run
+_REF = re.compile(r"\{([A-Za-z0-9_.]+)/([A-Za-z0-9_]+)(?:\*([0-9.eE+-]+))?(?::([^{}]*))?\}")
 
 
-
+def fill_numbers(text: str, by_name: dict[str, CaseResult]) -> str:
+    """A note with every {case/metric[*scale][:fmt]} replaced by that run's value (or
+    "(not run)"): the notes quote no number typed by hand."""
+    def one(m: re.Match) -> str:
+        r = by_name.get(m.group(1))
+        values = {} if r is None or r.error else {**r.metrics, "wall_time_s": r.wall_time_s,
+                                                   "sim_time_s": r.sim_time_s}
+        if m.group(2) not in values:
+            return f"(not run: {m.group(1)})"
+        v = float(values[m.group(2)]) * float(m.group(3) or 1.0)
+        return format(v, m.group(4) or ".4g").replace("-", "−")
+    return _REF.sub(one, text)
 
 
 def _fmt(x: float, digits: int = 6) -> str:
@@ -18,15 +34,51 @@ def _fmt(x: float, digits: int = 6) -> str:
     return f"{x:.{digits}g}" if abs(x) < 1e6 else f"{x:.0f}"
 
 
-def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None) -> None:
+def _counts(results: list[CaseResult], kind: str) -> tuple[int, int]:
+    rows = [f.within(float(r.metrics.get(f.metric, math.nan))) if not r.error else False
+            for r in results for f in r.case.figures if f.kind == kind]
+    return sum(1 for w in rows if w), len(rows)
+
+
+def headline(results: list[CaseResult]) -> list[str]:
+    """The counts a reader sees first: reproduced rows only; the others apart."""
+    by_seed: dict[str, list[CaseResult]] = {}
+    for r in results:
+        by_seed.setdefault(r.case.seed, []).append(r)
+    ok, n = _counts(results, REPRODUCED)
+    per = ", ".join(f"seed {s}: {_counts(rs, REPRODUCED)[0]} of {_counts(rs, REPRODUCED)[1]}"
+                    for s, rs in sorted(by_seed.items()))
+    c_ok, c_n = _counts(results, CALIBRATED)
+    x_ok, x_n = _counts(results, CROSS_CHECK)
+    return [f"**Reproduced figures within their tolerance: {ok} of {n}** ({per}). A reproduced row takes the "
+            "thesis's inputs and gives the thesis's figure with no bench parameter fitted to that figure. "
+            f"Not counted: {c_n} calibrated rows ({c_ok} within), where a parameter was fitted to the figure "
+            f"(each names it); {x_n} cross-checks ({x_ok} within), the same physics flown another way; "
+            "sensitivity and beyond-the-thesis rows, which have no thesis value.", ""]
+
+
+def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None,
+              current_source_hash: str | None = None) -> None:
     """docs/validation.md from the results (every number from the listed command)."""
     notes = notes or {}
+    by_name = {r.case.name: r for r in results}
     lines = ["# Validation against the seed theses", "",
              f"Written by `make validate` (`{VALIDATE_CMD} --out out/validation --doc "
-             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below comes from "
-             "the command on its row, run on this checkout; each run's files are in its "
-             "`--out` folder. The tolerances are those of the reproduction issue; "
-             "tests/regression/ asserts them on single rows and short slices.", ""]
+             "docs/validation.md`, module `bench/validation/validate.py`). Every bench value below, in the "
+             "tables and in the notes, comes from the command on its row; each run's files are in its `--out` "
+             "folder, and the column *run on* gives the commit and the source hash it ran on. `make validate` "
+             "reruns a case when its source hash (plant, sensors, protocols, flight software, runner, scenario "
+             "loader, metrics, measures, spacecraft files), what it runs (scenario, overrides, driver) or its "
+             "scenario hash differs from the checkout's, and reuses it otherwise; a row marked "
+             "*stale* was run on other code than this checkout's. The data of this page is docs/validation.json; "
+             "tests/regression/test_seed_rows.py asserts every row's bench value against it (whole cases when "
+             "slow, each long case's fast slice in `make test`).", "",
+             "Kinds: **reproduced** (thesis inputs in, thesis figure out, nothing fitted to it), **calibrated** "
+             "(a bench parameter was fitted to this figure: the note under the table names it and the figure), "
+             "**cross-check** (the same physics as another row, flown another way), **sensitivity** (one "
+             "parameter moved, no thesis value), **beyond** (not in the thesis). Each tolerance gives its "
+             "reason under the table.", ""]
+    lines += headline(results)
     by_seed: dict[str, list[CaseResult]] = {}
     for r in results:
         by_seed.setdefault(r.case.seed, []).append(r)
@@ -36,15 +88,29 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
     for seed in sorted(set(by_seed) | {p[0] for p in PENDING}):
         lines += [f"## {titles.get(seed, 'Seed ' + seed)}", ""]
         rs = by_seed.get(seed, [])
+        reasons: dict[str, str] = {}
+        cals: dict[str, str] = {}
         if rs:
-            lines += ["| figure | thesis | bench | difference | tolerance | within | wall (s) | command |",
-                      "|---|---|---|---|---|---|---|---|"]
+            lines += ["| figure | kind | thesis | bench | difference | tolerance | within | run on | wall (s) | "
+                      "command |", "|---|---|---|---|---|---|---|---|---|---|"]
             for r in rs:
+                stale = bool(current_source_hash) and r.source_hash != current_source_hash
+                run_on = (f"{r.commit[:12]}{'+mod' if r.commit.endswith('+modified') else ''} "
+                          f"src {r.source_hash[:8]}" if r.commit else "unknown") + (" **stale**" if stale else "")
                 for f in r.case.figures:
                     v = float(r.metrics.get(f.metric, math.nan))
                     ok = f.within(v)
+                    kind = f.kind
+                    if f.kind == CALIBRATED:
+                        key = cals.setdefault(f.calibration, f"c{len(cals) + 1}")
+                        kind = f"calibrated ({key})"
+                    tol = f.tolerance_text()
+                    if f.tol_reason:
+                        tol += f" ({reasons.setdefault(f.tol_reason, f't{len(reasons) + 1}')})"
                     if r.error:
                         bench, diff, mark = f"failed: {r.error}", "—", "no"
+                    elif f.undefined:
+                        bench, diff, mark = f.undefined, "—", "**no**"
                     else:
                         bench = f"{_fmt(v * f.scale)} {f.unit}".strip()
                         d = v - f.thesis
@@ -53,18 +119,24 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                         diff = "—" if f.bound or not math.isfinite(f.thesis) else \
                             f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
                         mark = {True: "yes", False: "**no**", None: "—"}[ok]
-                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else BEYOND
-                    lines.append(f"| {f.label} | {thesis} | {bench} | {diff} | "
-                                 f"{f.tolerance_text()} | {mark} | {r.wall_time_s:.1f} | "
-                                 f"`{r.case.command(out_root)}` |")
+                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else \
+                        ("—" if f.kind == SENSITIVITY else BEYOND)
+                    lines.append(f"| {f.label} | {kind} | {thesis} | {bench} | {diff} | {tol} | {mark} | "
+                                 f"{run_on} | {r.wall_time_s:.1f} | `{r.case.command(out_root)}` |")
             lines.append("")
+            if cals:
+                lines += ["Calibrations (the parameter fitted, and the figure it was fitted to):", ""]
+                lines += [f"- ({k}) {text}" for text, k in cals.items()] + [""]
+            if reasons:
+                lines += ["Tolerances:", ""]
+                lines += [f"- ({k}) {text}" for text, k in reasons.items()] + [""]
         for text in notes.get(seed, ()):
-            lines += [text, ""]
+            lines += [fill_numbers(text, by_name), ""]
         pend = [p for p in PENDING if p[0] == seed]
         if pend:
             lines += ["Not yet reproduced:", ""]
             for _, what, value, why in pend:
-                lines.append(f"- **{what}** (thesis: {value}) — {why.format(**notes.get('_fmt', {}))}")
+                lines.append(f"- **{what}** (thesis: {value}) — {fill_numbers(why, by_name)}")
             lines.append("")
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text("\n".join(lines))
@@ -92,25 +164,35 @@ SEED_NOTES = {
         "true attitude and noise-free QUEST (the thesis found them \"nearly identical\"; the flight software "
         "has no truth channel), the seed001_noisy / seed001 parameter sets for its noisy QUEST. The bench "
         "applies the thrust along the true attitude, so knowledge enters only through the burn gate and the "
-        "EKF's thrust model and the noisy rows equal the noise-free ones to 0.001 %; the thesis propagated "
+        "EKF's thrust model and the noisy rows nearly equal the noise-free ones (final error at α = 0°: "
+        "{seed001_chem_u90_a00_noisy/thrust_error_final_pct:.4f} % noisy, "
+        "{seed001_chem_u90_a00_ideal/thrust_error_final_pct:.4f} % noise-free); the thesis propagated "
         "its orbit with the estimated attitude (extract §8 item 13), the likely source of its ±3 %.",
-        "Electric mode at θ = 90°: reproduced within 1.1 percentage points for every α (54.6–56.8 % against "
-        "55.66–57.62 %, rising with α as in the thesis); the peak is flat (within 0.1 point over 700–760 s) "
-        "and the bench centres the burn exactly on 90° (the thesis's start state, θ_i = 44.0°, is 2.5° late), "
-        "so its time is 727–750 s against 705 s, as the extract's independent integration (734 s).",
-        "Chemical mode, not reproduced: Eq. 3.4 ends at +0.29 to +0.40 % for every α and knowledge against the "
-        "thesis's 0.14 %. Eq. 3.4 on the plant's true states gives +0.32 %, independent of α, and seed "
-        "extract 001 §9's independent Gauss-VOP integration +0.318 %: the thesis's own formula in its own "
-        "world does not reach 0.14 %. Suspects (extract §8): the thesis's attitude drift during the burn "
+        "Electric mode at θ = 90°: the peak error is {seed001_elec_u90_a00_ideal/thrust_error_peak_pct:.2f} % "
+        "at α = 0° and {seed001_elec_u90_a15_ideal/thrust_error_peak_pct:.2f} % at α = 15° against the "
+        "thesis's 55.66 and 57.62 %, rising with α as in the thesis; the peak is flat (the thesis: within 0.1 "
+        "point over 700–760 s) and the bench centres the burn exactly on 90° (the thesis's start state, "
+        "θ_i = 44.0°, is 2.5° late), so its time is {seed001_elec_u90_a00_ideal/thrust_error_peak_time_s:.0f} s "
+        "at α = 0° and {seed001_elec_u90_a15_ideal/thrust_error_peak_time_s:.0f} s at α = 15° against 705 s; "
+        "the extract's independent integration gives 734 s.",
+        "Chemical mode, not reproduced: Eq. 3.4 ends at "
+        "{seed001_chem_u90_a00_ideal/thrust_error_final_pct:+.2f} % (α = 0°), "
+        "{seed001_chem_u90_a05_ideal/thrust_error_final_pct:+.2f} % (5°), "
+        "{seed001_chem_u90_a10_ideal/thrust_error_final_pct:+.2f} % (10°) and "
+        "{seed001_chem_u90_a15_ideal/thrust_error_final_pct:+.2f} % (15°) against the thesis's 0.14 %, and "
+        "seed extract 001 §9's independent Gauss-VOP integration gives +0.318 %: the thesis's own formula in "
+        "its own world does not reach 0.14 %. Suspects (extract §8): the thesis's attitude drift during the burn "
         "(item 4), its orbit propagated along the estimated attitude (item 13), an unstated mass. The peak "
-        "rows are the first estimates (1–1.5 s after thrust-on, the RAAN change still tiny). The bench's "
-        "coast-referenced estimate (`firmware_sim.thrust.raan_thrust_coast_referenced`, J2 drift from a "
-        "coasting copy of the onboard model) meets the thesis's bound: +0.02 % (tests/regression/"
-        "test_seed001_raan.py).",
+        "rows are the first estimates (the first seconds after thrust-on, the RAAN change still tiny). The "
+        "bench's coast-referenced estimate (`firmware_sim.thrust.raan_thrust_coast_referenced`, J2 drift from "
+        "a coasting copy of the onboard model) meets the thesis's bound in the same runs: "
+        "{seed001_chem_u90_a00_ideal/thrust_error_final_raan_coast_pct:+.3f} % at α = 0° "
+        "(`thrust_error_final_raan_coast_pct` in the case's metrics; tests/regression/test_seed001_raan.py).",
         "Electric mode at θ = 180°, not reproduced: the Eq. 3.4 denominator cos θ_i − cos θ_f vanishes at the "
-        "end of a burn centred on the node (extract §8 item 14), and the estimate diverges there; the error "
-        "stays within ±25 % only for the first 540 s (−39.5 % half-way). The thesis's ±25 % must come from a "
-        "shorter window or a different handling.",
+        "end of a burn centred on the node (extract §8 item 14), so the estimate over the whole burn has no "
+        "value (its rows say so instead of printing the diverging number); over the first half of the burn "
+        "the largest error is {seed001_elec_u180_a00_ideal/thrust_error_absmax_first_half_pct:.1f} % "
+        "(α = 0°), outside ±25 %. The thesis's ±25 % must come from a shorter window or a different handling.",
         "Spin-up (Tables 6.1/6.2) on `scenarios/seed001_spinup.toml`: 6-DOF (MuJoCo) with the thesis's full "
         "inertia and centre of mass, the thruster on the −x panel offset along +z, gravity-gradient, drag and "
         "SRP torques. The flight software fires with its thrust axis on ĥ and its wheels keeping the body "
@@ -118,24 +200,36 @@ SEED_NOTES = {
         "the momentum about that axis, â·(J ω + h_w), holds; the lever includes the centre-of-mass offset. "
         "From 0.05 m the chemical spin-up passes the gyro's range (±0.328 rad/s, DBC GYRO i16 × 1e-5) "
         "within the burn; the estimate then uses the unsaturated part. Offset 0 is not reproduced: the "
-        "bench's −0.06 % (chemical) matches the extract's idealised rigid body (−0.071 %, §9), not the "
-        "table's −0.57 %, which needs the thesis's unstated controller and disturbances (extract §9). "
+        "bench's {seed001_spinup_chem_o00/thrust_error_final_pct:.3f} % (chemical) is near the extract's "
+        "idealised rigid body (−0.071 %, §9), not the table's −0.57 %, which needs the thesis's unstated "
+        "controller and disturbances (extract §9). The tables' values are small (0.004–0.57 %), so each row's "
+        "band is half its value (the scatter of the tables' own neighbouring rows), and most rows fall outside "
+        "it: the bench reproduces the size of these errors (hundredths to tenths of a percent), not the "
+        "tables' digits. "
         "In the electric mode the bench's error grows where the lever passes through the centre of mass "
         "(0.01–0.04 m: ℓ = |z − z_CM| down to 3.7 mm, where the drag, SRP and gravity-gradient torques count), "
         "while the thesis's errors fall steadily with the offset: its ℓ seems to grow with the offset from "
         "the start (offset + |z_CM|, the thruster on the far side of the centre of mass), which the extract "
         "lists as ambiguous (§5.4): with the thruster at z = −0.02 m (ℓ = 36.6 mm) the electric spin-up "
-        "gives −0.13 %, within 0.3 points of the 0.02 m row.",
+        "gives {seed001_spinup_elec_om02/thrust_error_final_pct:.3f} % (case seed001_spinup_elec_om02) "
+        "against the 0.02 m row's {seed001_spinup_elec_o02/thrust_error_final_pct:.3f} % and the thesis's "
+        "−0.0277 %.",
         "Beyond the thesis (rows `seed001_beyond_*`): the same burns with a flight-like GPS (dual-frequency "
         "class, 1.5 m) and IMU (ADIS16505 class), and the thrust from the accelerometer and from an "
         "along-track burn's energy change, each with the 1σ budget its estimator propagates from the "
-        "data-sheet errors. Chemical mode: the accelerometer gives the thrust within about 0.1 % (its "
-        "bias sets the error; the budget's 0.02 % misses the turn-on bias), the coast-referenced RAAN "
-        "burn within 0.1 % (1σ 1.5 %), the along-track burn within 6 % (1σ 9 %). Electric mode: the "
-        "coast-referenced RAAN burn gives −2.5 % (1σ 2.6 %); the accelerometer's bias (about 1e-5 m/s² "
-        "against a 5e-5 m/s² signal) and, for the along-track burn, the drag the onboard model misses (about "
-        "4 % of the thrust at 409 km: the flight software's drag area and density are seed 000's) give −8 to "
-        "−16 %. So: characterise a chemical thruster with the accelerometer, an electric one with a RAAN "
+        "data-sheet errors. Chemical mode: the accelerometer gives the thrust to "
+        "{seed001_beyond_chem_raan/thrust_error_final_accel_pct:+.2f} % (its bias sets the error; the "
+        "budget's 1σ {seed001_beyond_chem_raan/thrust_sigma_final_accel_pct:.2f} % misses the turn-on bias), "
+        "the coast-referenced RAAN burn to {seed001_beyond_chem_raan/thrust_error_final_raan_coast_pct:+.2f} % "
+        "(1σ {seed001_beyond_chem_raan/thrust_sigma_final_raan_coast_pct:.1f} %), the along-track burn to "
+        "{seed001_beyond_chem_along/thrust_error_final_along_pct:+.2f} % (1σ "
+        "{seed001_beyond_chem_along/thrust_sigma_final_along_pct:.1f} %). Electric mode: the coast-referenced "
+        "RAAN burn gives {seed001_beyond_elec_raan/thrust_error_final_raan_coast_pct:+.2f} % (1σ "
+        "{seed001_beyond_elec_raan/thrust_sigma_final_raan_coast_pct:.1f} %); the accelerometer's bias and, "
+        "for the along-track burn, the drag the onboard model misses (the flight software's drag area and "
+        "density are seed 000's) give {seed001_beyond_elec_raan/thrust_error_final_accel_pct:+.1f} % "
+        "(accelerometer) and {seed001_beyond_elec_along/thrust_error_final_along_pct:+.1f} % (along-track). "
+        "So: characterise a chemical thruster with the accelerometer, an electric one with a RAAN "
         "burn centred on θ = 90° and the coast-referenced estimate; an along-track burn only where the drag "
         "is known to a small fraction of the thrust.",
     ],
@@ -148,7 +242,7 @@ SEED_NOTES = {
         "`attitude.pointing_error_rsw_deg = [0, 0, -α]`. The fall time is the run's `sim_time_s` when it "
         "ends on reentry below 50 km (summary.json `end_reason = \"reentry\"`; `metrics.fall_time_s`, "
         "added by validate), a whole number of steps as the thesis counts it.",
-        "Where a row is outside 1 %: the bench applies the wing's force along the plate normal, so lift is "
+        "Where a row is outside its band: the bench applies the wing's force along the plate normal, so lift is "
         "normal to the velocity; the thesis applies lift along the local vertical (seed extract 002 §2.7, "
         "§7.1 item 8). When the orbit steepens in the last minutes of the fall the two differ, and the "
         "bench's times are longer, more so at high α. With the thesis's radial lift and the same models, "
@@ -172,21 +266,47 @@ SEED_NOTES = {
         "Phase II: `scenarios/seed000_phase2.toml` in direct/orbit mode, 10 Hz, SGR-05U GPS at 1 Hz, the orbit "
         "EKF and the energy controller, until the propellant is gone; its quiet ticks run as compiled express "
         "ticks (`bench.run.express`, bit-identical to the Python path and to a shortened hil run, "
-        "tests/integration/test_express.py), about 13 minutes for the mission. The steady figures are over the "
+        "tests/integration/test_express.py): the mission took {seed000_phase2/wall_time_s*0.016666666666666666:.1f} "
+        "minutes of wall time in this run. The steady figures are over the "
         "whole mission after the first half orbit (`bench.validation.measures.steady_figures(out, 2700.0)`); perigee and "
         "apogee are the lowest and highest altitude over the first and the last orbit (the thesis's "
-        "apogee–perigee band; from the osculating elements averaged over an orbit the changes are +5.1 / "
-        "−5.1 km, `perigee_change_elements_km` in the case's metrics). The density model and the gain are part "
-        "of the result: the shipped 1-D table calibrated to the thesis's drag range, and C = 6e5 on ΔE/|E_t| "
-        "(the printed C = 40 cannot hold the orbit, seed extract 000 §5); on the first orbit "
-        "`--set fsw.gains.energy.c=8.0e5` gives −12.9 / 16.7 m²/s² (mean / RMS) and `c=5.2e5` −23.6 / 26.0: "
-        "the mean scales as 1/C.",
-        "The EKF's position error was 2.09 m on the first orbit (against 1.19 m) while the onboard Earth "
-        "orientation was IAU 1976 precession with four nutation terms: that model is off the plant's "
-        "IAU 2006/2000A by 0.03–0.06″, 1–2 m at orbit radius, a bias every GPS fix carried into the filter. "
-        "The onboard frames now use IAU 2006/2000A through ERFA (as flight code on the SOFA library does, "
-        "firmware_sim/onboard/frames.py), and the error is 0.98 m on the first orbit and 0.95 m over the "
-        "mission.",
+        "apogee–perigee band); from the osculating elements averaged over an orbit the changes are "
+        "{seed000_phase2/perigee_change_elements_km:+.1f} / {seed000_phase2/apogee_change_elements_km:+.1f} km "
+        "(the rows below them): the apogee agrees with the thesis's −3 km under one definition at most, so "
+        "the thesis's figure does not pin it. The density model and the gain are calibrations, and the rows "
+        "they touch say so: the shipped 1-D table fitted to the thesis's drag range, and C = 6e5 on ΔE/|E_t| "
+        "(the printed C = 40 cannot hold the orbit, seed extract 000 §5) fitted on the first orbit to the "
+        "thesis's energy-error mean; the sensitivity rows show C = 8e5 giving "
+        "{seed000_phase2_orbit1_c8e5/energy_error_mean_steady_m2ps2:.1f} / "
+        "{seed000_phase2_orbit1_c8e5/energy_error_rms_steady_m2ps2:.1f} m²/s² (mean / RMS) and C = 5.2e5 "
+        "{seed000_phase2_orbit1_c5.2e5/energy_error_mean_steady_m2ps2:.1f} / "
+        "{seed000_phase2_orbit1_c5.2e5/energy_error_rms_steady_m2ps2:.1f}: the mean scales about as 1/C. The "
+        "flight software's orbit model shares the truth's J2–J6, the density table's two points and C_d S, so "
+        "the EKF rows test the filter, not a model mismatch; its process noise was fitted to the thesis's "
+        "steady errors.",
+        "The onboard Earth orientation is IAU 2006/2000A through ERFA (as flight code on the SOFA library "
+        "does, firmware_sim/onboard/frames.py), the plant's own model: an IAU 1976 precession with four "
+        "nutation terms is off it by 0.03–0.06″, 1–2 m at orbit radius, a bias every GPS fix would carry "
+        "into the filter. The EKF's position error is {seed000_phase2_orbit1/ekf_pos_rms_steady_m:.2f} m on "
+        "the first orbit and {seed000_phase2/ekf_pos_rms_steady_m:.2f} m over the mission (thesis 1.19 m).",
+        "Phase I: the flown rows are a cross-check, not a separate result: the run ends when the truth's "
+        "energy reaches the target (`run.stop_on_target_energy`) and the law sits at T_max throughout, so "
+        "it is the open-loop deorbit's physics again ({seed000_phase1/duration_days:.3f} d flown against "
+        "{seed000_phase1_open_loop/duration_days:.3f} d open loop). A fair Phase I, the flight software "
+        "deciding from its own estimate when the deorbit is done, needs a stop condition the runner does "
+        "not have yet.",
+        "Orbit filters (case seed000_orbit_filters, `bench.validation.measures.run_orbit_filter_comparison`): "
+        "the EKF and the unscented filter (firmware_sim/orbit/ukf.py: filterpy's UnscentedKalmanFilter with "
+        "Van der Merwe's sigma points, the EKF's model, Q_d and R) on the same SGR-05U fixes of one "
+        "open-loop orbit from the Phase II start. Over the second half the position error RMS is "
+        "{seed000_orbit_filters/ekf_pos_rms_m:.3f} m (EKF) and {seed000_orbit_filters/ukf_pos_rms_m:.3f} m "
+        "(UKF), mean NEES {seed000_orbit_filters/ekf_nees_mean:.2f} and "
+        "{seed000_orbit_filters/ukf_nees_mean:.2f} (6 for a consistent filter: both are conservative with "
+        "the process noise fitted for the thrusting mission), at "
+        "{seed000_orbit_filters/ekf_wall_per_step_us:.0f} and {seed000_orbit_filters/ukf_wall_per_step_us:.0f} "
+        "µs a step. At GPS-sized covariances the orbit model is linear over the sigma points' spread, so the "
+        "UKF buys nothing here; tests/unit/test_filterpy_reference.py checks the EKF and the MEKF step by "
+        "step against filterpy's ExtendedKalmanFilter.",
     ],
 }
 
