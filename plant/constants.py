@@ -61,6 +61,11 @@ R_SUN_M = 6.957e8                    # nominal solar radius (IAU 2015 B3), for t
 R_EARTH_SHADOW_M = R_EQ_WGS84_M      # Earth radius used for eclipse (spherical Earth, equatorial)
 SOLAR_FLUX_1AU_WPM2 = 1361.0         # total solar irradiance at 1 au (Kopp & Lean 2011; IAU 2015 B3 nominal 1361 W/m^2)
 
+# --- Third bodies (IAU 2015 Resolution B3 nominal GM of the Sun; the Moon's GM of the JPL
+# planetary ephemeris DE430, Folkner et al. 2014, IPN PR 42-196, Table 8)
+GM_SUN_M3PS2 = 1.3271244e20
+GM_MOON_M3PS2 = 4.902800066e12
+
 # --- Time
 JD_J2000 = 2451545.0                 # J2000.0 epoch, Julian date (TT)
 SECONDS_PER_DAY = 86400.0

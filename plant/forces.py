@@ -46,7 +46,7 @@ import numpy as np
 
 from plant import actuators
 from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
-from plant.environment import atmosphere, frames, geomagnetic, gravity, sun
+from plant.environment import atmosphere, frames, geomagnetic, gravity, sun, third_body
 from plant.environment import plates as plate_models
 
 # ---- parameter block layout (indices into P) ------------------------------------
@@ -168,7 +168,14 @@ SC_VALID = 416        # 1: the values below were written by truth_fill and not u
 SC_VAL = 417          # 417..422 surface force and torque about the CoM (body)
 SC_STATE = 423        # 423..437 the CoM state and attitude they were computed at: r(3) v(3) R(9)
 SC_ENV = 438          # 438..460 the block values they depend on (_SURFACE_INPUTS, in order)
-PARAM_HEADER = 480
+# -- Sun and Moon gravity (plant.environment.third_body): their states on a sim-time grid
+THIRD_ON = 480        # 1: add the Sun's and Moon's point-mass pull to gravity_eci
+BODY_CADENCE = 481    # grid spacing (s)
+BODY_NODE = 482       # grid index of BODY_LO (NaN: none yet)
+BODY_NODE_WANT = 483  # grid node env_update asked for (with NEED_BODIES)
+BODY_LO = 484         # 484..495 Sun r, v and Moon r, v (GCRF) at the lower node
+BODY_HI = 496         # 496..507 at the upper node
+PARAM_HEADER = 512
 PLATE_STRIDE = 17    # area, n(3), cp(3) from the body origin, two_sided, accommodation, Tw,
                      # absorbed, specular, diffuse, specular_aero, cp(3) from the CoM
 
@@ -186,13 +193,15 @@ assert _S_ENV + 36 <= SC_VALID, "scratch region overlaps the surface-wrench cach
 _SURFACE_INPUTS = np.array([SUN_FRAC, NPB + 6, NPB + 7, NPB + 8, R_ALT, RHO0, H0, HSCALE, T_ATM, M_MEAN,
                             SUN, SUN + 1, SUN + 2, FLUX, F_THR, F_THR + 1, F_THR + 2,
                             TAU_THR, TAU_THR + 1, TAU_THR + 2, COM, COM + 1, COM + 2], dtype=np.int64)
-assert SC_ENV + len(_SURFACE_INPUTS) <= PARAM_HEADER
+assert SC_ENV + len(_SURFACE_INPUTS) <= THIRD_ON
+assert BODY_HI + third_body.NODE_VALUES <= PARAM_HEADER
 
 # flags returned by env_update: what the plant must refresh in Python before going on
 NEED_DAY = 1          # a new UTC day (TAI - UTC, or a leap-second day: slow path)
 NEED_NODE = 2         # the precession-nutation grid moved on
 NEED_YEAR = 4         # a new calendar year for the WMM decimal year
 NEED_DENSITY = 8      # density refresh due (done after the call: the tick is complete)
+NEED_BODIES = 16      # the Sun and Moon grid moved on
 
 
 def block_size(n_plates: int, sh_degree: int, n_atmosphere: int = 0) -> int:
@@ -230,28 +239,36 @@ def gravity_eci(P, t, r, out):
         rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
         k = -mu / (rn * rn * rn)
         out[0] = k * r[0]; out[1] = k * r[1]; out[2] = k * r[2]
-        return
-    # pole frame (CIRS) coordinates
-    rp0 = P[NPB] * r[0] + P[NPB + 1] * r[1] + P[NPB + 2] * r[2]
-    rp1 = P[NPB + 3] * r[0] + P[NPB + 4] * r[1] + P[NPB + 5] * r[2]
-    rp2 = P[NPB + 6] * r[0] + P[NPB + 7] * r[1] + P[NPB + 8] * r[2]
-    a = P[_S_AF:_S_AF + 3]
-    if model == 1:
-        gravity.accel_zonal_kernel(rp0, rp1, rp2, mu, P[R_EQ], P[J0:J0 + 1 + int(P[ZONAL_DEG])], a)
-        ap0 = a[0]; ap1 = a[1]; ap2 = a[2]
     else:
-        # Earth-fixed: rotate by the Earth rotation angle at the stage time
-        theta = P[ERA0] + P[OMEGA_E] * (t - P[T0])
-        c = math.cos(theta); s = math.sin(theta)
-        n = int(P[SH_DEG])
-        o = sh_offset(P)
-        nc = (n + 1) * (n + 1)
-        gravity.accel_sh_kernel(c * rp0 + s * rp1, -s * rp0 + c * rp1, rp2, mu, P[R_EQ],
-                                P[o:o + nc].reshape((n + 1, n + 1)),
-                                P[o + nc:o + 2 * nc].reshape((n + 1, n + 1)), n, a)
-        ap0 = c * a[0] - s * a[1]; ap1 = s * a[0] + c * a[1]; ap2 = a[2]
-    for i in range(3):
-        out[i] = P[NPB + i] * ap0 + P[NPB + 3 + i] * ap1 + P[NPB + 6 + i] * ap2
+        # pole frame (CIRS) coordinates
+        rp0 = P[NPB] * r[0] + P[NPB + 1] * r[1] + P[NPB + 2] * r[2]
+        rp1 = P[NPB + 3] * r[0] + P[NPB + 4] * r[1] + P[NPB + 5] * r[2]
+        rp2 = P[NPB + 6] * r[0] + P[NPB + 7] * r[1] + P[NPB + 8] * r[2]
+        a = P[_S_AF:_S_AF + 3]
+        if model == 1:
+            gravity.accel_zonal_kernel(rp0, rp1, rp2, mu, P[R_EQ], P[J0:J0 + 1 + int(P[ZONAL_DEG])], a)
+            ap0 = a[0]; ap1 = a[1]; ap2 = a[2]
+        else:
+            # Earth-fixed: rotate by the Earth rotation angle at the stage time
+            theta = P[ERA0] + P[OMEGA_E] * (t - P[T0])
+            c = math.cos(theta); s = math.sin(theta)
+            n = int(P[SH_DEG])
+            o = sh_offset(P)
+            nc = (n + 1) * (n + 1)
+            gravity.accel_sh_kernel(c * rp0 + s * rp1, -s * rp0 + c * rp1, rp2, mu, P[R_EQ],
+                                    P[o:o + nc].reshape((n + 1, n + 1)),
+                                    P[o + nc:o + 2 * nc].reshape((n + 1, n + 1)), n, a)
+            ap0 = c * a[0] - s * a[1]; ap1 = s * a[0] + c * a[1]; ap2 = a[2]
+        for i in range(3):
+            out[i] = P[NPB + i] * ap0 + P[NPB + 3 + i] * ap1 + P[NPB + 6 + i] * ap2
+    if P[THIRD_ON] > 0:
+        # the Sun and Moon at the stage time, between the two grid nodes env_update keeps
+        h = P[BODY_CADENCE]
+        s = (t - P[BODY_NODE] * h) / h
+        a0, a1, a2 = third_body.accel_sun_moon_kernel(P[BODY_LO:BODY_LO + third_body.NODE_VALUES],
+                                                      P[BODY_HI:BODY_HI + third_body.NODE_VALUES],
+                                                      h, s, r[0], r[1], r[2])
+        out[0] += a0; out[1] += a1; out[2] += a2
 
 
 @numba.njit(cache=True, inline="always")
@@ -635,6 +652,13 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
     if kn != P[NODE]:
         P[NODE_WANT] = kn
         return NEED_NODE
+    if P[THIRD_ON] > 0:
+        # a tick crossing a node runs its last stages a fraction of a tick past the
+        # upper node on the same cubic (its error there is the interpolation's)
+        kb = math.floor(t_us * 1e-6 / P[BODY_CADENCE])
+        if kb != P[BODY_NODE]:
+            P[BODY_NODE_WANT] = kb
+            return NEED_BODIES
     P[JD_U1] = u1; P[JD_U2] = u2
     jd = u1 + u2
     P[JD_UTC] = jd

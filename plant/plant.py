@@ -69,7 +69,7 @@ import numpy as np
 
 from plant import actuators, forces, passive
 from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, JD_J2000, R_EQ_EGM96_M, SECONDS_PER_DAY
-from plant.environment import atmosphere, frames, geomagnetic, gravity
+from plant.environment import atmosphere, frames, geomagnetic, gravity, third_body
 from plant.environment.time import Epoch, decimal_year, split_jd, split_jd_parts
 from plant.mjcf import spacecraft_mjcf
 from plant.spacecraft import SpacecraftSpec
@@ -101,6 +101,8 @@ class EnvironmentConfig:
     field_cadence_s: float = 0.0       # 0: every tick
     frames_cadence_s: float = 60.0     # precession-nutation grid
     plate_stage_expansion: bool = True  # later RK4 stages: plate erf/exp by Taylor from the first (< 1e-8)
+    third_body: bool = False           # Sun and Moon point-mass gravity (plant.environment.third_body)
+    third_body_cadence_s: float = 3600.0  # their ERFA states on this grid, cubic Hermite in between
 
 
 _GRAVITY_MODELS = {"pointmass": 0, "zonal": 1, "sh": 2}
@@ -338,6 +340,11 @@ class Plant:
         if env.frames_cadence_s <= 0.0:
             raise ValueError("environment.frames_cadence_s must be positive")
         P[forces.FRAMES_CADENCE] = env.frames_cadence_s
+        if env.third_body_cadence_s <= 0.0:
+            raise ValueError("environment.third_body_cadence_s must be positive")
+        P[forces.THIRD_ON] = 1.0 if env.third_body else 0.0
+        P[forces.BODY_CADENCE] = env.third_body_cadence_s
+        P[forces.BODY_NODE] = math.nan
         P[forces.NODE] = math.nan
         P[forces.NEXT_DENSITY_US] = 0.0
         P[forces.NEXT_FIELD_US] = 0.0
@@ -576,7 +583,7 @@ class Plant:
         if not math.isfinite(P[forces.T_US] + P[forces.R_ECI] + P[forces.R_ECI + 1] + P[forces.R_ECI + 2]):
             raise self._divergence(P[forces.T_US])
         passes = 0
-        while flags & (forces.NEED_DAY | forces.NEED_NODE | forces.NEED_YEAR):
+        while flags & (forces.NEED_DAY | forces.NEED_NODE | forces.NEED_YEAR | forces.NEED_BODIES):
             passes += 1
             if passes > _MAX_REFRESH_PASSES:
                 raise self._divergence(P[forces.T_US], f"the environment refresh did not settle after "
@@ -587,6 +594,8 @@ class Plant:
                 self._refresh_node()
             if flags & forces.NEED_YEAR:
                 self._refresh_year()
+            if flags & forces.NEED_BODIES:
+                self._refresh_bodies()
             flags = forces.env_update(self.P, self._wmm, self._qpos, self._qvel, t_end_us)
         if flags & forces.NEED_DENSITY:
             if not math.isfinite(P[forces.ALT]):
@@ -645,6 +654,23 @@ class Plant:
             P[forces.C_LO:forces.C_LO + 9] = self._c_at_node(k).ravel()
         P[forces.C_HI:forces.C_HI + 9] = self._c_at_node(k + 1).ravel()
         P[forces.NODE] = k
+
+    def _bodies_at_node(self, k: float) -> np.ndarray:
+        """Sun and Moon states at grid node k (sim time k * cadence), from ERFA."""
+        t_s = k * self.env.third_body_cadence_s
+        return third_body.bodies_pv_gcrf(self.epoch.jd1_tai, self.epoch.jd2_tai
+                                         + (t_s + third_body.TT_MINUS_TAI_S) / SECONDS_PER_DAY)
+
+    def _refresh_bodies(self) -> None:
+        P = self.P
+        k = P[forces.BODY_NODE_WANT]
+        n = third_body.NODE_VALUES
+        if P[forces.BODY_NODE] == k - 1:
+            P[forces.BODY_LO:forces.BODY_LO + n] = P[forces.BODY_HI:forces.BODY_HI + n]
+        else:
+            P[forces.BODY_LO:forces.BODY_LO + n] = self._bodies_at_node(k)
+        P[forces.BODY_HI:forces.BODY_HI + n] = self._bodies_at_node(k + 1)
+        P[forces.BODY_NODE] = k
 
     def _refresh_year(self) -> None:
         P = self.P

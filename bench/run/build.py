@@ -73,7 +73,8 @@ def environment_of(scn: Scenario) -> EnvironmentConfig:
                              pole_frame=e.pole_frame, atmosphere=e.atmosphere,
                              atmosphere_table=e.atmosphere_table, altitude=e.altitude,
                              f107_sfu=e.f107_sfu, f107a_sfu=e.f107a_sfu, ap=e.ap, msis_version=e.msis_version,
-                             magnetic_model=e.magnetic_model, srp=e.srp, eclipse=e.eclipse, lift=e.lift)
+                             magnetic_model=e.magnetic_model, srp=e.srp, eclipse=e.eclipse, lift=e.lift,
+                             third_body=e.third_body)
 
 
 def pointing_error_quat(rsw_deg) -> np.ndarray | None:

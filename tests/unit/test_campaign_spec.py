@@ -127,8 +127,8 @@ def test_members_differ_from_the_nominal_and_grid_is_full_factorial(tmp_path):
 
 
 def test_a_key_the_plant_does_not_take_is_marked_not_read_back():
-    # environment.third_body is a scenario key the plant's environment has no field for
-    assert not reads_back("environment.third_body")
+    # environment.corotating_atmosphere is a scenario key the plant's environment has no field for
+    assert not reads_back("environment.corotating_atmosphere")
     assert reads_back("environment.eclipse")
 
 
