@@ -271,6 +271,21 @@ def gravity_eci(P, t, r, out):
         out[0] += a0; out[1] += a1; out[2] += a2
 
 
+@numba.njit(cache=True)
+def specific_energy(P, r, v):
+    """E = v^2/2 - U (m^2/s^2) of the CoM state r, v (GCRF) in the Earth gravity model
+    gravity_eci integrates, with the frames held for the instant now (the pole matrix
+    and Earth rotation angle of the last env_update). The Sun and Moon are left out:
+    their potential depends on time, so no energy of theirs is conserved."""
+    n = int(P[SH_DEG])
+    o = sh_offset(P)
+    nc = (n + 1) * (n + 1)
+    u = gravity.potential_model_kernel(int(P[GRAV_MODEL]), r, P[NPB:NPB + 9], P[ERA0], P[MU], P[R_EQ],
+                                       P[J0:J0 + 1 + int(P[ZONAL_DEG])], P[o:o + nc].reshape((n + 1, n + 1)),
+                                       P[o + nc:o + 2 * nc].reshape((n + 1, n + 1)), n)
+    return 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) - u
+
+
 @numba.njit(cache=True, inline="always")
 def _thermal_speed(P):
     """sqrt(2 k T / m) of the atmosphere held in P (0: hyperthermal), derived once per

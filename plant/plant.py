@@ -166,6 +166,36 @@ _MJ_BAD_STATE = ((int(mujoco.mjtWarning.mjWARN_BADQPOS), "qpos"), (int(mujoco.mj
 _MAX_REFRESH_PASSES = 8
 
 
+def specific_energy_at(env: EnvironmentConfig, epoch: Epoch, r_eci_m, v_eci_mps) -> float:
+    """E = v^2/2 - U of a state (GCRF) in the gravity model `env` chooses, with the
+    frames at `epoch` as a plant starting there holds them (Plant.specific_energy_m2ps2
+    without a plant): for the energy of a target orbit compared with the truth's."""
+    if env.gravity not in _GRAVITY_MODELS:
+        raise ValueError(f"environment.gravity: unknown model {env.gravity!r} (expected pointmass, zonal or sh)")
+    model = _GRAVITY_MODELS[env.gravity]
+    tt1, tt2 = epoch.jd_tt_parts(0)
+    c = np.ascontiguousarray(erfa.c2i06a(tt1, tt2))
+    era = frames.earth_rotation_angle(epoch.jd1_utc, epoch.jd2_utc)
+    pole = c
+    if env.pole_frame == "eci":
+        # as env_update: the identity pole, the angle of GCRF x in the Earth-fixed frame
+        pole = np.eye(3)
+        ce, se = math.cos(era), math.sin(era)
+        era = math.atan2(ce * c[0, 1] + se * c[1, 1], ce * c[0, 0] + se * c[1, 0])
+    n = env.sh_degree if model == 2 else 0
+    cs = np.zeros((2, n + 1, n + 1))
+    mu, r_eq = GM_EARTH_M3PS2, R_EQ_EGM96_M
+    if model == 2:
+        field = gravity.load_jgm3(n)
+        cs[0], cs[1], mu, r_eq = field.c, field.s, field.mu, field.r_eq
+    j = np.ascontiguousarray(J_ZONAL_EGM96[:1 + env.zonal_degree]) if model == 1 else np.zeros(1)
+    r = np.asarray(r_eci_m, dtype=float)
+    v = np.asarray(v_eci_mps, dtype=float)
+    u = gravity.potential_model_kernel(model, r, np.ascontiguousarray(pole).ravel(), era, mu, r_eq, j,
+                                       cs[0], cs[1], n)
+    return float(0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) - u)
+
+
 class PlantDiverged(RuntimeError):
     """The plant's state went non-finite (or beyond MuJoCo's limits): the run cannot go on.
 
@@ -831,6 +861,15 @@ class Plant:
                 self._mag, decimal_year(self.jd_utc))
         forces.evaluate_states(self.P, self._wmm, r, v, q, F, T, B)
         return F, T, B
+
+    def specific_energy_m2ps2(self, r_eci_m, v_eci_mps) -> float:
+        """E = v^2/2 - U of a CoM state (GCRF) in this plant's own Earth gravity model
+        (point mass, zonal J2..Jn about its pole, or spherical harmonics) at the instant
+        now: constant to integration precision under gravity alone (the pole's slow
+        precession and, for harmonics, the Earth's rotation aside). See
+        forces.specific_energy."""
+        return float(forces.specific_energy(self.P, np.asarray(r_eci_m, dtype=float),
+                                            np.asarray(v_eci_mps, dtype=float)))
 
     def truth(self) -> TruthSample:
         nw = self.n_wheels

@@ -20,7 +20,8 @@ import pandas as pd
 
 from bench.outputs.figures import attitude_error_deg, compute_figures, rms
 from plant.constants import OMEGA_EARTH_RADPS
-from plant.environment.gravity import specific_energy_zonal
+from plant.environment.time import Epoch
+from plant.plant import specific_energy_at
 
 
 def _read(path: Path) -> pd.DataFrame | None:
@@ -127,7 +128,9 @@ def run_metrics(out: Path, scn, cfg, delta_v_mps: float, propellant_used_kg: flo
     m["altitude_final_km"] = float(truth["altitude_m"].iloc[-1] / 1e3)
     e_t = None
     if cfg.target_r_eci_m is not None:
-        e_t = float(specific_energy_zonal(np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps)))
+        from bench.run.build import environment_of      # the truth's own gravity model, as its energy column
+        e_t = specific_energy_at(environment_of(scn), Epoch.from_iso(scn.epoch.utc),
+                                 np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps))
         m["energy_target_m2ps2"] = e_t
     # the figures read from the logs alone: the same function the report states them with
     m.update(compute_figures(truth, fsw, energy_target_m2ps2=e_t))

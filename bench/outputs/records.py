@@ -17,8 +17,6 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from plant.environment.gravity import specific_energy_zonal
-
 # ------------------------------------------------------------------------------ records
 
 def truth_row(truth, plant) -> dict:
@@ -40,7 +38,7 @@ def truth_row(truth, plant) -> dict:
         row[f"wheel_torque_Nm_{k}"] = float(w)
     for k, w in enumerate(truth.thrust_N):
         row[f"thrust_N_{k}"] = float(w)
-    row["energy_m2ps2"] = float(specific_energy_zonal(truth.r_eci_m, truth.v_eci_mps))
+    row["energy_m2ps2"] = plant.specific_energy_m2ps2(truth.r_eci_m, truth.v_eci_mps)   # its own gravity model
     return row
 
 def can_log_sim_time_s(path: Path) -> float:

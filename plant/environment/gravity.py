@@ -332,6 +332,28 @@ def potential_sh_kernel(x: float, y: float, z: float, mu: float, r_eq: float,
 
 
 @nb.njit(cache=True)
+def potential_model_kernel(model: int, r: np.ndarray, pole: np.ndarray, era: float, mu: float, r_eq: float,
+                           j: np.ndarray, c: np.ndarray, s: np.ndarray, n_sh: int) -> float:
+    """Potential U [m^2/s^2] at GCRF r of the Earth model the plant integrates.
+
+    Kernel signature: (model int (0 point mass, 1 zonal, 2 spherical harmonics), r
+    float64[3] GCRF, pole float64[9] the GCRF -> pole-frame matrix row-major (CIRS, or
+    the identity for zonal terms about GCRF z), era float64 the Earth rotation angle
+    (SH only), mu, r_eq float64, j float64[n+1] (zonal), c, s float64[N+1, N+1] and
+    n_sh int64 (SH)) -> float64. The frames are those of plant.forces.gravity_eci.
+    """
+    if model == 0:
+        return mu / math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    rp0 = pole[0] * r[0] + pole[1] * r[1] + pole[2] * r[2]
+    rp1 = pole[3] * r[0] + pole[4] * r[1] + pole[5] * r[2]
+    rp2 = pole[6] * r[0] + pole[7] * r[1] + pole[8] * r[2]
+    if model == 1:
+        return potential_zonal_kernel(rp0, rp1, rp2, mu, r_eq, j)
+    ce = math.cos(era); se = math.sin(era)
+    return potential_sh_kernel(ce * rp0 + se * rp1, -se * rp0 + ce * rp1, rp2, mu, r_eq, c, s, n_sh)
+
+
+@nb.njit(cache=True)
 def accel_sh_gcrf_kernel(r_gcrf: np.ndarray, r_itrf_gcrf: np.ndarray, mu: float, r_eq: float,
                          c: np.ndarray, s: np.ndarray, n_max: int, out: np.ndarray) -> None:
     """Spherical-harmonic acceleration for a GCRF position, returned in GCRF.
