@@ -67,7 +67,7 @@ import erfa
 import mujoco
 import numpy as np
 
-from plant import actuators, forces, passive
+from plant import actuators, block, forces, passive
 from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, JD_J2000, R_EQ_EGM96_M, SECONDS_PER_DAY
 from plant.environment import atmosphere, frames, geomagnetic, gravity, third_body
 from plant.environment.time import Epoch, decimal_year, split_jd, split_jd_parts
@@ -399,19 +399,17 @@ class Plant:
             P[forces.WHEEL_WMAX + k] = w.max_speed_radps
         if self.spec.magnetorquers is not None:
             P[forces.DIPOLE_MAX:forces.DIPOLE_MAX + 3] = self.spec.magnetorquers.max_dipole_Am2
-        pl = self.plates
-        for k in range(len(pl)):
-            o = forces.PARAM_HEADER + forces.PLATE_STRIDE * k
-            P[o] = pl.area_m2[k]
-            P[o + 1:o + 4] = pl.normal_body[k]
-            P[o + 4:o + 7] = pl.cp_body_m[k]
-            P[o + 7] = pl.two_sided[k]
-            P[o + 8] = pl.accommodation[k]
-            P[o + 9] = pl.wall_temperature_K[k]
-            P[o + 10] = pl.absorbed[k]
-            P[o + 11] = pl.specular[k]
-            P[o + 12] = pl.diffuse[k]
-            P[o + 13] = pl.specular_aero[k]
+        pl, tab = self.plates, self._plate_table()
+        tab["area"] = pl.area_m2
+        tab["normal"] = pl.normal_body
+        tab["cp"] = pl.cp_body_m
+        tab["two_sided"] = pl.two_sided
+        tab["accommodation"] = pl.accommodation
+        tab["wall_temperature"] = pl.wall_temperature_K
+        tab["absorbed"] = pl.absorbed
+        tab["specular"] = pl.specular
+        tab["diffuse"] = pl.diffuse
+        tab["specular_aero"] = pl.specular_aero
         if sh_deg:
             field = gravity.load_jgm3(sh_deg)
             o = forces.sh_offset(P)
@@ -421,6 +419,11 @@ class Plant:
             P[forces.MU] = field.mu
             P[forces.R_EQ] = field.r_eq
         self._load_atmosphere()
+
+    def _plate_table(self) -> np.ndarray:
+        """The block's plate table as block.PLATE records (a view into P)."""
+        n = len(self.plates)
+        return self.P[block.PARAM_HEADER:block.PARAM_HEADER + block.PLATE_STRIDE * n].view(block.PLATE)
 
     @property
     def _atm(self):
@@ -493,9 +496,8 @@ class Plant:
         P[forces.MASS] = m
         P[forces.COM:forces.COM + 3] = com
         P[forces.INERTIA:forces.INERTIA + 9] = inertia.ravel()
-        n = len(self.plates)
-        tab = P[forces.PARAM_HEADER:forces.PARAM_HEADER + forces.PLATE_STRIDE * n].reshape(n, forces.PLATE_STRIDE)
-        tab[:, 14:17] = tab[:, 4:7] - com       # centres of pressure from the CoM
+        tab = self._plate_table()
+        tab["cp_com"] = tab["cp"] - com         # centres of pressure from the CoM
 
     # ---- state access ---------------------------------------------------------------
 
