@@ -8,14 +8,18 @@ the commanded pointing plus an optional pointing error, as the seed theses
 simulate). Each tick it takes the actuator commands as they arrived from the flight
 software, advances by one tick, and hands out a `TruthSample`.
 
-All per-tick work is compiled (`plant.forces`) and, in the `6dof` fidelity, runs as
-one call (`passive.tick_kernel`): the wheel law, dipole clamp and floating-origin
-anchor (`pre_6dof`), MuJoCo's C `mj_step` (called from compiled code, not through the
-bindings), then `post_6dof_env`, which moves the origin on and refreshes the
-environment held in the parameter block P: UTC, GCRF -> ITRF, the CoM's ITRF state
-and geodetic position, Sun, shadow, the geomagnetic field and, on its cadence, the
-density (NRLMSIS 2.x through its compiled routine, the 1-D models through their
-kernels: `forces._refresh_density`). MuJoCo steps the spacecraft's model without its
+All per-tick work is compiled (`plant.tick` around the force model `plant.forces`,
+both over the parameter block P whose named fields `plant.block` defines) and, in the
+`6dof` fidelity, runs as one call (`passive.tick_kernel`): the wheel law, dipole clamp
+and floating-origin anchor (`pre_6dof`), MuJoCo's C `mj_step` (called from compiled
+code, not through the bindings), then `post_6dof_env`, which moves the origin on and
+refreshes the environment held in P: UTC, GCRF -> ITRF, the CoM's ITRF state and
+geodetic position, Sun, shadow, the geomagnetic field, the Sun and Moon grid and, on
+its cadence, the density (NRLMSIS 2.x through its compiled routine, the 1-D models
+through their kernels: `tick._refresh_density`). This module builds the plant and
+steps it; what it is configured with is `plant.config`, the Python side of the rare
+cache refreshes `plant.refresh`, what it reports (state, truth, wrench, energy)
+`plant.readout`. MuJoCo steps the spacecraft's model without its
 visual geoms, sites and light (`spacecraft_mjcf(..., visual=False)`: the same
 bodies, joints, inertias and actuators, so the same dynamics; the exported and
 rendered models keep them), and with its actuation stage off: the wheel motors'
@@ -37,6 +41,8 @@ test_env_time_frames.py, test_env_plates.py):
 - field: every tick by default (`field_cadence_s` = 0, exact); with a cadence it is
   held between refreshes (lags by |dB/dt| * cadence, ~10 nT/s in LEO).
 - Sun (Almanac formula), shadow and flux: every tick, no cadence.
+- Sun and Moon gravity (`third_body`, off by default): ERFA's epv00 / moon98 states on
+  a 1 h grid, cubic Hermite in between (~1 m of the Moon: tests/unit/test_plant_third_body.py).
 - plates: a one-sided face turned away from the flow (s u.n <= -6) is skipped: its
   force is below 1.3e-16 rho V^2 A / s (round-off). With `plate_stage_expansion`
   (default) the later RK4 stages take each face's erf and exp by a third-order Taylor
@@ -61,165 +67,26 @@ machine shared with other work).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-import erfa
 import mujoco
 import numpy as np
 
 from plant import actuators, block, forces, passive
-from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, JD_J2000, R_EQ_EGM96_M, SECONDS_PER_DAY
-from plant.environment import atmosphere, frames, geomagnetic, gravity, third_body
-from plant.environment.time import Epoch, decimal_year, split_jd, split_jd_parts
+from plant.config import ECLIPSE_MODELS, GRAVITY_MODELS, EnvironmentConfig, atmosphere_spec, atmosphere_values
+from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
+from plant.environment import atmosphere, frames, geomagnetic, gravity
+from plant.environment.time import Epoch
 from plant.mjcf import spacecraft_mjcf
+from plant.readout import TruthReadout, specific_energy_at
+from plant.attitude import quat_from_matrix, quat_to_matrix, velocity_pointing_matrix
+from plant.refresh import _MJ_BAD_STATE, EnvironmentRefresh, PlantDiverged
 from plant.spacecraft import SpacecraftSpec
-from plant.truth import TruthSample
+
+__all__ = ["EnvironmentConfig", "Plant", "PlantDiverged", "quat_from_matrix", "quat_to_matrix",
+           "specific_energy_at", "velocity_pointing_matrix"]
 
 
-@dataclass(frozen=True)
-class EnvironmentConfig:
-    """Which environment models the plant uses, and how often slow parts are refreshed."""
-
-    gravity: str = "zonal"             # "pointmass" | "zonal" | "sh"
-    zonal_degree: int = 6
-    sh_degree: int = 20
-    pole_frame: str = "true"           # "true": zonal terms about the CIP; "eci": about GCRF z (seed theses)
-    atmosphere: str = "msis"           # "msis" | "exponential" | "table" | "seed002" | "none"
-    atmosphere_table: str | None = None
-    altitude: str = "geodetic"         # altitude fed to the 1-D models: "geodetic" | "spherical"
-    f107_sfu: float = 150.0
-    f107a_sfu: float = 150.0
-    ap: float = 15.0
-    msis_version: float = 2.1          # pymsis: 2.1, 2.0 or 0 (NRLMSISE-00, evaluated through Python)
-    magnetic_model: str = "WMM2025"    # "WMM2025" | "WMMHR2025" | "none" (no field, B = 0)
-    srp: bool = True
-    eclipse: str = "conical"           # "conical" | "cylindrical" | "none"
-    lift: bool = True
-    gravity_gradient: bool = True
-    magnetic_torque: bool = True
-    density_cadence_s: float = 10.0    # density + scale height refresh; between refreshes rho(h) is extrapolated
-    field_cadence_s: float = 0.0       # 0: every tick
-    frames_cadence_s: float = 60.0     # precession-nutation grid
-    plate_stage_expansion: bool = True  # later RK4 stages: plate erf/exp by Taylor from the first (< 1e-8)
-    third_body: bool = False           # Sun and Moon point-mass gravity (plant.environment.third_body)
-    third_body_cadence_s: float = 3600.0  # their ERFA states on this grid, cubic Hermite in between
-
-
-_GRAVITY_MODELS = {"pointmass": 0, "zonal": 1, "sh": 2}
-_ECLIPSE_MODELS = {"none": 0, "conical": 1, "cylindrical": 2}
-
-
-def _atmosphere_spec(env: EnvironmentConfig):
-    if env.atmosphere == "msis":
-        return atmosphere.MsisAtmosphere(f107_sfu=env.f107_sfu, f107a_sfu=env.f107a_sfu, ap=env.ap,
-                                         version=float(env.msis_version))
-    if env.atmosphere == "exponential":
-        return atmosphere.vallado_exponential()
-    if env.atmosphere == "seed002":
-        return atmosphere.seed002_exponential()
-    if env.atmosphere == "table":
-        return (atmosphere.load_table_csv(env.atmosphere_table) if env.atmosphere_table
-                else atmosphere.seed000_table())
-    if env.atmosphere == "none":
-        return None
-    raise ValueError(f"environment.atmosphere: unknown model {env.atmosphere!r} "
-                     "(expected msis, exponential, table, seed002 or none)")
-
-
-def _atmosphere_values(spec) -> int:
-    """Block values the compiled density refresh needs for a 1-D model's table."""
-    if isinstance(spec, atmosphere.ExponentialAtmosphere):
-        return 3 * len(spec.h0_m)
-    if isinstance(spec, atmosphere.TableAtmosphere):
-        return 2 * len(spec.h_m)
-    return 0
-
-
-def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Hamilton [w,x,y,z] of a rotation matrix (Shepperd's method), w >= 0."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return q if q[0] >= 0 else -q
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, dtype=float))
-    return R.reshape(3, 3)
-
-
-def velocity_pointing_matrix(r_eci_m, v_eci_mps) -> np.ndarray:
-    """Body->GCRF for velocity-aligned flight: +z along T (velocity), +x along W (orbit normal)."""
-    R = np.empty((3, 3))
-    forces.velocity_pointing_kernel(np.asarray(r_eci_m, float), np.asarray(v_eci_mps, float), R)
-    return R
-
-
-_object_new = object.__new__
-
-# MuJoCo's instability warnings (mj_checkPos / mj_checkVel / mj_checkAcc: NaN, inf or
-# |x| > mjMAXVAL = 1e10) and the state vector each names
-_MJ_BAD_STATE = ((int(mujoco.mjtWarning.mjWARN_BADQPOS), "qpos"), (int(mujoco.mjtWarning.mjWARN_BADQVEL), "qvel"),
-                 (int(mujoco.mjtWarning.mjWARN_BADQACC), "qacc"))
-# the environment refresh asks for at most a day, a grid node (twice across a day
-# boundary) and a year in one tick: more passes mean values it can never settle on
-_MAX_REFRESH_PASSES = 8
-
-
-def specific_energy_at(env: EnvironmentConfig, epoch: Epoch, r_eci_m, v_eci_mps) -> float:
-    """E = v^2/2 - U of a state (GCRF) in the gravity model `env` chooses, with the
-    frames at `epoch` as a plant starting there holds them (Plant.specific_energy_m2ps2
-    without a plant): for the energy of a target orbit compared with the truth's."""
-    if env.gravity not in _GRAVITY_MODELS:
-        raise ValueError(f"environment.gravity: unknown model {env.gravity!r} (expected pointmass, zonal or sh)")
-    model = _GRAVITY_MODELS[env.gravity]
-    tt1, tt2 = epoch.jd_tt_parts(0)
-    c = np.ascontiguousarray(erfa.c2i06a(tt1, tt2))
-    era = frames.earth_rotation_angle(epoch.jd1_utc, epoch.jd2_utc)
-    pole = c
-    if env.pole_frame == "eci":
-        # as env_update: the identity pole, the angle of GCRF x in the Earth-fixed frame
-        pole = np.eye(3)
-        ce, se = math.cos(era), math.sin(era)
-        era = math.atan2(ce * c[0, 1] + se * c[1, 1], ce * c[0, 0] + se * c[1, 0])
-    n = env.sh_degree if model == 2 else 0
-    cs = np.zeros((2, n + 1, n + 1))
-    mu, r_eq = GM_EARTH_M3PS2, R_EQ_EGM96_M
-    if model == 2:
-        field = gravity.load_jgm3(n)
-        cs[0], cs[1], mu, r_eq = field.c, field.s, field.mu, field.r_eq
-    j = np.ascontiguousarray(J_ZONAL_EGM96[:1 + env.zonal_degree]) if model == 1 else np.zeros(1)
-    r = np.asarray(r_eci_m, dtype=float)
-    v = np.asarray(v_eci_mps, dtype=float)
-    u = gravity.potential_model_kernel(model, r, np.ascontiguousarray(pole).ravel(), era, mu, r_eq, j,
-                                       cs[0], cs[1], n)
-    return float(0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) - u)
-
-
-class PlantDiverged(RuntimeError):
-    """The plant's state went non-finite (or beyond MuJoCo's limits): the run cannot go on.
-
-    `tick` is the tick whose step diverged; `state` says which state did (truth field
-    names, and MuJoCo's own finding in the 6dof fidelity)."""
-
-    def __init__(self, tick: int, t_s: float, state: str):
-        super().__init__(f"plant state diverged at tick {tick} (t = {t_s:.1f} s): {state}")
-        self.tick, self.t_s, self.state = tick, t_s, state
-
-
-def _dof_name(vector: str, i: int) -> str:
-    """What entry i of MuJoCo's qpos or qvel/qacc is in the plant's model (free joint
-    first, then one hinge per wheel)."""
-    if vector == "qpos":
-        return ("body origin position" if i < 3 else "attitude quaternion" if i < 7
-                else f"wheel {i - 7} angle")
-    if vector == "qvel":
-        return "body origin velocity" if i < 3 else "body rate" if i < 6 else f"wheel {i - 6} speed"
-    return ("body origin acceleration" if i < 3 else "body angular acceleration" if i < 6
-            else f"wheel {i - 6} acceleration")
-
-
-class Plant:
+class Plant(EnvironmentRefresh, TruthReadout):
     """The truth plant. Build once from the frozen specs; `step()` advances one tick."""
 
     def __init__(self, spacecraft: SpacecraftSpec, env: EnvironmentConfig, epoch: Epoch,
@@ -230,7 +97,7 @@ class Plant:
             raise ValueError(f"run.fidelity: unknown fidelity {fidelity!r} (expected 6dof or orbit)")
         if tick_us <= 0 or tick_us % substeps:
             raise ValueError("tick_us must be a positive multiple of substeps")
-        if env.eclipse not in _ECLIPSE_MODELS:
+        if env.eclipse not in ECLIPSE_MODELS:
             raise ValueError(f"environment.eclipse: unknown model {env.eclipse!r} "
                              "(expected conical, cylindrical or none)")
         self.spec = spacecraft
@@ -252,8 +119,8 @@ class Plant:
 
         self.plates = spacecraft.all_plates()
         sh_deg = env.sh_degree if env.gravity == "sh" else 0
-        self._atm = _atmosphere_spec(env)
-        n_user = forces.block_size(len(self.plates), sh_deg, _atmosphere_values(self._atm))
+        self._atm = atmosphere_spec(env)
+        n_user = forces.block_size(len(self.plates), sh_deg, atmosphere_values(self._atm))
         self._msis = None                      # atmosphere.MsisPointEvaluator (NRLMSIS 2.x)
         # planes: g, h, g_dot, h_dot at the model epoch; g(t), h(t) of the last field
         # refresh; the field kernel's work rows (6) and its recursion tables (7..9), so
@@ -337,7 +204,7 @@ class Plant:
         P[forces.MAGIC] = forces.MAGIC_VALUE
         P[forces.N_WHEELS] = self.n_wheels
         P[forces.N_PLATES] = len(self.plates)
-        P[forces.GRAV_MODEL] = _GRAVITY_MODELS[env.gravity]
+        P[forces.GRAV_MODEL] = GRAVITY_MODELS[env.gravity]
         P[forces.ZONAL_DEG] = env.zonal_degree if env.gravity == "zonal" else 0
         P[forces.SH_DEG] = sh_deg
         P[forces.AERO_ON] = 0.0 if self._atm is None else 1.0
@@ -358,7 +225,7 @@ class Plant:
         P[forces.PLATE_TAYLOR] = 1.0 if env.plate_stage_expansion else 0.0
         # the environment refresh: configuration, empty caches (filled on first demand)
         P[forces.ALT_MODE] = 0.0 if env.altitude == "geodetic" else 1.0
-        P[forces.ECLIPSE] = _ECLIPSE_MODELS[env.eclipse]
+        P[forces.ECLIPSE] = ECLIPSE_MODELS[env.eclipse]
         P[forces.POLE_ECI] = 1.0 if env.pole_frame == "eci" else 0.0
         P[forces.FIDELITY] = 0.0 if self.fidelity == "6dof" else 1.0
         P[forces.T_US] = 0.0
@@ -499,244 +366,6 @@ class Plant:
         tab = self._plate_table()
         tab["cp_com"] = tab["cp"] - com         # centres of pressure from the CoM
 
-    # ---- state access ---------------------------------------------------------------
-
-    @property
-    def t_us(self) -> int:
-        """Sim time since the scenario epoch (integer microseconds)."""
-        return int(self.P[forces.T_US])
-
-    @property
-    def tick(self) -> int:
-        return int(self.P[forces.T_US]) // self.tick_us
-
-    @property
-    def wheel_torque(self) -> np.ndarray:
-        """Motor torque each wheel delivers over the current tick (N m)."""
-        return self.P[forces.WHEEL_TORQUE:forces.WHEEL_TORQUE + self.n_wheels]
-
-    @property
-    def x(self) -> np.ndarray:
-        """Orbit fidelity: the CoM state [r, v] (GCRF), a view into the block."""
-        return self.P[forces.X_ORBIT:forces.X_ORBIT + 6]
-
-    @property
-    def R_ib(self) -> np.ndarray:
-        """Orbit fidelity: the attitude (body -> GCRF) held over the last tick."""
-        return self.P[forces.R_IB:forces.R_IB + 9].reshape(3, 3).copy()
-
-    @property
-    def r_origin(self) -> np.ndarray:
-        return self.P[forces.R_ORIGIN:forces.R_ORIGIN + 3].copy()
-
-    @property
-    def v_origin(self) -> np.ndarray:
-        return self.P[forces.V_ORIGIN:forces.V_ORIGIN + 3].copy()
-
-    @property
-    def jd_utc(self) -> float:
-        return float(self.P[forces.JD_UTC])
-
-    @property
-    def R_itrf_gcrf(self) -> np.ndarray:
-        return self.P[forces.R_FI:forces.R_FI + 9].reshape(3, 3).copy()
-
-    @property
-    def Rdot_itrf_gcrf(self) -> np.ndarray:
-        return self.P[forces.RDOT_FI:forces.RDOT_FI + 9].reshape(3, 3).copy()
-
-    @property
-    def r_ecef(self) -> np.ndarray:
-        return self.P[forces.R_ECEF:forces.R_ECEF + 3].copy()
-
-    @property
-    def v_ecef(self) -> np.ndarray:
-        return self.P[forces.V_ECEF:forces.V_ECEF + 3].copy()
-
-    @property
-    def llh(self) -> np.ndarray:
-        """WGS-84 latitude, longitude (rad) and height (m) now."""
-        return self.P[forces.LLH:forces.LLH + 3].copy()
-
-    @property
-    def altitude_m(self) -> float:
-        return float(self.P[forces.ALT])
-
-    @property
-    def sun_eci_unit(self) -> np.ndarray:
-        return self.P[forces.SUN:forces.SUN + 3].copy()
-
-    @property
-    def solar_flux(self) -> float:
-        return float(self.P[forces.FLUX])
-
-    @property
-    def sun_fraction(self) -> float:
-        return float(self.P[forces.SUN_FRAC])
-
-    @property
-    def b_eci_nT(self) -> np.ndarray:
-        """Truth geomagnetic field at its last refresh (GCRF, nT)."""
-        return self.P[forces.B_ECI_NT:forces.B_ECI_NT + 3].copy()
-
-    def attitude_matrix(self) -> np.ndarray:
-        """Body -> GCRF rotation now."""
-        if self.fidelity == "6dof":
-            return quat_to_matrix(self._qpos[3:7])
-        return self.R_ib
-
-    def com_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(r_eci_m, v_eci_mps) of the centre of mass."""
-        if self.fidelity == "orbit":
-            return self.x[0:3].copy(), self.x[3:6].copy()
-        r = np.empty(3)
-        v = np.empty(3)
-        forces.com_state_6dof(self.P, self._qpos, self._qvel, r, v)
-        return r, v
-
-    def body_rate(self) -> np.ndarray:
-        return self._qvel[3:6].copy() if self.fidelity == "6dof" else np.zeros(3)
-
-    def wheel_speeds(self) -> np.ndarray:
-        return self._qvel[6:6 + self.n_wheels].copy() if self.fidelity == "6dof" else np.zeros(self.n_wheels)
-
-    # ---- environment ----------------------------------------------------------------
-
-    def _update_environment(self) -> None:
-        """Refresh the tick-held environment values in the parameter block."""
-        self._serve(forces.env_update(self.P, self._wmm, self._qpos, self._qvel, self.P[forces.T_US]),
-                    self.P[forces.T_US])
-
-    def _serve(self, flags: int, t_end_us: float) -> None:
-        """Refresh what env_update asked for (slow, rare: Python), then finish the tick.
-
-        Raises PlantDiverged when the state is not finite or the refresh does not settle."""
-        P = self.P
-        if not math.isfinite(P[forces.T_US] + P[forces.R_ECI] + P[forces.R_ECI + 1] + P[forces.R_ECI + 2]):
-            raise self._divergence(P[forces.T_US])
-        passes = 0
-        while flags & (forces.NEED_DAY | forces.NEED_NODE | forces.NEED_YEAR | forces.NEED_BODIES):
-            passes += 1
-            if passes > _MAX_REFRESH_PASSES:
-                raise self._divergence(P[forces.T_US], f"the environment refresh did not settle after "
-                                       f"{_MAX_REFRESH_PASSES} passes (flags {flags})")
-            if flags & forces.NEED_DAY:
-                self._refresh_day()
-            if flags & forces.NEED_NODE:
-                self._refresh_node()
-            if flags & forces.NEED_YEAR:
-                self._refresh_year()
-            if flags & forces.NEED_BODIES:
-                self._refresh_bodies()
-            flags = forces.env_update(self.P, self._wmm, self._qpos, self._qvel, t_end_us)
-        if flags & forces.NEED_DENSITY:
-            if not math.isfinite(P[forces.ALT]):
-                raise self._divergence(P[forces.T_US])
-            self._refresh_density()
-
-    def _divergence(self, t_us: float, why: str = "") -> PlantDiverged:
-        """The PlantDiverged error for the tick that started at `t_us`, naming what diverged."""
-        tick = int(t_us) // self.tick_us if math.isfinite(t_us) else -1
-        parts = []
-        try:
-            bad = self.truth().nonfinite_fields()
-        except Exception:  # noqa: BLE001 - the truth of a diverged state may not even compute
-            bad = None
-        if bad is None:
-            bad = [name for name, v in (("qpos", self._qpos), ("qvel", self._qvel), ("orbit state", self.x))
-                   if not np.isfinite(v).all()]
-        if bad:
-            parts.append("non-finite " + ", ".join(bad))
-        if self.fidelity == "6dof":
-            for i, vector in _MJ_BAD_STATE:
-                if self._mj_warnings[i]:
-                    dof = int(self.data.warning[i].lastinfo)
-                    parts.append(f"MuJoCo found {vector}[{dof}] ({_dof_name(vector, dof)}) NaN, infinite "
-                                 f"or beyond 1e10")
-        if why:
-            parts.append(why)
-        return PlantDiverged(tick, tick * self.dt_s, "; ".join(parts) or "state not finite")
-
-    def _refresh_day(self) -> None:
-        """TAI - UTC for the UTC day of now, with the day's start and length in sim time."""
-        P = self.P
-        u1, u2 = self.epoch.jd_utc_parts(self.t_us)
-        day = split_jd_parts(u1, u2)[0]
-        tai_a = erfa.utctai(day, 0.0)
-        tai_b = erfa.utctai(day + 1.0, 0.0)
-        us_per_day = SECONDS_PER_DAY * 1e6
-        P[forces.DAY_T0_US] = ((tai_a[0] - P[forces.TAI1]) + (tai_a[1] - P[forces.TAI2])) * us_per_day
-        P[forces.DAY_T1_US] = ((tai_b[0] - P[forces.TAI1]) + (tai_b[1] - P[forces.TAI2])) * us_per_day
-        P[forces.DAY_JD1] = day
-        P[forces.DAY_LEN_S] = (P[forces.DAY_T1_US] - P[forces.DAY_T0_US]) * 1e-6
-        # rounded to the whole second of a leap (UTC days since 1972 are 86400 or 86401 s)
-        P[forces.DAY_LEN_S] = float(round(P[forces.DAY_LEN_S]))
-        tt1, tt2 = erfa.taitt(*tai_a)
-        P[forces.TT_UTC_D] = float((tt1 - day) + tt2)   # as GcrfItrfCache: TT - UTC at the day's start
-
-    def _c_at_node(self, k: float) -> np.ndarray:
-        return np.ascontiguousarray(erfa.c2i06a(JD_J2000, k * self.env.frames_cadence_s / SECONDS_PER_DAY))
-
-    def _refresh_node(self) -> None:
-        P = self.P
-        k = P[forces.NODE_WANT]
-        if P[forces.NODE] == k - 1:
-            P[forces.C_LO:forces.C_LO + 9] = P[forces.C_HI:forces.C_HI + 9]
-        else:
-            P[forces.C_LO:forces.C_LO + 9] = self._c_at_node(k).ravel()
-        P[forces.C_HI:forces.C_HI + 9] = self._c_at_node(k + 1).ravel()
-        P[forces.NODE] = k
-
-    def _bodies_at_node(self, k: float) -> np.ndarray:
-        """Sun and Moon states at grid node k (sim time k * cadence), from ERFA."""
-        t_s = k * self.env.third_body_cadence_s
-        return third_body.bodies_pv_gcrf(self.epoch.jd1_tai, self.epoch.jd2_tai
-                                         + (t_s + third_body.TT_MINUS_TAI_S) / SECONDS_PER_DAY)
-
-    def _refresh_bodies(self) -> None:
-        P = self.P
-        k = P[forces.BODY_NODE_WANT]
-        n = third_body.NODE_VALUES
-        if P[forces.BODY_NODE] == k - 1:
-            P[forces.BODY_LO:forces.BODY_LO + n] = P[forces.BODY_HI:forces.BODY_HI + n]
-        else:
-            P[forces.BODY_LO:forces.BODY_LO + n] = self._bodies_at_node(k)
-        P[forces.BODY_HI:forces.BODY_HI + n] = self._bodies_at_node(k + 1)
-        P[forces.BODY_NODE] = k
-
-    def _refresh_year(self) -> None:
-        P = self.P
-        jd = float(P[forces.JD_UTC])
-        geomagnetic._check_time(self._mag, np.asarray(decimal_year(jd)))   # raises past the model's validity
-        jd1, jd2 = split_jd(jd)
-        year = int(erfa.jd2cal(jd1, jd2)[0])
-        j0a, j0b = erfa.cal2jd(year, 1, 1)
-        j1a, j1b = erfa.cal2jd(year + 1, 1, 1)
-        P[forces.YEAR] = year
-        P[forces.YEAR_J0] = j0a + j0b
-        P[forces.YEAR_DAYS] = (j1a + j1b) - (j0a + j0b)
-
-    def _refresh_density(self) -> None:
-        """Density and its local scale height at the tick's position (cadence), for the
-        models env_update does not refresh itself (forces._refresh_density_msis)."""
-        P, env = self.P, self.env
-        alt = float(P[forces.ALT])
-        lat, lon = math.degrees(P[forces.LLH]), math.degrees(P[forces.LLH + 1])
-        a = atmosphere.evaluate(self._atm, np.array([alt, alt + 1000.0]), lat, lon, float(P[forces.JD_UTC]))
-        rho0, rho1 = float(a.rho_kgpm3[0]), float(a.rho_kgpm3[1])
-        P[forces.RHO0] = rho0
-        P[forces.H0] = alt
-        P[forces.HSCALE] = 1000.0 / math.log(rho0 / rho1) if 0 < rho1 < rho0 else 1e4
-        # Sentman needs T and the mean molecular mass; 1-D models without them use
-        # 1000 K and 16 amu (atomic oxygen dominated, ~200-500 km)
-        temp = float(a.temp_K[0])
-        mmass = float(a.mean_mass_kg[0])
-        P[forces.T_ATM] = temp if math.isfinite(temp) else 1000.0
-        P[forces.M_MEAN] = mmass if math.isfinite(mmass) else 16.0 * 1.66053906660e-27
-        r0, r1, r2 = P[forces.R_ECI:forces.R_ECI + 3].tolist()
-        P[forces.R_ALT] = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2) - alt    # |r| as the kernels take it
-        P[forces.NEXT_DENSITY_US] = self.t_us + int(env.density_cadence_s * 1e6)
-
     # ---- actuators ------------------------------------------------------------------
 
     def command_wheels(self, mode: np.ndarray, value: np.ndarray) -> None:
@@ -829,65 +458,3 @@ class Plant:
         R = np.empty((3, 3))
         forces.velocity_pointing(self.P, R)
         return R
-
-    # ---- truth ----------------------------------------------------------------------
-
-    def specific_force_body(self) -> np.ndarray:
-        """Non-gravitational specific force at the CoM now (body, m/s^2)."""
-        r, v = self.com_state()
-        F = np.empty(3); T = np.empty(3); fng = np.empty(3)
-        forces.wrench_com(self.P, self.t_us * 1e-6, r, v, self.attitude_matrix(), self.body_rate(), F, T, fng)
-        return fng
-
-    def applied_wrench(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(F_eci_N, tau_body_Nm, f_ng_body_mps2) of the force model at the state now:
-        total force incl. gravity (GCRF) and torque about the CoM (body)."""
-        r, v = self.com_state()
-        F = np.empty(3); T = np.empty(3); fng = np.empty(3)
-        forces.wrench_com(self.P, self.t_us * 1e-6, r, v, self.attitude_matrix(), self.body_rate(), F, T, fng)
-        return F, T, fng
-
-    def evaluate_states(self, r_eci_m, v_eci_mps, q_ib):
-        """Environment and wrench at n states (n, 3)/(n, 4) at the current instant.
-
-        Returns (F_eci_N, tau_body_Nm, b_body_nT), each (n, 3); see forces.evaluate_states.
-        """
-        r = np.ascontiguousarray(r_eci_m, dtype=float).reshape(-1, 3)
-        v = np.ascontiguousarray(v_eci_mps, dtype=float).reshape(-1, 3)
-        q = np.ascontiguousarray(q_ib, dtype=float).reshape(-1, 4)
-        F = np.empty_like(r); T = np.empty_like(r); B = np.empty_like(r)
-        if self._mag is not None and self.P[forces.YEAR_J0] == math.inf:
-            # no field refresh yet (cadence): the coefficients at the instant
-            n1 = self._mag.n_max + 1
-            self._wmm[4, :n1, :n1], self._wmm[5, :n1, :n1] = geomagnetic.coefficients_at(
-                self._mag, decimal_year(self.jd_utc))
-        forces.evaluate_states(self.P, self._wmm, r, v, q, F, T, B)
-        return F, T, B
-
-    def specific_energy_m2ps2(self, r_eci_m, v_eci_mps) -> float:
-        """E = v^2/2 - U of a CoM state (GCRF) in this plant's own Earth gravity model
-        (point mass, zonal J2..Jn about its pole, or spherical harmonics) at the instant
-        now: constant to integration precision under gravity alone (the pole's slow
-        precession and, for harmonics, the Earth's rotation aside). See
-        forces.specific_energy."""
-        return float(forces.specific_energy(self.P, np.asarray(r_eci_m, dtype=float),
-                                            np.asarray(v_eci_mps, dtype=float)))
-
-    def truth(self) -> TruthSample:
-        nw = self.n_wheels
-        b = np.empty(self._truth_len)
-        t_us, jd_utc, sun_fraction, flux, mass, alt = forces.truth_fill(self.P, self._qpos, self._qvel, b)
-        o = 22 + 2 * nw
-        t_us = int(t_us)
-        # the frozen dataclass filled in place, without its per-field __setattr__ (two
-        # thirds of its construction time); every field is given (test_plant_fast_paths)
-        s = _object_new(TruthSample)
-        s.__dict__.update(
-            tick=t_us // self.tick_us, t_us=t_us, jd_utc=jd_utc,
-            r_eci_m=b[0:3], v_eci_mps=b[3:6], r_ecef_m=b[o:o + 3], v_ecef_mps=b[o + 3:o + 6],
-            q_ib=b[6:10], w_body_radps=b[10:13], b_body_nT=b[13:16], sun_body_unit=b[16:19],
-            sun_fraction=sun_fraction, solar_flux_Wpm2=flux, f_ng_body_mps2=b[19:22],
-            wheel_speed_radps=b[22:22 + nw], wheel_torque_Nm=b[22 + nw:22 + 2 * nw],
-            thrust_N=self.thrusters.thrust_N.copy(), mass_kg=mass, altitude_m=alt,
-        )
-        return s

@@ -12,6 +12,7 @@ import pymsis
 import pytest
 
 from plant.environment import atmosphere as at
+from plant.environment import msis
 
 
 def _orbit_track(n=5600, dt_s=1.0, e=0.01):
@@ -204,8 +205,8 @@ def test_mean_mass_kernel_equals_the_species_weighted_mean():
                            np.array([150.0, 400.0, 900.0]), np.array([150.0]), np.array([150.0]),
                            np.full((1, 7), 15.0)).reshape(-1, 11)
     out = np.empty((3, raw.shape[0]))
-    at.msis_gas_kernel(raw, at._MSIS_SPECIES_AMU, out)
+    msis.msis_gas_kernel(raw, msis._MSIS_SPECIES_AMU, out)
     n = np.nan_to_num(raw[:, 1:10].astype(float))
-    np.testing.assert_allclose(out[2], (n @ at._MSIS_SPECIES_AMU) * at._AMU_KG / n.sum(axis=1), rtol=1e-15)
+    np.testing.assert_allclose(out[2], (n @ msis._MSIS_SPECIES_AMU) * msis._AMU_KG / n.sum(axis=1), rtol=1e-15)
     np.testing.assert_array_equal(out[0], raw[:, 0])
     np.testing.assert_array_equal(out[1], raw[:, 10])
