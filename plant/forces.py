@@ -114,9 +114,7 @@ def gravity_eci(P, t, r, out):
         # the Sun and Moon at the stage time, between the two grid nodes env_update keeps
         h = p.body_cadence
         s = (t - p.body_node * h) / h
-        a0, a1, a2 = third_body.accel_sun_moon_kernel(p.body_lo[:third_body.NODE_VALUES],
-                                                      p.body_hi[:third_body.NODE_VALUES],
-                                                      h, s, r[0], r[1], r[2])
+        a0, a1, a2 = third_body.accel_sun_moon_kernel(p.body_lo, p.body_hi, h, s, r[0], r[1], r[2])
         out[0] += a0; out[1] += a1; out[2] += a2
 
 
