@@ -4,13 +4,17 @@ array `P` the compiled kernels share, defined once.
 `P` is one flat float64 array so that it can live in MuJoCo's `mjData.userdata` and
 reach the passive-force callback as a pointer. Its header is described here as a
 numpy structured dtype (`HEADER`), built from the table `_HEADER_FIELDS` (name, shape,
-meaning): the kernels view the header as a record (`header(P)`) and read `p.mu`,
-`p.sun[1]`, `p.stage_R[i, j]`; the plate table after it as an array of `PLATE`
-records (`plates(P)`: `pl[k].area`, `pl[k].normal[2]`), and the plates' first-stage
-values as `PLATE_STAGE` records (`plate_stage(P)`). The field offsets in float64 units
+meaning): the kernels take the header as a record (`p = header(P)`) and read `p.mu`,
+`p.sun[1]`, `p.stage_rot[i, j]`; the plate table after it as `PLATE` records
+(`pl = plate(P, k)`: `pl.area`, `pl.normal[2]`), and the plates' first-stage values
+as `PLATE_STAGE` records (`plate_stage(P, ref, k)`). The field offsets in float64 units
 (`OFFSET["mu"]`, and the same as module constants, `MU`, for the Python side that
 fills and reads the block with numpy slices) are derived from the same table, so a
-field added, resized or moved here moves everywhere. After the plate table come the
+field added, resized or moved here moves everywhere. One rule of use in the kernels:
+a vector handed on to another compiled function is passed as a slice of P at its
+generated offset (`P[X_ORBIT:X_ORBIT + 6]`), not as the record's field: numba passes
+a record's nested array to a function it does not inline at a measured cost (15 % of
+an orbit tick); reading and writing elements through the record costs nothing. After the plate table come the
 variable-length parts: the spherical-harmonic coefficients (`sh_offset`), the 1-D
 atmosphere table (`atm_offset`) and the plates' first-stage values (last, at
 `plate_ref`).
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import intrinsic
 
 MAX_WHEELS = 6
 MAGIC_VALUE = 7.2973525693e-3   # marks a block written by the plant (other MjData are left alone)
@@ -158,7 +163,7 @@ _HEADER_FIELDS = (
     # -- work space of the kernels (no heap allocation per stage): one set per caller level
     ("work_g", (3,), "gravity_eci output inside wrench_com"),
     ("work_a", (3,), "zonal / SH acceleration in the pole frame"),
-    ("stage_R", (3, 3), "wrench_6dof_stage: attitude"),
+    ("stage_rot", (3, 3), "wrench_6dof_stage: attitude"),
     ("stage_rc", (3,), "CoM position"),
     ("stage_vc", (3,), "CoM velocity"),
     ("stage_F", (3,), "force"),
@@ -173,7 +178,7 @@ _HEADER_FIELDS = (
     ("env_g", (3,), "env_update / truth / pre_6dof: gravity"),
     ("env_rs", (3,), "Sun position"),
     ("env_be", (3,), "field, ITRF"),
-    ("env_R", (3, 3), "attitude (com_state_6dof leaves it for truth_fill)"),
+    ("env_rot", (3, 3), "attitude (com_state_6dof leaves it for truth_fill)"),
     ("env_r", (3,), "position"),
     ("env_v", (3,), "velocity"),
     ("env_fng", (3,), "non-gravitational specific force"),
@@ -207,8 +212,8 @@ def _dtype(fields) -> tuple[np.dtype, dict[str, int]]:
     names, formats, offsets, index = [], [], [], {}
     at = 0
     for name, shape, _ in fields:
-        if name in index:
-            raise ValueError(f"block field {name!r} defined twice")
+        if name.lower() in {n.lower() for n in index}:
+            raise ValueError(f"block field {name!r} defined twice (names differ in more than case)")
         names.append(name)
         formats.append((np.float64, shape) if shape else np.float64)
         offsets.append(8 * at)
@@ -230,7 +235,7 @@ J0 = OFFSET["j"]                # the zonal coefficients start at J0 (P[J0 + n] 
 __all__ = sorted([name.upper() for name in OFFSET] + [
     "J0", "HEADER", "OFFSET", "PLATE", "PLATE_OFFSET", "PLATE_STAGE", "PARAM_HEADER", "PLATE_STRIDE",
     "PLATE_STAGE_STRIDE", "MAX_WHEELS", "MAGIC_VALUE", "BODY_NODE_VALUES", "block_size", "header",
-    "plates", "plate_stage", "sh_offset", "atm_offset", "describe"])
+    "plate", "plate_stage", "sh_offset", "atm_offset", "describe"])
 
 
 def describe() -> list[tuple[str, int, tuple, str]]:
@@ -245,29 +250,51 @@ def block_size(n_plates: int, sh_degree: int, n_atmosphere: int = 0) -> int:
             + PLATE_STAGE_STRIDE * n_plates)
 
 
+def _record_at(rec_type):
+    """A compiled cast: the record of `rec_type` whose fields start at P[offset] (a
+    pointer into P's data, no copy, no reference count, no bounds check: the plant
+    sizes P by block_size). An array view (P[a:b].view(dtype)[0]) costs ~90 ns a call
+    in numba, more than many kernels it would serve; this costs nothing."""
+
+    @intrinsic
+    def at(typingctx, arr, offset):
+        def codegen(context, builder, signature, args):
+            ary = context.make_array(signature.args[0])(context, builder, args[0])
+            ptr = builder.gep(ary.data, [args[1]])
+            return builder.bitcast(ptr, context.get_value_type(signature.return_type))
+        return rec_type(arr, offset), codegen
+
+    return at
+
+
+_header_at = _record_at(numba.from_dtype(HEADER))
+_plate_at = _record_at(numba.from_dtype(PLATE))
+_plate_stage_at = _record_at(numba.from_dtype(PLATE_STAGE))
+
+
 @numba.njit(cache=True, inline="always")
 def header(P):
-    """The header of P as a record (a view: writing a field writes P)."""
-    return P[:PARAM_HEADER].view(HEADER)[0]
+    """The header of P as a record (writing a field writes P)."""
+    return _header_at(P, 0)
 
 
 @numba.njit(cache=True, inline="always")
-def plates(P, n):
-    """The n plates of P's plate table as PLATE records (a view)."""
-    return P[PARAM_HEADER:PARAM_HEADER + PLATE_STRIDE * n].view(PLATE)
+def plate(P, k):
+    """Plate k of P's plate table as a PLATE record."""
+    return _plate_at(P, PARAM_HEADER + PLATE_STRIDE * k)
 
 
 @numba.njit(cache=True, inline="always")
-def plate_stage(P, ref, n):
-    """The n plates' first-stage values at offset ref as PLATE_STAGE records (a view)."""
-    return P[ref:ref + PLATE_STAGE_STRIDE * n].view(PLATE_STAGE)
+def plate_stage(P, ref, k):
+    """Plate k's first-stage values in the table at offset ref, a PLATE_STAGE record."""
+    return _plate_stage_at(P, ref + PLATE_STAGE_STRIDE * k)
 
 
 @numba.njit(cache=True)
 def sh_offset(P) -> int:
-    return PARAM_HEADER + PLATE_STRIDE * int(P[N_PLATES])       # noqa: F821 - generated above
+    return PARAM_HEADER + PLATE_STRIDE * int(header(P).n_plates)
 
 
 @numba.njit(cache=True)
 def atm_offset(P) -> int:
-    return sh_offset(P) + 2 * (int(P[SH_DEG]) + 1) ** 2         # noqa: F821 - generated above
+    return sh_offset(P) + 2 * (int(header(P).sh_deg) + 1) ** 2

@@ -44,12 +44,13 @@ import numba
 import numpy as np
 
 from plant.block import *  # noqa: F403 - the field offsets, for numpy callers (forces.MU)
-from plant.block import OFFSET, atm_offset, block_size, header, plate_stage, plates, sh_offset  # noqa: F401
+from plant.block import OFFSET, atm_offset, block_size, header, plate, plate_stage, sh_offset  # noqa: F401
+from plant.block import ENV_BE, ENV_FNG, ENV_R, ENV_ROT, ENV_RS, ENV_W, WORK_A
 from plant.constants import R_EARTH_SHADOW_M, R_SUN_M
 from plant.environment import geomagnetic, gravity, sun, third_body
 from plant.environment import plates as plate_models
 
-assert third_body.NODE_VALUES == BODY_NODE_VALUES  # noqa: F405
+assert third_body.NODE_VALUES == BODY_NODE_VALUES
 
 # every block value _surface_wrench reads that can change during a run (the rest is
 # configuration and the plate table, whose CoM-relative centres follow com), as
@@ -60,7 +61,7 @@ _SURFACE_INPUTS = np.array(
     + [OFFSET["sun"] + i for i in range(3)] + [OFFSET["flux"]]
     + [OFFSET["f_thr"] + i for i in range(3)] + [OFFSET["tau_thr"] + i for i in range(3)]
     + [OFFSET["com"] + i for i in range(3)], dtype=np.int64)
-assert len(_SURFACE_INPUTS) == HEADER.fields["sc_env"][0].shape[0]  # noqa: F405
+assert len(_SURFACE_INPUTS) == HEADER.fields["sc_env"][0].shape[0]
 
 # how _surface_wrench evaluates a plate's erf and exp
 STAGE_EXACT = 0       # exactly, nothing kept (truth, batch evaluator, wrench queries)
@@ -81,6 +82,12 @@ def _quat_to_mat(q, R):
 @numba.njit(cache=True)
 def gravity_eci(P, t, r, out):
     """Gravitational acceleration (m/s^2, GCRF) at r (GCRF), sim time t."""
+    _gravity_eci(P, t, r, out)
+
+
+@numba.njit(cache=True, inline="always")
+def _gravity_eci(P, t, r, out):
+    # inlined into the stage kernels, which hand it record fields (plant.block's rule)
     p = header(P)
     model = int(p.grav_model)
     mu = p.mu
@@ -93,7 +100,7 @@ def gravity_eci(P, t, r, out):
         rp0 = p.npb[0] * r[0] + p.npb[1] * r[1] + p.npb[2] * r[2]
         rp1 = p.npb[3] * r[0] + p.npb[4] * r[1] + p.npb[5] * r[2]
         rp2 = p.npb[6] * r[0] + p.npb[7] * r[1] + p.npb[8] * r[2]
-        a = p.work_a
+        a = P[WORK_A:WORK_A + 3]
         if model == 1:
             gravity.accel_zonal_kernel(rp0, rp1, rp2, mu, p.r_eq, p.j[:1 + int(p.zonal_deg)], a)
             ap0 = a[0]; ap1 = a[1]; ap2 = a[2]
@@ -184,36 +191,35 @@ def _surface_wrench(P, r, v, R, stage):
             rho_v2 = rho * v2
             mv2 = m_mol * v2
             ref = int(p.plate_ref)
-            tab = plates(P, n_pl)
-            st = plate_stage(P, ref, n_pl)      # read and written only when ref > 0
             keep = stage == STAGE_FIRST and ref > 0
             expand = stage == STAGE_LATER and ref > 0 and p.plate_taylor > 0
             # plate by plate: each has its own gas-surface model, and without lift only
             # the component along the wind is kept (a drag-only model), torque included
             for k in range(n_pl):
-                pl = tab[k]
+                pl = plate(P, k)
+                sk = plate_stage(P, ref, k)         # read and written only when ref > 0
                 nx = pl.normal[0]; ny = pl.normal[1]; nz = pl.normal[2]
                 two = pl.two_sided > 0.5
                 gamma = ux * nx + uy * ny + uz * nz
                 x = s * gamma
                 if x <= plate_models.SKIP_X and not two:
                     if keep:
-                        st[k].x0 = math.nan
+                        sk.x0 = math.nan
                     continue
                 erf_x = 0.0
                 e_raw = 0.0
                 if hyper:
                     if keep:
-                        st[k].x0 = math.nan        # nothing to expand about
+                        sk.x0 = math.nan        # nothing to expand about
                 else:
-                    if expand and abs(x - st[k].x0) <= plate_models.TAYLOR_D_MAX:
-                        erf_x, e_raw = plate_models.erf_exp_taylor(x, st[k].x0, st[k].erf0,
-                                                                   st[k].exp0)
+                    if expand and abs(x - sk.x0) <= plate_models.TAYLOR_D_MAX:
+                        erf_x, e_raw = plate_models.erf_exp_taylor(x, sk.x0, sk.erf0,
+                                                                   sk.exp0)
                     else:
                         erf_x = math.erf(x)
                         e_raw = math.exp(-x ** 2)
                     if keep:
-                        st[k].x0 = x; st[k].erf0 = erf_x; st[k].exp0 = e_raw
+                        sk.x0 = x; sk.erf0 = erf_x; sk.exp0 = e_raw
                 specular = pl.specular_aero > 0.5
                 vwr = 0.0
                 if not specular and m_mol > 0.0:
@@ -233,9 +239,8 @@ def _surface_wrench(P, r, v, R, stage):
         sb1 = R[0, 1] * p.sun[0] + R[1, 1] * p.sun[1] + R[2, 1] * p.sun[2]
         sb2 = R[0, 2] * p.sun[0] + R[1, 2] * p.sun[1] + R[2, 2] * p.sun[2]
         p_srp = p.flux / plate_models.C_LIGHT_MPS * p.sun_frac
-        tab = plates(P, n_pl)
         for k in range(n_pl):
-            pl = tab[k]
+            pl = plate(P, k)
             f0, f1, f2 = plate_models._plate_srp_force(pl.area, pl.normal[0], pl.normal[1], pl.normal[2], pl.two_sided > 0.5,
                                                        pl.specular, pl.diffuse, sb0, sb1, sb2, p_srp)
             Fb0 += f0; Fb1 += f1; Fb2 += f2
@@ -271,7 +276,7 @@ def _wrench_with_surface(P, t, r, R, Fb0, Fb1, Fb2, Tb0, Tb1, Tb2, F_eci, tau_bo
     p = header(P)
     m = p.mass
     g = p.work_g
-    gravity_eci(P, t, r, g)
+    _gravity_eci(P, t, r, g)
     rn2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     if p.gg_on > 0:
         # 3 mu / r^3 (u x I u), u the nadir-to-zenith unit vector in body (Wertz 1978, eq. 17-43)
@@ -352,7 +357,7 @@ def wrench_6dof_stage(P, t, qpos, qvel, qfrc):
     inertial motion.
     """
     p = header(P)
-    R = p.stage_R
+    R = p.stage_rot
     rc = p.stage_rc; vc = p.stage_vc
     F = p.stage_F; T = p.stage_T; fng = p.stage_fng
     _quat_to_mat(qpos[3:7], R)
@@ -440,12 +445,12 @@ def evaluate_states(P, wmm, r_eci, v_eci, q_ib, F_eci, tau_body, b_body_nT):
     gravity gradient, magnetic torque). Used for Monte Carlo clouds and the benchmarks.
     """
     p = header(P)
-    R = p.env_R
-    rs = p.env_rs
+    R = P[ENV_ROT:ENV_ROT + 9].reshape((3, 3))
+    rs = P[ENV_RS:ENV_RS + 3]
     sun.sun_position_almanac_gcrf_kernel(p.jd_utc, rs)
-    w0 = p.env_w
-    fng = p.env_fng
-    re = p.env_r; be = p.env_be
+    w0 = P[ENV_W:ENV_W + 3]
+    fng = P[ENV_FNG:ENV_FNG + 3]
+    re = P[ENV_R:ENV_R + 3]; be = P[ENV_BE:ENV_BE + 3]
     w0[0] = 0.0; w0[1] = 0.0; w0[2] = 0.0
     b_saved = p.b_eci.copy()
     frac_saved = p.sun_frac

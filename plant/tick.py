@@ -22,7 +22,8 @@ import numba
 import numpy as np
 
 from plant import actuators
-from plant.block import atm_offset, header
+from plant.block import (DIPOLE, DIPOLE_MAX, ENV_BE, ENV_G, ENV_R, ENV_ROT, ENV_RS, ENV_V, ENV_W, LLH, R_ECEF, R_ECI,
+                         R_IB, V_ECI, X_ORBIT, atm_offset, header)
 from plant.constants import JD_J2000, R_EARTH_SHADOW_M, R_EQ_WGS84_M, R_SUN_M
 from plant.environment import atmosphere, frames, geomagnetic, sun
 from plant.forces import STAGE_EXACT, STAGE_FIRST, _quat_to_mat, _surface_cache_store, _surface_wrench, gravity_eci
@@ -39,14 +40,14 @@ NEED_BODIES = 16      # the Sun and Moon grid moved on
 @numba.njit(cache=True)
 def _clamp_dipole(P, dipole_cmd):
     p = header(P)
-    actuators.dipole_clamp_kernel(p.dipole_max, dipole_cmd, p.dipole)
+    actuators.dipole_clamp_kernel(P[DIPOLE_MAX:DIPOLE_MAX + 3], dipole_cmd, P[DIPOLE:DIPOLE + 3])
 
 
 @numba.njit(cache=True)
 def com_state_6dof(P, qpos, qvel, r, v):
     """CoM position and velocity (GCRF) from the floating origin and MuJoCo's state."""
     p = header(P)
-    R = p.env_R
+    R = P[ENV_ROT:ENV_ROT + 9].reshape((3, 3))
     _quat_to_mat(qpos[3:7], R)
     com = p.com
     w = qvel[3:6]
@@ -70,9 +71,9 @@ def pre_6dof(P, qpos, qvel, ctrl, wheel_mode, wheel_value, dipole_cmd):
         ctrl[k] = p.wheel_torque[k]
     _clamp_dipole(P, dipole_cmd)
     t0 = p.t_us * 1e-6
-    r = p.env_r; v = p.env_v
+    r = P[ENV_R:ENV_R + 3]; v = P[ENV_V:ENV_V + 3]
     com_state_6dof(P, qpos, qvel, r, v)
-    g = p.env_g
+    g = P[ENV_G:ENV_G + 3]
     gravity_eci(P, t0, r, g)
     for i in range(3):
         p.ref_r[i] = p.r_origin[i]
@@ -160,7 +161,7 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
     p.era0 = era
     p.t0 = t_us * 1e-6
     # the CoM state now
-    r = p.r_eci; v = p.v_eci
+    r = P[R_ECI:R_ECI + 3]; v = P[V_ECI:V_ECI + 3]
     if p.fidelity == 0:
         com_state_6dof(P, qpos, qvel, r, v)
     else:
@@ -177,10 +178,10 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
                              + p.rdot_fi[3 * i] * r[0] + p.rdot_fi[3 * i + 1] * r[1]
                              + p.rdot_fi[3 * i + 2] * r[2])
     if full or density_due:
-        frames.ecef_to_geodetic_kernel(p.r_ecef[0], p.r_ecef[1], p.r_ecef[2], p.llh)
+        frames.ecef_to_geodetic_kernel(p.r_ecef[0], p.r_ecef[1], p.r_ecef[2], P[LLH:LLH + 3])
         p.alt = p.llh[2] if p.alt_mode == 0 else rn - R_EQ_WGS84_M
     # Sun, flux, shadow
-    rs = p.env_rs
+    rs = P[ENV_RS:ENV_RS + 3]
     sun.sun_position_almanac_gcrf_kernel(jd, rs)
     d0 = rs[0] - r[0]; d1 = rs[1] - r[1]; d2 = rs[2] - r[2]
     dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
@@ -211,8 +212,8 @@ def env_update(P, wmm, qpos, qvel, t_end_us):
                 for b in range(n1):
                     g_t[a, b] = wmm[0, a, b] + dt_yr * wmm[2, a, b]
                     h_t[a, b] = wmm[1, a, b] + dt_yr * wmm[3, a, b]
-            be = p.env_be
-            geomagnetic.b_ecef_work_kernel(g_t, h_t, p.wmm_rref, p.r_ecef, be,
+            be = P[ENV_BE:ENV_BE + 3]
+            geomagnetic.b_ecef_work_kernel(g_t, h_t, p.wmm_rref, P[R_ECEF:R_ECEF + 3], be,
                                            wmm[6, :geomagnetic.WORK_ROWS], wmm[7:10])
             for i in range(3):
                 bi = p.r_fi[i] * be[0] + p.r_fi[3 + i] * be[1] + p.r_fi[6 + i] * be[2]
@@ -291,10 +292,10 @@ def velocity_pointing_kernel(r, v, R):
 
 @numba.njit(cache=True)
 def velocity_pointing(P, R):
-    """Orbit-fidelity attitude: velocity pointing from the CoM state in p.x_orbit[0], then
+    """Orbit-fidelity attitude: velocity pointing from the CoM state in p.x_orbit, then
     the pointing error (R = R_vel @ R_err)."""
     p = header(P)
-    x = p.x_orbit
+    x = P[X_ORBIT:X_ORBIT + 6]
     velocity_pointing_kernel(x[0:3], x[3:6], R)
     if p.perr_on > 0:
         for i in range(3):
@@ -312,8 +313,8 @@ def orbit_run(P, wmm, qpos, qvel, dipole_cmd, n, t_end_us):
     """
     p = header(P)
     _clamp_dipole(P, dipole_cmd)
-    R = p.r_ib.reshape((3, 3))
-    x = p.x_orbit
+    R = P[R_IB:R_IB + 9].reshape((3, 3))
+    x = P[X_ORBIT:X_ORBIT + 6]
     ns = int(p.substeps)
     h = p.tick_us * 1e-6 / ns
     for i in range(n):
@@ -334,9 +335,9 @@ def truth_fill(P, qpos, qvel, out):
     f_ng_body(3) wheel speed(n) wheel torque(n) r_ecef(3) v_ecef(3); returns the scalars
     (t_us, jd_utc, sun fraction, solar flux, mass, altitude)."""
     p = header(P)
-    R = p.env_R
+    R = P[ENV_ROT:ENV_ROT + 9].reshape((3, 3))
     r = out[0:3]; v = out[3:6]
-    w = p.env_w
+    w = P[ENV_W:ENV_W + 3]
     nw = int(p.n_wheels)
     if p.fidelity == 0:
         com_state_6dof(P, qpos, qvel, r, v)     # leaves R from qpos

@@ -218,3 +218,15 @@ def test_secular_drift_of_a_high_orbit_plane_matches_the_averaged_tidal_torque()
     # the node regresses on a prograde orbit (Moon: -0.00338 cos i / n_rev deg/day)
     node0 = math.atan2(h0[0], -h0[1]); node1 = math.atan2(h1[0], -h1[1])
     assert node1 < node0
+
+
+def test_scenario_key_reaches_the_plant():
+    # environment.third_body was accepted and recorded but never reached the plant
+    from pathlib import Path
+
+    from bench.run.build import environment_of
+    from bench.scenario.loading import load_scenario
+
+    quickstart = Path(__file__).resolve().parents[2] / "scenarios" / "quickstart.toml"
+    assert environment_of(load_scenario(quickstart, ["environment.third_body=true"])).third_body
+    assert not environment_of(load_scenario(quickstart)).third_body
