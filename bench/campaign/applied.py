@@ -15,7 +15,8 @@ dispersed key back from them, in the key's unit:
 - `environment.<option>`: from the plant's environment configuration;
 - `sensors.<device>.rate_hz | latency_ticks | dropout_frac` and the noise overrides of the
   magnetometer and GPS: from the built device;
-- `fsw.gains.*`, `fsw.burns.N.*`: from the flight software's configuration table;
+- `fsw.gains.*`, `fsw.burns.N.*`, `fsw.knowledge.*`: from the flight software's
+  configuration table;
 - `run.tick_hz`: from the plant's tick.
 
 A key none of these covers is recorded from the validated scenario and listed in the
@@ -30,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from bench.campaign.spec import FSW_GAINS
+from bench.run.build import KNOWLEDGE_KEYS
 
 _ELEMENTS = ("a_km", "altitude_km", "e", "inclination_deg", "raan_deg", "argp_deg", "true_anomaly_deg")
 _SENSOR_TIMING = ("rate_hz", "latency_ticks", "dropout_frac")
@@ -48,6 +50,7 @@ def reads_back(key: str) -> bool:
             or key in ("sensors.mag.overrides.noise_nT", "sensors.gps.overrides.pos_noise_m",
                        "sensors.gps.overrides.vel_noise_mps")
             or (p[:2] == ["fsw", "gains"] and ".".join(p[2:]) in FSW_GAINS)
+            or (p[:2] == ["fsw", "knowledge"] and len(p) == 3 and p[2] in KNOWLEDGE_KEYS)
             or (p[:2] == ["fsw", "burns"] and len(p) == 4))
 
 
@@ -122,6 +125,8 @@ class Built:
             return float(self.suite["gps"].spec.errors.noise_sigma[3])
         if p[:2] == ["fsw", "gains"]:
             return getattr(cfg, FSW_GAINS[".".join(p[2:])])
+        if p[:2] == ["fsw", "knowledge"] and len(p) == 3 and p[2] in KNOWLEDGE_KEYS:
+            return getattr(cfg, p[2])
         if p[:2] == ["fsw", "burns"] and len(p) == 4:
             return getattr(cfg.burns[int(p[2])], p[3])
         node = self.scn.to_dict()

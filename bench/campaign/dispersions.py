@@ -8,7 +8,7 @@ loguniform, choice, grid (full factorial with the other grids). Vector kinds kee
 physics valid: `inertia` perturbs the principal moments and turns the principal axes
 by a random rotation, then checks positive-definiteness and the triangle inequality;
 `rotation` turns an attitude quaternion or a rotation vector (deg) by a random
-rotation; `cone` tilts a unit direction uniformly within a cone; `box` moves a point
+rotation; `cone` tilts a unit direction uniformly within a cone or by a 1σ tilt; `box` moves a point
 uniformly within a box. Values are in the unit of the key. Every check of a
 dispersion's own arguments happens in `parse_*`; the draws are pure functions of the
 generator handed in (seeded by the campaign, never here).
@@ -25,6 +25,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.special import ndtr, ndtri
 
+from bench.scenario.fsw import inertia_problem  # one check of a physical tensor, shared with [fsw.knowledge]
+
 SCALAR_KINDS = ("normal", "uniform", "loguniform", "choice", "grid")
 VECTOR_KINDS = ("inertia", "rotation", "cone", "box")
 KINDS = SCALAR_KINDS + VECTOR_KINDS
@@ -32,6 +34,7 @@ KINDS = SCALAR_KINDS + VECTOR_KINDS
 # how often an inertia draw may be redrawn before the dispersion is called too wide
 _INERTIA_TRIES = 1000
 # eigenvalues below this fraction of the largest one count as not positive-definite
+# (as bench.scenario.fsw.inertia_problem)
 _PD_RTOL = 1e-9
 
 
@@ -64,7 +67,7 @@ _POSITIONAL = {
 _ALLOWED = {
     "normal": {"mean", "sigma", "low", "high"}, "uniform": {"low", "high"}, "loguniform": {"low", "high"},
     "choice": {"values", "weights"}, "grid": {"values"}, "inertia": {"sigma_frac", "angle_deg"},
-    "rotation": {"sigma_deg", "angle_deg"}, "cone": {"half_angle_deg"}, "box": {"half"},
+    "rotation": {"sigma_deg", "angle_deg"}, "cone": {"half_angle_deg", "sigma_deg"}, "box": {"half"},
 }
 
 
@@ -191,10 +194,18 @@ def _check_args(key: str, kind: str, a: dict) -> None:
         if a[name] < 0:
             raise DispersionError(f"{key}: {name} = {a[name]} < 0")
     elif kind == "cone":
-        need("half_angle_deg")
-        _number(key, "half_angle_deg", a["half_angle_deg"])
-        if not 0 <= a["half_angle_deg"] <= 180:
-            raise DispersionError(f"{key}: half_angle_deg must be in [0, 180], got {a['half_angle_deg']}")
+        if ("half_angle_deg" in a) == ("sigma_deg" in a):
+            raise DispersionError(f"{key}: cone needs exactly one of half_angle_deg (uniform over the cap) or "
+                                  "sigma_deg (the tilt's two components normal with this 1 sigma)")
+        if "sigma_deg" in a:
+            _number(key, "sigma_deg", a["sigma_deg"])
+            if a["sigma_deg"] < 0:
+                raise DispersionError(f"{key}: sigma_deg = {a['sigma_deg']} < 0 — sigma is one standard "
+                                      "deviation, >= 0")
+        else:
+            _number(key, "half_angle_deg", a["half_angle_deg"])
+            if not 0 <= a["half_angle_deg"] <= 180:
+                raise DispersionError(f"{key}: half_angle_deg must be in [0, 180], got {a['half_angle_deg']}")
     elif kind == "box":
         need("half")
         h = a["half"]
@@ -248,23 +259,6 @@ def _matrix(v: Any) -> bool:
     return isinstance(v, (list, tuple)) and len(v) == 3 and all(_vector(r, 3) for r in v)
 
 
-def inertia_problem(J: np.ndarray) -> str:
-    """Why J is not a rigid body's inertia tensor ("" when it is): symmetric,
-    positive-definite, principal moments satisfying the triangle inequality
-    I_i <= I_j + I_k (every mass distribution satisfies it)."""
-    J = np.asarray(J, float)
-    if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-        return "not a finite 3x3 matrix"
-    if not np.allclose(J, J.T, rtol=0, atol=1e-12 * max(np.abs(J).max(), 1e-300)):
-        return "not symmetric"
-    lam = np.linalg.eigvalsh(J)
-    if lam[0] <= _PD_RTOL * lam[-1]:
-        return f"not positive-definite (principal moments {lam.tolist()})"
-    if lam[2] > lam[0] + lam[1]:
-        return f"principal moments {lam.tolist()} break the triangle inequality"
-    return ""
-
-
 # ------------------------------------------------------------------------------ draws
 
 def grid_values(d: Dispersion) -> list:
@@ -311,6 +305,8 @@ def draw(d: Dispersion, nominal: Any, rng: np.random.Generator) -> Any:
     if d.kind == "rotation":
         return draw_rotation(nominal, rng, sigma_deg=a.get("sigma_deg"), angle_deg=a.get("angle_deg"))
     if d.kind == "cone":
+        if "sigma_deg" in a:
+            return draw_tilt(np.asarray(nominal, float), a["sigma_deg"], rng).tolist()
         return draw_cone(np.asarray(nominal, float), a["half_angle_deg"], rng).tolist()
     if d.kind == "box":
         half = np.broadcast_to(np.asarray(a["half"], float), (3,))
@@ -388,3 +384,17 @@ def draw_cone(d0: np.ndarray, half_angle_deg: float, rng: np.random.Generator) -
     e2 = np.cross(u, e1)
     sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
     return n * (cos_t * u + sin_t * (math.cos(phi) * e1 + math.sin(phi) * e2))
+
+
+def draw_tilt(d0: np.ndarray, sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """d0 tilted by a small rotation whose two components across d0 are N(0, sigma_deg)
+    each (the component along d0 turns nothing): a direction known to 1 sigma per axis,
+    the tilt angle Rayleigh-distributed with mode sigma_deg. Keeps the norm of d0."""
+    n = float(np.linalg.norm(d0))
+    u = d0 / n
+    ref = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, ref)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    a1, a2 = np.radians(sigma_deg) * rng.standard_normal(2)
+    return n * Rotation.from_rotvec(a1 * e1 + a2 * e2).apply(u)

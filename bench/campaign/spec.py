@@ -114,12 +114,14 @@ class CampaignSpec:
     recycle_after: int = DEFAULT_RECYCLE_AFTER
     expectations: list[Expectation] = field(default_factory=list)
     name: str = "campaign"
+    # metrics the report's summary tables show first (with the expectations' metrics)
+    metrics: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"name": self.name, "scenario": str(self.scenario), "runs": self.runs, "seed": self.seed,
                 "vary": [d.to_dict() for d in self.dispersions], "set": list(self.sets), "mode": self.mode,
                 "duration_s": self.duration_s, "logs": self.logs, "recycle_after": self.recycle_after,
-                "expect": [e.__dict__ for e in self.expectations]}
+                "expect": [e.__dict__ for e in self.expectations], "metrics": list(self.metrics)}
 
     @classmethod
     def from_dict(cls, data: dict, out_dir: Path) -> CampaignSpec:
@@ -128,13 +130,14 @@ class CampaignSpec:
                    seed=int(data["seed"]), dispersions=[parse_table(dict(t)) for t in data["vary"]],
                    sets=list(data["set"]), mode=data["mode"], duration_s=data["duration_s"], logs=data["logs"],
                    recycle_after=int(data["recycle_after"]),
-                   expectations=[Expectation(**e) for e in data["expect"]], name=data["name"])
+                   expectations=[Expectation(**e) for e in data["expect"]], name=data["name"],
+                   metrics=list(data.get("metrics", [])))
 
 
 # ------------------------------------------------------------------------------ reading
 
 _FILE_KEYS = {"name", "scenario", "runs", "seed", "set", "mode", "duration_s", "logs", "workers", "scheduler",
-              "recycle_after"}
+              "recycle_after", "metrics"}
 
 
 def read_campaign_file(path: Path) -> dict:
@@ -200,7 +203,7 @@ def build_spec(target: Path, *, out: str | None, runs: int | None = None, seed: 
         duration_s=pick(duration_s, "duration_s", None), logs=pick(logs, "logs", "summary"),
         workers=pick(workers, "workers", None), scheduler=pick(scheduler, "scheduler", None),
         recycle_after=pick(recycle_after, "recycle_after", DEFAULT_RECYCLE_AFTER), expectations=expectations,
-        name=f.get("name", target.stem))
+        name=f.get("name", target.stem), metrics=list(f.get("metrics", [])))
     _check_options(spec)
     return spec
 
@@ -210,6 +213,8 @@ def _check_options(spec: CampaignSpec) -> None:
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise CampaignError(f"{name}: expected an integer >= {low}, got {value!r}")
 
+    if not all(isinstance(m, str) and m for m in spec.metrics):
+        raise CampaignError(f"metrics: expected a list of metric names, got {spec.metrics!r}")
     integer("--runs", spec.runs, 1)
     integer("--seed", spec.seed, 0)
     integer("--recycle-after", spec.recycle_after, 1)
@@ -286,11 +291,14 @@ class KeyResolver:
     that give a member its values."""
 
     def __init__(self, scn):
-        from bench.run.build import build_sensors, fsw_config, spacecraft_of
+        from bench.run.build import build_sensors, fsw_config, knowledge_of, spacecraft_of
         self.scn = scn
         self.tree = scn.to_dict()
         self.spacecraft = spacecraft_of(scn).model_dump(mode="json")
         self.cfg = fsw_config(scn, spacecraft_of(scn), build_sensors(scn, spacecraft_of(scn)))
+        # the flight software's knowledge of the campaign's scenario: every member flies
+        # with it (a truth dispersion leaves it alone) unless the key itself is dispersed
+        self.knowledge = knowledge_of(scn, spacecraft_of(scn))
 
     def nominal(self, key: str) -> Any:
         parts = key.split(".")
@@ -309,6 +317,13 @@ class KeyResolver:
                 return resolve_params(parts[1], dev.params, dev.overrides or None).get(parts[3])
             except (KeyError, ValueError) as err:
                 raise CampaignError(f"{key}: {err}") from None
+        if parts[:2] == ["fsw", "knowledge"]:
+            if len(parts) != 3 or parts[2] not in self.knowledge:
+                close = difflib.get_close_matches(parts[-1], list(self.knowledge), n=1, cutoff=0.5)
+                hint = f" — did you mean fsw.knowledge.{close[0]}?" if close else (
+                    f" — keys there: {', '.join(self.knowledge)}")
+                raise CampaignError(f"{key}: unknown key, not in the flight software's knowledge{hint}")
+            return self.knowledge[parts[2]]
         if parts[:2] == ["fsw", "gains"]:
             gain = ".".join(parts[2:])
             if gain not in FSW_GAINS:
@@ -339,10 +354,14 @@ class KeyResolver:
         return f"{key}: unknown key, not in {where}{' under ' + prefix + here if here else ''}{hint}"
 
     def overrides(self, values: dict[str, Any]) -> list[str]:
-        """`--set` strings giving a member its values. A spacecraft key inside a list
+        """`--set` strings giving a member its values, after the pins of the campaign
+        scenario's knowledge (every `fsw.knowledge` key not dispersed: the truth's
+        dispersions never reach what the flight software is told). A spacecraft key inside a list
         (spacecraft.overrides.thrusters.0.direction) rewrites the whole list, since the
         spec's overrides merge tables, not lists."""
-        out, lists = [], {}
+        out = [f"fsw.knowledge.{k}={toml_literal(v)}" for k, v in self.knowledge.items()
+               if f"fsw.knowledge.{k}" not in values]
+        lists: dict = {}
         for key, value in values.items():
             parts = key.split(".")
             if parts[:2] == ["spacecraft", "overrides"] and any(p.isdigit() for p in parts[2:]):
@@ -382,6 +401,7 @@ class Plan:
         data.pop("logs")
         data.pop("recycle_after")
         data.pop("expect")
+        data.pop("metrics")
         data["scenario"] = self.scenario_hash
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 

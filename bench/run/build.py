@@ -2,9 +2,12 @@
 
 The bench is the only place that sees both sides: it builds the truth plant, the
 sensor emulators and the actuator devices from the scenario and the spacecraft file,
-and writes the flight
-software's own configuration table (`FswConfig`), the way a flight team would fill
-it from the vehicle's data sheets. The flight software gets nothing else.
+and writes the flight software's own configuration table (`FswConfig`), the way a
+flight team would fill it from the vehicle's data sheets. The vehicle and sensor values
+of that table come from the flight software's knowledge (`knowledge_of`: the scenario's
+[fsw.knowledge], each key it leaves out from the nominal spacecraft and the sensors'
+data sheets), so a campaign can disperse the truth and the knowledge apart. The flight
+software gets nothing else.
 """
 
 from __future__ import annotations
@@ -175,31 +178,27 @@ GAIN_FIELDS = {
 }
 
 
-def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:
-    """The flight software's configuration table, as a flight team would write it."""
+# [fsw.knowledge] keys (bench.scenario.Knowledge): the FswConfig fields of the same names
+KNOWLEDGE_KEYS = ("mass_kg", "inertia_kgm2", "com_body_m", "drag_area_m2", "drag_cd", "thruster_axis_body",
+                  "thruster_position_body_m", "thrust_min_N", "thrust_max_N", "isp_s", "mag_sigma_nT",
+                  "css_sigma_rad", "fss_sigma_rad", "gps_sigma_r_m", "gps_sigma_v_mps", "gyro_arw_rad_sqrts",
+                  "gyro_rrw_rad_s1p5", "accel_sigma_mps2", "accel_bias_sigma_mps2")
+
+
+def nominal_knowledge(scn: Scenario, spec: SpacecraftSpec) -> dict:
+    """What a flight team would write from the vehicle's nominal description: the
+    spacecraft spec's mass properties and thruster, the fitted sensors' data-sheet noise
+    (the configuration's defaults where the scenario fits no such part). Plain floats
+    and lists, keyed as KNOWLEDGE_KEYS."""
     m, com, inertia = spec.mass_properties()
     th = spec.thrusters[0] if spec.thrusters else None
-    cfg = FswConfig(
-        mass_kg=m,
-        inertia_kgm2=tuple(map(tuple, inertia.tolist())),
-        wheel_axes_body=tuple(tuple(w.axis) for w in spec.wheels),
-        wheel_rotor_inertia_kgm2=spec.wheels[0].rotor_inertia_kgm2 if spec.wheels else 1e-5,
-        wheel_max_torque_Nm=min((w.max_torque_Nm for w in spec.wheels), default=1e-3),
-        wheel_max_speed_radps=min((w.max_speed_radps for w in spec.wheels), default=600.0),
-        mtq_max_dipole_Am2=min(spec.magnetorquers.max_dipole_Am2) if spec.magnetorquers else 0.0,
-        thruster_axis_body=tuple(th.direction) if th else (0.0, 0.0, 1.0),
-        thrust_min_N=th.thrust_min_N if th else 0.0,
-        thrust_max_N=th.thrust_max_N if th else 0.0,
-        isp_s=th.isp_s if th else 500.0,
-        thruster_position_body_m=tuple(th.position_m) if th else (0.0, 0.0, 0.0),
-        com_body_m=tuple(float(x) for x in com),
-        sensors_fitted=_sensors_fitted(scn),
-        mode_sequence=tuple(scn.fsw.mode_sequence),
-        adcs=scn.fsw.adcs,
-        burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
-    )
-    # data-sheet noise of the fitted parts (what the flight team would enter)
-    updates: dict = {}
+    defaults = FswConfig()
+    out = {k: getattr(defaults, k) for k in KNOWLEDGE_KEYS}
+    out.update(mass_kg=m, inertia_kgm2=inertia.tolist(), com_body_m=[float(x) for x in com],
+               thruster_axis_body=list(th.direction) if th else [0.0, 0.0, 1.0],
+               thrust_min_N=th.thrust_min_N if th else 0.0, thrust_max_N=th.thrust_max_N if th else 0.0,
+               isp_s=th.isp_s if th else 500.0,
+               thruster_position_body_m=list(th.position_m) if th else [0.0, 0.0, 0.0])
     mag = _params(scn, "mag")
     if mag is not None:
         # the flight team's error budget: noise, uncalibrated bias, scale and
@@ -209,27 +208,62 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         mis = np.asarray(mag.get("misalignment_rad", (0.0, 0.0, 0.0)), float)
         budget = math.sqrt(float(mag.get("noise_nT", 150.0)) ** 2 + float(bias @ bias) / 3.0
                            + (float(mag.get("scale", 0.0)) * b_typ) ** 2 + float(mis @ mis) / 3.0 * b_typ ** 2)
-        updates["mag_sigma_nT"] = max(budget, 50.0)
+        out["mag_sigma_nT"] = max(budget, 50.0)
     css = _params(scn, "css")
-    if css is not None and "full_scale_counts" in css:
-        updates["css_full_scale_counts"] = float(css["full_scale_counts"])
     if css is not None and "noise_counts" in css:
-        updates["css_sigma_rad"] = max(float(css["noise_counts"]) / float(css.get("full_scale_counts", 3500.0)),
-                                       0.01)
+        out["css_sigma_rad"] = max(float(css["noise_counts"]) / float(css.get("full_scale_counts", 3500.0)), 0.01)
     fss = _params(scn, "fss")
     if fss is not None and "noise_rad" in fss:
-        updates["fss_sigma_rad"] = max(float(fss["noise_rad"]), 1e-4)
+        out["fss_sigma_rad"] = max(float(fss["noise_rad"]), 1e-4)
     gps = _params(scn, "gps")
     if gps is not None:
-        updates["gps_sigma_r_m"] = max(float(gps.get("pos_noise_m", 7.13)), 0.5)
-        updates["gps_sigma_v_mps"] = max(float(gps.get("vel_noise_mps", 0.089)), 0.005)
+        out["gps_sigma_r_m"] = max(float(gps.get("pos_noise_m", 7.13)), 0.5)
+        out["gps_sigma_v_mps"] = max(float(gps.get("vel_noise_mps", 0.089)), 0.005)
     imu = _params(scn, "imu")
     if imu is not None:
-        updates["gyro_arw_rad_sqrts"] = max(float(imu.get("gyro_arw_rad_per_sqrt_s", 5e-5)), 1e-6)
-        # white noise per sample: velocity random walk times √(sample rate)
+        out["gyro_arw_rad_sqrts"] = max(float(imu.get("gyro_arw_rad_per_sqrt_s", 5e-5)), 1e-6)
+        # white noise per sample: velocity random walk times the square root of the sample rate
         vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
-        updates["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
-        updates["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
+        out["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)
+        out["accel_bias_sigma_mps2"] = max(float(imu.get("accel_bias_instability_mps2", 1e-5)), 1e-7)
+    return {k: _plain_value(v) for k, v in out.items()}
+
+
+def knowledge_of(scn: Scenario, spec: SpacecraftSpec) -> dict:
+    """The flight software's knowledge of its vehicle: [fsw.knowledge] as the scenario
+    gives it, every key it leaves out from `nominal_knowledge`."""
+    return {**nominal_knowledge(scn, spec), **scn.fsw.knowledge.given()}
+
+
+def _plain_value(v):
+    if isinstance(v, (list, tuple)):
+        return [_plain_value(x) for x in v]
+    return float(v) if isinstance(v, (float, np.floating)) else v
+
+
+def _tuples(v):
+    return tuple(_tuples(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
+def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswConfig:
+    """The flight software's configuration table, as a flight team would write it: the
+    vehicle and sensor values from its knowledge (`knowledge_of`, never the truth
+    directly), the wheels and magnetorquers from the spec, and the scenario's plan."""
+    css = _params(scn, "css")
+    cfg = FswConfig(
+        wheel_axes_body=tuple(tuple(w.axis) for w in spec.wheels),
+        wheel_rotor_inertia_kgm2=spec.wheels[0].rotor_inertia_kgm2 if spec.wheels else 1e-5,
+        wheel_max_torque_Nm=min((w.max_torque_Nm for w in spec.wheels), default=1e-3),
+        wheel_max_speed_radps=min((w.max_speed_radps for w in spec.wheels), default=600.0),
+        mtq_max_dipole_Am2=min(spec.magnetorquers.max_dipole_Am2) if spec.magnetorquers else 0.0,
+        sensors_fitted=_sensors_fitted(scn),
+        mode_sequence=tuple(scn.fsw.mode_sequence),
+        adcs=scn.fsw.adcs,
+        burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
+    )
+    updates: dict = {k: _tuples(v) for k, v in knowledge_of(scn, spec).items()}
+    if css is not None and "full_scale_counts" in css:
+        updates["css_full_scale_counts"] = float(css["full_scale_counts"])
     for group, table in scn.fsw.gains.items():
         for key, value in table.items():
             field, convert = GAIN_FIELDS[f"{group}.{key}"]

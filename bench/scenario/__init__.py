@@ -16,7 +16,7 @@ names from those files (spacecraft spec with its overrides, sensor emulators), s
 run refuses a bad part before any process starts.
 
 Modules: ``base`` (strict base model, limits, constants), ``sections`` (the tables),
-``fsw`` (the [fsw] table), ``model`` (`Scenario` and its cross-table rules),
+``fsw`` (the [fsw] table, with the flight software's knowledge of the vehicle), ``model`` (`Scenario` and its cross-table rules),
 ``errors`` (messages), ``schema_walk`` (key paths and hints), ``loading`` (file and
 overrides), ``parts`` (the referenced parts).
 """
@@ -32,7 +32,15 @@ from bench.scenario.base import (
     n_ticks_of,
 )
 from bench.scenario.errors import Problem, ScenarioError
-from bench.scenario.fsw import Burn, FswSection, TargetOrbit, fsw_command_problem, mavlink_url_problem
+from bench.scenario.fsw import (
+    Burn,
+    FswSection,
+    Knowledge,
+    TargetOrbit,
+    fsw_command_problem,
+    inertia_problem,
+    mavlink_url_problem,
+)
 from bench.scenario.loading import load_scenario, toml_literal, validate_scenario
 from bench.scenario.model import Scenario
 from bench.scenario.parts import check_parts
@@ -58,8 +66,8 @@ __all__ = [
     "MAX_BODY_RATE_DEGPS", "MAX_DURATION_S", "MAX_REALTIME_FACTOR", "MIN_ALTITUDE_KM", "MU_EARTH_M3PS2",
     "R_EARTH_EQ_KM", "REPO_ROOT",
     "ActuatorSet", "ActuatorsSection", "AttitudeSection", "Burn", "EnvironmentSection", "EpochSection",
-    "FswSection", "KeplerianElements", "OrbitSection", "OutputSection", "Problem", "RunSection", "Scenario",
+    "FswSection", "KeplerianElements", "Knowledge", "OrbitSection", "OutputSection", "Problem", "RunSection", "Scenario",
     "ScenarioError", "SensorDevice", "SensorsSection", "SpacecraftSection", "TargetOrbit", "ThrusterSet",
-    "check_parts", "fsw_command_problem", "load_scenario", "mavlink_url_problem", "n_ticks_of",
+    "check_parts", "fsw_command_problem", "inertia_problem", "load_scenario", "mavlink_url_problem", "n_ticks_of",
     "schema_key_paths", "toml_literal", "transport_problem", "validate_scenario",
 ]

@@ -1,6 +1,7 @@
 """The [fsw] table: which flight software flies, its mode plan, gains, burns, target
-orbit and ground link; with the checks of a foreign flight-software command line and
-of a pymavlink connection string (shared with the CLI's --fsw).
+orbit, ground link and its knowledge of the vehicle ([fsw.knowledge]); with the checks
+of a foreign flight-software command line and of a pymavlink connection string (shared
+with the CLI's --fsw).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import shutil
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from bench.scenario.base import (
@@ -20,6 +22,7 @@ from bench.scenario.base import (
     R_EARTH_EQ_KM,
     Angle,
     ModeName,
+    Vec3,
     _rule,
     _Spec,
 )
@@ -71,6 +74,89 @@ class TargetOrbit(_Spec):
         apogee = self.apogee_altitude_km if self.apogee_altitude_km is not None else self.perigee_altitude_km
         return (apogee - self.perigee_altitude_km) * 1e3 / (2.0 * self.a_m)
 
+
+
+Positive = Annotated[float, Field(gt=0.0)]
+
+
+class Knowledge(_Spec):
+    """What the flight software is told about its vehicle: the flight team's table.
+
+    Every key left out is filled from the spacecraft spec as the scenario builds it
+    (mass, inertia and centre of mass from its mass properties, the thruster's nominal
+    direction, position and range) and from the data sheets of the fitted sensors
+    (`bench.run.build.knowledge_of`), so a scenario without this table flies as before.
+    A key given here is what the flight code believes whatever the truth is: dispersing
+    the truth (the spacecraft spec, the sensors' error models) leaves it alone, and a
+    knowledge error is a dispersion of these keys. Names and units are those of the
+    flight software's configuration (`firmware_sim.config.FswConfig`)."""
+
+    mass_kg: Annotated[float | None, Field(gt=0.0, le=1.0e4)] = None
+    inertia_kgm2: Annotated[list[Vec3] | None, Field(min_length=3, max_length=3)] = None
+    com_body_m: Vec3 | None = None                  # centre of mass, body frame
+    drag_area_m2: Positive | None = None            # onboard drag model: reference area
+    drag_cd: Positive | None = None
+    thruster_axis_body: Vec3 | None = None          # unit direction of the force on the spacecraft
+    thruster_position_body_m: Vec3 | None = None
+    thrust_min_N: Annotated[float | None, Field(ge=0.0, le=10.0)] = None
+    thrust_max_N: Annotated[float | None, Field(ge=0.0, le=10.0)] = None
+    isp_s: Annotated[float | None, Field(gt=0.0, le=1.0e5)] = None
+    # data-sheet noise (1 sigma) the estimators weight the measurements with
+    mag_sigma_nT: Positive | None = None
+    css_sigma_rad: Positive | None = None
+    fss_sigma_rad: Positive | None = None
+    gps_sigma_r_m: Positive | None = None
+    gps_sigma_v_mps: Positive | None = None
+    gyro_arw_rad_sqrts: Positive | None = None
+    gyro_rrw_rad_s1p5: Positive | None = None
+    accel_sigma_mps2: Positive | None = None
+    accel_bias_sigma_mps2: Positive | None = None
+
+    @field_validator("inertia_kgm2")
+    @classmethod
+    def _inertia(cls, value: list[list[float]] | None) -> list[list[float]] | None:
+        if value is None:
+            return value
+        problem = inertia_problem(value)
+        if problem:
+            raise _rule(f"{problem} — give the 3x3 inertia tensor about the centre of mass, body axes, kg m^2")
+        return value
+
+    @field_validator("thruster_axis_body")
+    @classmethod
+    def _unit(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and abs(float(np.linalg.norm(value)) - 1.0) > 1e-6:
+            raise _rule(f"{value!r} has norm {float(np.linalg.norm(value)):.6g} — give a unit vector "
+                        "(the direction of the force), e.g. [1.0, 0.0, 0.0]")
+        return value
+
+    @model_validator(mode="after")
+    def _thrust_range(self) -> Knowledge:
+        if (self.thrust_min_N is not None and self.thrust_max_N is not None
+                and self.thrust_min_N > self.thrust_max_N):
+            raise _rule("thrust_min_N is above thrust_max_N — swap them", "thrust_min_N")
+        return self
+
+    def given(self) -> dict:
+        """The keys the scenario gives (None: fill from the spacecraft and the sensors)."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+def inertia_problem(J) -> str:
+    """Why J is not a rigid body's inertia tensor ("" when it is): symmetric,
+    positive-definite, principal moments satisfying the triangle inequality
+    I_i <= I_j + I_k (every mass distribution satisfies it)."""
+    J = np.asarray(J, float)
+    if J.shape != (3, 3) or not np.all(np.isfinite(J)):
+        return "not a finite 3x3 matrix"
+    if not np.allclose(J, J.T, rtol=0, atol=1e-12 * max(np.abs(J).max(), 1e-300)):
+        return "not symmetric"
+    lam = np.linalg.eigvalsh(J)
+    if lam[0] <= 1e-9 * lam[-1]:   # below this fraction of the largest: singular in practice
+        return f"not positive-definite (principal moments {lam.tolist()})"
+    if lam[2] > lam[0] + lam[1]:
+        return f"principal moments {lam.tolist()} break the triangle inequality"
+    return ""
 
 
 _LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"  # one label of a host name (RFC 1123)
@@ -176,6 +262,8 @@ class FswSection(_Spec):
     mavlink_system_id: Annotated[int, Field(ge=1, le=255)] | None = None   # None: 1 + instance
     # local address of the flight software's MAVLink socket; another only when asked
     mavlink_bind: str = "127.0.0.1"
+    # the flight team's table of the vehicle (empty: the spacecraft's nominal values)
+    knowledge: Knowledge = Knowledge()
 
     @field_validator("mavlink_url")
     @classmethod

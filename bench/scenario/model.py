@@ -108,6 +108,10 @@ class Scenario(_Spec):
         """
         data = self.to_dict()
         data["output"].pop("dir", None)
+        if not self.fsw.knowledge.given():
+            # an empty [fsw.knowledge] is the spacecraft's nominal values: the run of a
+            # scenario written before the table existed, hashed as it was
+            data["fsw"].pop("knowledge")
         data["spacecraft"]["file"] = self._file_digests[self.spacecraft.file]
         if self.environment.atmosphere_table is not None:
             data["environment"]["atmosphere_table"] = self._file_digests[self.environment.atmosphere_table]

@@ -38,6 +38,8 @@ def _refused(tmp_path, capsys, *vary, scenario=SEED001, extra=()):
     ("spacecraft.overrides.bus.inertia=inertia(0.05)", "spacecraft.overrides.bus.inertia: unknown key"),
     ("fsw.gains.energy.gain=uniform(0, 1)", "fsw.gains.energy.gain: unknown key"),
     ("run.seed=uniform(0, 10)", "run.seed:"),
+    ("fsw.knowledge.mass=normal(sigma=0.1)", "fsw.knowledge.mass: unknown key"),
+    ("fsw.knowledge.thruster_axis_body=cone(half_angle_deg=1, sigma_deg=1)", "exactly one of"),
 ])
 def test_bad_dispersion_refused_naming_the_key(tmp_path, capsys, vary, named):
     assert named in _refused(tmp_path, capsys, vary)
@@ -77,6 +79,11 @@ KINDS = [
     (SEED001, "fsw.gains.ekf.burn_q_frac=uniform(1.0, 3.0)"),
     (SEED001, "fsw.burns.0.thrust_N=normal(0.00025, 0.00001)"),
     (SEED001, "sensors.gps.overrides.pos_noise_m=uniform(0.0, 5.0)"),
+    (SEED001, "fsw.knowledge.mass_kg=normal(sigma=0.1)"),
+    (SEED001, "fsw.knowledge.com_body_m=box(0.002)"),
+    (SEED001, "fsw.knowledge.thruster_axis_body=cone(sigma_deg=1.0)"),
+    (SEED001, "fsw.knowledge.inertia_kgm2=inertia(0.05, 1.0)"),
+    (SEED001, "fsw.knowledge.mag_sigma_nT=loguniform(100, 2000)"),
     (QUICK, "attitude.q_ib=rotation(angle_deg=10.0)"),
     (QUICK, "attitude.w_body_degps=normal(0.0, 1.0)"),
     (QUICK, "actuators.thruster.thrust_noise_frac=uniform(0.0, 0.01)"),
