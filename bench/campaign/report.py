@@ -1,10 +1,14 @@
 """The campaign report and the campaign's expectations.
 
 `build_report(DIR)` writes `DIR/report.html` beside `runs.parquet`, with PNGs under
-`DIR/report/`: every metric that varies against every dispersed key (grid and choice
-keys per value, other keys in quantile bins; the line is the median, the bands hold
-5-95 % and 25-75 % of the runs), a histogram of each metric with its 5th, 50th and
-95th percentiles, and a table of the members that did not end well. A vector key is
+`DIR/report/`: per dispersed key a summary table of the campaign's chosen metrics
+(median, 5th and 95th percentile per value or bin; also as Markdown in
+`DIR/report/summary.md`), every metric that varies against every dispersed key (grid
+and choice keys per value, other keys in quantile bins; the line is the median, the
+bands hold 5-95 % and 25-75 % of the runs), with two grid keys the chosen metrics
+against the first with one band per value of the second, a histogram of each metric
+with its 5th, 50th and 95th percentiles, and a table of the members that did not end
+well. A vector key is
 plotted by its distance from the nominal value (the angle for rotations and cones,
 the largest relative change of a principal moment for inertia, the norm otherwise).
 
@@ -107,29 +111,83 @@ def key_axis(df: pd.DataFrame, key: str, nominal, kind: str) -> tuple[np.ndarray
     return np.asarray(out), label.get(kind, f"{key}: |applied - nominal|")
 
 
-def _bands(ax, x: np.ndarray, y: np.ndarray, discrete: bool) -> None:
+def _groups(x: np.ndarray, discrete: bool) -> list[tuple[float, float, float, np.ndarray]]:
+    """The members by key value: (centre, low, high, mask) per value of a discrete key,
+    per quantile bin (up to 10, at least 5 members each when there are enough) otherwise."""
+    if x.size == 0:
+        return []
+    if discrete:
+        return [(float(c), float(c), float(c), x == c) for c in np.unique(x)]
+    n_bins = max(2, min(10, x.size // 5))
+    edges = np.unique(np.quantile(x, np.linspace(0, 1, n_bins + 1)))
+    if edges.size < 2:
+        return []
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+    return [(float(x[idx == k].mean()), float(edges[k]), float(edges[k + 1]), idx == k)
+            for k in range(edges.size - 1) if np.any(idx == k)]
+
+
+def _bands(ax, x: np.ndarray, y: np.ndarray, discrete: bool, color: str = "C0", label: str = "",
+           points: bool = True) -> None:
     good = np.isfinite(x) & np.isfinite(y)
     x, y = x[good], y[good]
     if x.size == 0:
         return
-    ax.plot(x, y, ".", ms=4, alpha=0.5, color="0.4")
-    if discrete:
-        centres = np.unique(x)
-        groups = [y[x == c] for c in centres]
-    else:
-        n_bins = max(2, min(10, x.size // 5))
-        edges = np.unique(np.quantile(x, np.linspace(0, 1, n_bins + 1)))
-        if edges.size < 2:
-            return
-        idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
-        centres = np.array([x[idx == k].mean() for k in range(edges.size - 1) if np.any(idx == k)])
-        groups = [y[idx == k] for k in range(edges.size - 1) if np.any(idx == k)]
+    if points:
+        ax.plot(x, y, ".", ms=4, alpha=0.5, color="0.4")
+    groups = _groups(x, discrete)
     if len(groups) < 2:
         return
-    q = np.array([np.percentile(g, [5, 25, 50, 75, 95]) for g in groups])
-    ax.fill_between(centres, q[:, 0], q[:, 4], alpha=0.2, color="C0", label="5-95 %")
-    ax.fill_between(centres, q[:, 1], q[:, 3], alpha=0.3, color="C0", label="25-75 %")
-    ax.plot(centres, q[:, 2], "-o", color="C0", ms=3, label="median")
+    centres = np.array([g[0] for g in groups])
+    q = np.array([np.percentile(y[g[3]], [5, 25, 50, 75, 95]) for g in groups])
+    prefix = f"{label}: " if label else ""
+    ax.fill_between(centres, q[:, 0], q[:, 4], alpha=0.15, color=color, label=None if label else "5-95 %")
+    if not label:
+        ax.fill_between(centres, q[:, 1], q[:, 3], alpha=0.3, color=color, label="25-75 %")
+    ax.plot(centres, q[:, 2], "-o", color=color, ms=3, label=f"{prefix}median" + (", 5-95 %" if label else ""))
+
+
+def _table_metrics(df: pd.DataFrame, camp: dict, metrics: list[str]) -> list[str]:
+    """The summary tables' metrics: the campaign's own list and its expectations' metrics,
+    else the first four that vary."""
+    asked = list(dict.fromkeys(list(camp.get("metrics", [])) + [e["metric"] for e in camp["expect"]]))
+    asked = [m for m in asked if m in df.columns]
+    return asked or metrics[:4]
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}" if math.isfinite(v) else "n/a"
+
+
+def summary_table(df: pd.DataFrame, key: str, x: np.ndarray, label: str, discrete: bool,
+                  metrics: list[str]) -> list[list[str]]:
+    """Rows of one key's summary: the key's value (or bin), members, then per metric
+    "p50 (p5 / p95)" over the members of that value or bin."""
+    rows = [[label, "members"] + [f"{m}: p50 (p5 / p95)" for m in metrics]]
+    good = np.isfinite(x)
+    for centre, low, high, mask in _groups(x[good], discrete):
+        sel = np.flatnonzero(good)[mask]
+        value = _fmt(centre) if discrete else f"{_fmt(low)} to {_fmt(high)}"
+        cells = [value, str(sel.size)]
+        for m in metrics:
+            y = pd.to_numeric(df[m], errors="coerce").to_numpy(float)[sel]
+            y = y[np.isfinite(y)]
+            cells.append("n/a" if not y.size else
+                         "{} ({} / {})".format(*(_fmt(v) for v in np.percentile(y, [50, 5, 95]))))
+        rows.append(cells)
+    return rows
+
+
+def _html_table(rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:])
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _md_table(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    lines += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    return "\n".join(lines)
 
 
 def _metric_columns(df: pd.DataFrame, wanted: list[str]) -> list[str]:
@@ -143,6 +201,25 @@ def _metric_columns(df: pd.DataFrame, wanted: list[str]) -> list[str]:
             cols.append(c)
     ordered = [c for c in wanted if c in cols] + [c for c in cols if c not in wanted]
     return ordered[:max(_MAX_METRICS, len(wanted))]
+
+
+def _plot_axes(df: pd.DataFrame, kinds: dict, nominal: dict):
+    """(key, kind, x, label) of every axis the report plots against: each dispersed key
+    (`key_axis`), and for a 3-vector dispersed per component (normal, uniform, box) or tilted (cone) also
+    each component's change from nominal, `key[i]` (a centre-of-mass error matters along
+    the lever, not by its norm)."""
+    if df.empty:
+        return
+    for key, kind in kinds.items():
+        x, label = key_axis(df, key, nominal.get(key), kind)
+        yield key, kind, x, label
+        nom = nominal.get(key)
+        col = df.get(f"applied.{key}")
+        if (kind in ("normal", "uniform", "box", "cone") and col is not None and isinstance(nom, list) and len(nom) == 3
+                and all(isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3 for v in col)):
+            values = np.asarray([np.asarray(v, float) for v in col])
+            for i in range(3):
+                yield f"{key}[{i}]", kind, values[:, i] - float(nom[i]), f"{key}[{i}] - nominal"
 
 
 def _save(fig: Figure, path: Path) -> None:
@@ -163,11 +240,19 @@ def build_report(out: Path) -> Path:
         old.unlink()
     sections = []
     metrics = _metric_columns(df, wanted) if not df.empty else []
-    for key, kind in kinds.items():
-        x, label = key_axis(df, key, manifest["nominal"].get(key), kind) if not df.empty else (None, key)
+    table_metrics = _table_metrics(df, camp, metrics) if not df.empty else []
+    markdown = [f"# Campaign {camp['name']}: summary", "",
+                f"{len(df)} of {len(manifest['members'])} members finished; campaign seed {camp['seed']}.", ""]
+    axes: dict[str, tuple[np.ndarray, str, bool]] = {}
+    for key, kind, x, label in _plot_axes(df, kinds, manifest["nominal"]):
         if x is None or not metrics:
             continue
         discrete = kind in ("grid", "choice") or np.unique(x[np.isfinite(x)]).size <= 6
+        axes[key] = (x, label, discrete)
+        if table_metrics:
+            rows = summary_table(df, key, x, label, discrete, table_metrics)
+            sections.append(f"<h2>Summary against {html.escape(key)}</h2>{_html_table(rows)}")
+            markdown += [f"## Against {key} ({kind})", "", _md_table(rows), ""]
         imgs = []
         for m in metrics:
             fig = Figure(figsize=(5.2, 3.4))
@@ -183,6 +268,32 @@ def build_report(out: Path) -> Path:
             imgs.append(name)
         sections.append(f"<h2>Metrics against {html.escape(key)} ({html.escape(kind)})</h2>"
                         + "".join(f'<img src="report/{n}" alt="{html.escape(n)}">' for n in imgs))
+    grids = [k for k, kind in kinds.items() if kind in ("grid", "choice") and k in axes]
+    if len(grids) >= 2 and table_metrics:
+        # the first grid key along x, one band per value of the second (seed 001's
+        # figures: the estimate's error against alpha, one curve per noise level)
+        (xa, la, _), (xb, lb, _) = axes[grids[0]], axes[grids[1]]
+        imgs = []
+        for m in table_metrics:
+            fig = Figure(figsize=(5.6, 3.6))
+            ax = fig.add_subplot()
+            y = pd.to_numeric(df[m], errors="coerce").to_numpy(float)
+            for n, b in enumerate(np.unique(xb[np.isfinite(xb)])):
+                sel = xb == b
+                _bands(ax, xa[sel], y[sel], True, color=f"C{n}", label=f"{grids[1].rsplit('.', 1)[-1]} = {b:g}",
+                       points=False)
+            ax.set_xlabel(la, fontsize=8)
+            ax.set_ylabel(m, fontsize=8)
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            name = f"grid_{_slug(grids[0])}__{_slug(grids[1])}__{m}.png"
+            _save(fig, pics / name)
+            imgs.append(name)
+        sections.append(f"<h2>{html.escape(', '.join(table_metrics))} against {html.escape(grids[0])}, one band "
+                        f"per {html.escape(grids[1])}</h2>"
+                        + "".join(f'<img src="report/{n}" alt="{html.escape(n)}">' for n in imgs))
+    (pics / "summary.md").write_text("\n".join(markdown) + "\n")
     hist = []
     for m in metrics:
         y = pd.to_numeric(df[m], errors="coerce").to_numpy(float)

@@ -52,3 +52,15 @@ def test_report_axis_of_a_quaternion_key_is_the_rotation_angle():
     x, label = key_axis(df, "attitude.q_ib", [1.0, 0.0, 0.0, 0.0], "rotation")
     np.testing.assert_allclose(x, [0.0, 5.0], atol=1e-6)
     assert "deg" in label
+
+
+def test_summary_table_gives_percentiles_per_grid_value():
+    # reference: numpy's linear-interpolation percentiles of each value's members, by hand:
+    # alpha 0 -> [1, 2, 3, 4, 5]: p50 3, p5 1.2, p95 4.8; alpha 15 -> [10, 20]: p50 15, p5 10.5, p95 19.5
+    from bench.campaign.report import summary_table
+    df = pd.DataFrame({"err": [1.0, 2.0, 3.0, 4.0, 5.0, 10.0, 20.0]})
+    x = np.array([0.0] * 5 + [15.0] * 2)
+    rows = summary_table(df, "alpha", x, "alpha", True, ["err"])
+    assert rows[0] == ["alpha", "members", "err: p50 (p5 / p95)"]
+    assert rows[1] == ["0", "5", "3 (1.2 / 4.8)"]
+    assert rows[2] == ["15", "2", "15 (10.5 / 19.5)"]
