@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import can
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -115,7 +116,7 @@ def _files_readable(out: Path, summary: dict) -> pd.DataFrame:
 
 
 def test_killed_flight_software_ends_run_as_fsw_crashed(start_run):
-    proc, out, fsw_pid, relay_pid = start_run(30.0)  # past the first 256-row batch of fsw.arrows at 10 Hz
+    proc, out, fsw_pid, relay_pid = start_run(30.0)  # past the first batch of fsw.arrows at 10 Hz
     os.kill(fsw_pid, signal.SIGKILL)
     summary, elapsed = _end(proc, out, time.monotonic())
     assert summary["end_reason"] == "fsw_crashed", summary["end_detail"]
@@ -124,8 +125,10 @@ def test_killed_flight_software_ends_run_as_fsw_crashed(start_run):
     assert proc.returncode == 1
     fsw = _files_readable(out, summary)
     # the killed process's Arrow stream, finished by the bench: every batch it wrote (one per
-    # 256 rows or per second of wall time, firmware_sim.log.RowLog), in tick order
-    assert len(fsw) >= 256 and fsw["tick"].is_monotonic_increasing
+    # 256 rows or per second of wall time, firmware_sim.log.RowLog, whichever comes first: on
+    # a loaded machine the wall-time flush comes first), from tick 0 in order with no gap
+    assert len(fsw) >= 24
+    assert (fsw["tick"].to_numpy() == np.arange(len(fsw))).all()
     assert _gone(relay_pid)
 
 
