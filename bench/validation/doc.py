@@ -7,11 +7,14 @@ import re
 from pathlib import Path
 
 
-from bench.validation.cases import (BEYOND, CALIBRATED, CROSS_CHECK, PENDING, REPRODUCED, SENSITIVITY,
+from bench.validation.cases import (BEYOND, CALIBRATED, CASES, CROSS_CHECK, PENDING, REPRODUCED, SENSITIVITY,
                                     VALIDATE_CMD, CaseResult)
 
 # a number in a note: {case/metric:format} or {case/metric*scale:format}, from that case's run
 _REF = re.compile(r"\{([A-Za-z0-9_.]+)/([A-Za-z0-9_]+)(?:\*([0-9.eE+-]+))?(?::([^{}]*))?\}")
+
+
+NOT_RUN = "not run"
 
 
 def fill_numbers(text: str, by_name: dict[str, CaseResult]) -> str:
@@ -50,11 +53,16 @@ def headline(results: list[CaseResult]) -> list[str]:
                     for s, rs in sorted(by_seed.items()))
     c_ok, c_n = _counts(results, CALIBRATED)
     x_ok, x_n = _counts(results, CROSS_CHECK)
+    run = {r.case.name for r in results}
+    missing = [c for c in CASES if c.name not in run]
+    not_run = (f" **{len(missing)} cases ({sum(len(c.figures) for c in missing)} rows) have not been run on "
+               "this checkout yet** and are listed as such below: `make validate` runs them "
+               f"({', '.join(c.name for c in missing)})." if missing else "")
     return [f"**Reproduced figures within their tolerance: {ok} of {n}** ({per}). A reproduced row takes the "
             "thesis's inputs and gives the thesis's figure with no bench parameter fitted to that figure. "
             f"Not counted: {c_n} calibrated rows ({c_ok} within), where a parameter was fitted to the figure "
             f"(each names it); {x_n} cross-checks ({x_ok} within), the same physics flown another way; "
-            "sensitivity and beyond-the-thesis rows, which have no thesis value.", ""]
+            "sensitivity and beyond-the-thesis rows, which have no thesis value." + not_run, ""]
 
 
 def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict | None = None,
@@ -80,8 +88,8 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
              "reason under the table.", ""]
     lines += headline(results)
     by_seed: dict[str, list[CaseResult]] = {}
-    for r in results:
-        by_seed.setdefault(r.case.seed, []).append(r)
+    for c in CASES:    # in the cases' order; a case with no result yet gets an empty one, shown as not run
+        by_seed.setdefault(c.seed, []).append(by_name.get(c.name) or CaseResult(c, error=NOT_RUN))
     titles = {"000": "Seed 000 — Martínez Baquero 2015, orbital life extension at 210 km",
               "001": "Seed 001 — Watson 2019, attitude errors and micropropulsion thrust determination",
               "002": "Seed 002 — Bickett 2019, lifting surfaces in VLEO"}
@@ -94,7 +102,7 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
             lines += ["| figure | kind | thesis | bench | difference | tolerance | within | run on | wall (s) | "
                       "command |", "|---|---|---|---|---|---|---|---|---|---|"]
             for r in rs:
-                stale = bool(current_source_hash) and r.source_hash != current_source_hash
+                stale = bool(current_source_hash) and bool(r.source_hash) and r.source_hash != current_source_hash
                 run_on = (f"{r.commit[:12]}{'+mod' if r.commit.endswith('+modified') else ''} "
                           f"src {r.source_hash[:8]}" if r.commit else "unknown") + (" **stale**" if stale else "")
                 for f in r.case.figures:
@@ -107,7 +115,9 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                     tol = f.tolerance_text()
                     if f.tol_reason:
                         tol += f" ({reasons.setdefault(f.tol_reason, f't{len(reasons) + 1}')})"
-                    if r.error:
+                    if r.error == NOT_RUN:
+                        bench, diff, mark = "not run on this checkout yet", "—", "—"
+                    elif r.error:
                         bench, diff, mark = f"failed: {r.error}", "—", "no"
                     elif f.undefined:
                         bench, diff, mark = f.undefined, "—", "**no**"
@@ -122,7 +132,7 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                     thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else \
                         ("—" if f.kind == SENSITIVITY else BEYOND)
                     lines.append(f"| {f.label} | {kind} | {thesis} | {bench} | {diff} | {tol} | {mark} | "
-                                 f"{run_on} | {r.wall_time_s:.1f} | `{r.case.command(out_root)}` |")
+                                 f"{run_on} | {_fmt(r.wall_time_s, 4)} | `{r.case.command(out_root)}` |")
             lines.append("")
             if cals:
                 lines += ["Calibrations (the parameter fitted, and the figure it was fitted to):", ""]
