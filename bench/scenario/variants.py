@@ -73,6 +73,8 @@ def bases() -> dict[str, dict[str, Any]]:
     full["attitude"]["pointing_error_rsw_deg"] = [0.0, 0.0, 1.0]
     full["actuators"]["thruster"].update(misalignment_deg=0.5, position_m=[0.0, 0.0, -0.17025])
     full["output"].update(truth_rate_hz=2.0, fsw_rate_hz=2.0)
+    full["faults"] = [{"unit": "mag", "type": "stuck", "start_s": 10.0, "end_s": 20.0},
+                      {"unit": "bus", "type": "loss", "start_s": 5.0, "parameters": {"rate": 0.5}}]
     out["full"] = full
     sh = copy.deepcopy(q)
     sh["environment"]["gravity"] = "sh"
@@ -195,11 +197,13 @@ def sensor_numeric_keys() -> dict[str, list[str]]:
 # ------------------------------------------------------------------ writing TOML
 
 def to_toml(raw: dict[str, Any]) -> str:
-    """A scenario table as TOML: one [table] per top-level key, nested tables inline."""
-    lines = []
+    """A scenario table as TOML: one [table] per top-level key, nested tables inline;
+    top-level values that are not tables ([[faults]] as an inline list) come first, as
+    TOML puts every key after a [table] header into that table."""
+    lines = [f"{json.dumps(key)} = {toml_literal(content, nonfinite=True)}"
+             for key, content in raw.items() if not isinstance(content, dict)]
     for table, content in raw.items():
         if not isinstance(content, dict):
-            lines.append(f"{json.dumps(table)} = {toml_literal(content, nonfinite=True)}")
             continue
         lines.append(f"[{json.dumps(table)}]")
         lines += [f"{json.dumps(str(k))} = {toml_literal(v, nonfinite=True)}" for k, v in content.items()]
