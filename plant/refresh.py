@@ -29,9 +29,9 @@ from plant.environment.time import decimal_year, split_jd, split_jd_parts
 _MJ_BAD_STATE = ((int(mujoco.mjtWarning.mjWARN_BADQPOS), "qpos"), (int(mujoco.mjtWarning.mjWARN_BADQVEL), "qvel"),
                  (int(mujoco.mjtWarning.mjWARN_BADQACC), "qacc"))
 # the environment refresh asks for at most a day, a grid node (twice across a day
-# boundary) and a year in one tick: more passes mean values it can never settle on
+# boundary), a year and a Sun-Moon node in one tick: more passes mean values it can
+# never settle on
 _MAX_REFRESH_PASSES = 8
-
 
 
 class PlantDiverged(RuntimeError):
@@ -55,7 +55,6 @@ def _dof_name(vector: str, i: int) -> str:
         return "body origin velocity" if i < 3 else "body rate" if i < 6 else f"wheel {i - 6} speed"
     return ("body origin acceleration" if i < 3 else "body angular acceleration" if i < 6
             else f"wheel {i - 6} acceleration")
-
 
 
 class EnvironmentRefresh:

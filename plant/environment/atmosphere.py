@@ -37,7 +37,6 @@ DATA_DIR = Path(__file__).parent / "data"
 SEED000_TABLE_CSV = DATA_DIR / "atm_seed000_table.csv"
 
 
-
 @dataclass(frozen=True)
 class AtmosphereSample:
     """Local state of the neutral gas (floats or arrays of one shape).

@@ -159,7 +159,7 @@ def test_day_of_year_kernel_equals_numpy_calendar():
     days = np.arange(-62000, 120000, 7)
     d = days.astype("datetime64[D]")
     ref = (d - d.astype("datetime64[Y]")).astype(int) + 1
-    got = np.array([at.day_of_year_kernel(int(x)) for x in days])
+    got = np.array([msis.day_of_year_kernel(int(x)) for x in days])
     np.testing.assert_array_equal(got, ref)
 
 
