@@ -41,7 +41,7 @@ from firmware_sim.config import BurnConfig, FswConfig
 from firmware_sim.onboard import frames as onboard_frames
 from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.orbit import ekf as orbit_ekf
-from firmware_sim.orbit.energy import energy_thrust, target_energy
+from firmware_sim.orbit.energy import energy_thrust
 from firmware_sim.orbit.models import specific_energy
 from firmware_sim.stages import commands
 from firmware_sim.stages import telemetry as fsw_telemetry
@@ -154,9 +154,6 @@ class FlightSoftware:
         self.estimation = Estimation(self.ledger, self.guard, reference_window_s)
         self.control = Control(self.model, self.ledger)
         self._install(self.model)
-        if cfg.target_r_eci_m is not None:
-            self.control.set_energy_target(target_energy(np.asarray(cfg.target_r_eci_m),
-                                                         np.asarray(cfg.target_v_eci_mps), self.model.force))
         # ground commands and parameter sets, applied at the start of the next cycle
         self.pending: list[tuple] = []
         self._telemetry: dict = {}
@@ -266,9 +263,7 @@ class FlightSoftware:
                   self.troubled(t_s))
         w, h_w = guard.run("control", ctl, "outputs", ctl.step, t_s, t_us, modes.name, drivers, est, modes.burn,
                            drivers.tick_us) or (None, None)
-        if w is not None:
-            ctl.w_body_radps = w
-            ctl.wheel_speed_radps = h_w / self.model.cfg.wheel_rotor_inertia_kgm2
+        ctl.keep_rates(w, h_w)
         guard.run("burn_estimates", None, None, est.thrust_estimates, t_s, modes.burn, gps_updated, w, h_w,
                   drivers, ctl.mass_kg())
         cmds = guard.run("commands_out", None, None, commands.encode, drivers.codec, self.model, ctl, tick_mod)

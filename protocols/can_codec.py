@@ -227,10 +227,33 @@ class _Packer:
         return "\n".join(lines) + "\n"
 
 
-def _round_half_away(x: float) -> int:
-    # Round to nearest, ties away from zero (what a C flight computer's
-    # lround() does), so both ends of a foreign link quantise alike.
-    return int(math.floor(x + 0.5)) if x >= 0.0 else -int(math.floor(-x + 0.5))
+def quantise(x, factor, offset, lo, hi):
+    """The raw count of physical value ``x``: ``(x - offset) / factor`` to the nearest
+    integer, ties away from zero (what a C flight computer's lround() does, so both
+    ends of a foreign link quantise alike), held within ``[lo, hi]`` (an actuator
+    command saturates like the device would).
+
+    The one rounding of every encoder: ``CanCodec.from_physical`` calls it, compiled
+    loops call ``quantise_kernel``, this same function compiled with numba. Holding
+    the quotient in the integer limits before rounding gives the rounding's result
+    clamped (rounding is monotonic and the limits are integers) and keeps a compiled
+    integer from overflowing; ``lo``/``hi`` may be infinite for no limit."""
+    q = (x - offset) / factor
+    if q < lo:
+        q = lo
+    elif q > hi:
+        q = hi
+    return math.floor(q + 0.5) if q >= 0.0 else -math.floor(-q + 0.5)
+
+
+def __getattr__(name: str):
+    # quantise_kernel is compiled on first use only: a foreign process that encodes
+    # through CanCodec never imports numba
+    if name == "quantise_kernel":
+        from numba import njit
+        kernel = globals()["quantise_kernel"] = njit(cache=True)(quantise)
+        return kernel
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class CanCodec:
@@ -275,6 +298,14 @@ class CanCodec:
 
     def signal_names(self, name: str) -> tuple[str, ...]:
         return tuple(s.name for s in self.messages[name].signals)
+
+    def signal(self, name: str, signal: str) -> SignalSpec:
+        """The spec of one signal (factor, offset, raw limits): what a compiled loop
+        needs to call ``quantise_kernel`` as ``from_physical`` calls ``quantise``."""
+        for s in self.messages[name].signals:
+            if s.name == signal:
+                return s
+        raise KeyError(f"{name} has no signal {signal!r} (signals: {', '.join(self.signal_names(name))})")
 
     # ------------------------------------------------------------------ encode
     def encode(self, name: str, raw_signals: Mapping[str, int],
@@ -388,12 +419,13 @@ class CanCodec:
             x = float(value)
             if not math.isfinite(x):
                 raise ValueError(f"{name}.{key}: non-finite physical value {value!r}")
-            raw = _round_half_away((x - offset) / factor)
             lo, hi = limits[key]
+            if clamp:
+                out[key] = quantise(x, factor, offset, lo, hi)
+                continue
+            raw = quantise(x, factor, offset, -math.inf, math.inf)
             if raw < lo or raw > hi:
-                if not clamp:
-                    raise ValueError(f"{name}.{key}={value} outside [{lo * factor + offset}, {hi * factor + offset}]")
-                raw = lo if raw < lo else hi
+                raise ValueError(f"{name}.{key}={value} outside [{lo * factor + offset}, {hi * factor + offset}]")
             out[key] = raw
         return out
 

@@ -9,8 +9,9 @@ path runs it at ~1 ms a tick; here the quiet ticks run inside one numba loop tha
 calls the *same* compiled kernels the Python path calls (plant: `forces.orbit_run`,
 `forces.truth_fill`, `actuators.thrust_kernel`; sensor: `gps_week_tow_ms`;
 flight software: `ekf.predict_kernel`, `ekf.update_kernel`, `core.gps_fix_eci`,
-`energy.energy_thrust_kernel`) with the same scalar arithmetic in the same order, so
-its results are bit-identical to the Python path (tests/integration/test_express.py
+`energy.energy_thrust_kernel`; codec: `can_codec.quantise_kernel`, the rounding of
+`CanCodec.from_physical`) with the same scalar arithmetic in the same order, so its
+results are bit-identical to the Python path (tests/integration/test_express.py
 compares both, and a shortened `hil` run, column by column).
 
 Only quiet ticks run here; a tick that needs anything else goes through the normal
@@ -40,6 +41,7 @@ from plant import actuators
 from plant import forces
 from plant.constants import G0_MPS2, GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
 from plant.environment.gravity import specific_energy_zonal_kernel
+from protocols.can_codec import quantise_kernel
 from sensors.errors import ensure_block
 from sensors.gps import GpsReceiver, POS_FIELD, VEL_FIELD, gps_week_tow_ms, utc_day_key
 
@@ -60,11 +62,6 @@ CONFIG_PERIOD_US = 10_000_000   # protocols.lockstep: BENCH_CONFIG every 10 s; r
  K_POS_FACTOR, K_POS_OFFSET, K_VEL_FACTOR, K_VEL_OFFSET, K_THR_FACTOR, K_THR_OFFSET, K_THR_LO, K_THR_HI,
  K_DAT, K_DAT_DAY, K_STOP_ALT, K_STOP_PROP, K_DRY_MASS, K_THRUSTER_ID, K_PLANT_G0, K_PROP_TOTAL_POS,
  K_WIN, K_WIN_KEY, K_DIR, K_STOP_ENERGY, K_MU, K_REQ, N_K) = range(44)
-
-
-@njit(cache=True)
-def _round_half_away(x):
-    return math.floor(x + 0.5) if x >= 0.0 else -math.floor(-x + 0.5)
 
 
 @njit(cache=True)
@@ -185,8 +182,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
         F[F_THRUST_ON] = F[F_WANTS]
         # _commands: THRUST_CMD raw, as the codec quantises it; the plant decodes it
         x_cmd = F[F_THRUST_CMD] if F[F_THRUST_ON] == 1.0 else 0.0
-        raw = _round_half_away((x_cmd - K[K_THR_OFFSET]) / K[K_THR_FACTOR])
-        raw = K[K_THR_LO] if raw < K[K_THR_LO] else (K[K_THR_HI] if raw > K[K_THR_HI] else raw)
+        raw = quantise_kernel(x_cmd, K[K_THR_FACTOR], K[K_THR_OFFSET], K[K_THR_LO], K[K_THR_HI])
         C[C_TICKS] += 1
         # ---- plant: the command, the thrusters, the orbit step (Plant.step, thrusting)
         i_thr = int(K[K_THRUSTER_ID])
@@ -296,13 +292,16 @@ class ExpressTicks:
         K[K_GPS_PHASE] = gsp.timing.phase_ticks
         K[K_TTFF_US] = gsp.ttff_us
         K[K_POS_LSB], K[K_VEL_LSB] = POS_FIELD.lsb, VEL_FIELD.lsb
-        conv = codec._conv
-        K[K_POS_FACTOR], K[K_POS_OFFSET] = conv["GPS_POS_XY"]["x"]
-        K[K_VEL_FACTOR], K[K_VEL_OFFSET] = conv["GPS_POS_Z_VX"]["vx"]
-        assert conv["GPS_POS_XY"]["y"] == conv["GPS_POS_Z_VX"]["z"] == conv["GPS_POS_XY"]["x"]
-        assert conv["GPS_VEL_YZ"]["vy"] == conv["GPS_VEL_YZ"]["vz"] == conv["GPS_POS_Z_VX"]["vx"]
-        K[K_THR_FACTOR], K[K_THR_OFFSET] = conv["THRUST_CMD"]["thrust"]
-        K[K_THR_LO], K[K_THR_HI] = codec._limits["THRUST_CMD"]["thrust"]
+        sig = codec.signal
+        pos = [sig("GPS_POS_XY", "x"), sig("GPS_POS_XY", "y"), sig("GPS_POS_Z_VX", "z")]
+        vel = [sig("GPS_POS_Z_VX", "vx"), sig("GPS_VEL_YZ", "vy"), sig("GPS_VEL_YZ", "vz")]
+        # one conversion per field: the loop converts all three axes with it
+        assert len({(s.factor, s.offset) for s in pos}) == 1 and len({(s.factor, s.offset) for s in vel}) == 1
+        K[K_POS_FACTOR], K[K_POS_OFFSET] = pos[0].factor, pos[0].offset
+        K[K_VEL_FACTOR], K[K_VEL_OFFSET] = vel[0].factor, vel[0].offset
+        thrust = sig("THRUST_CMD", "thrust")
+        K[K_THR_FACTOR], K[K_THR_OFFSET] = thrust.factor, thrust.offset
+        K[K_THR_LO], K[K_THR_HI] = thrust.raw_min, thrust.raw_max
         K[K_STOP_ALT] = math.nan if stop_alt_km is None else stop_alt_km * 1e3
         K[K_STOP_PROP] = 1.0 if stop_on_propellant else 0.0
         K[K_DRY_MASS] = sum(p[0] for p in spec._dry_parts(True))

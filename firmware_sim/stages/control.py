@@ -22,14 +22,16 @@ import numpy as np
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
 from firmware_sim.attitude import control
-from firmware_sim.orbit.energy import EnergyControllerSpec, energy_thrust
+from firmware_sim.orbit.energy import EnergyControllerSpec, energy_thrust, target_energy
 from firmware_sim.orbit.models import specific_energy
 
 THRUST_HOLD_US = 100_000  # thrust level recomputed at 10 Hz, held in between (seed 000 §3.1)
 
 
 class Control:
-    """The controllers of one flight computer and the commands they left."""
+    """The controllers of one flight computer and the commands they left. The energy
+    target is the configured target orbit's energy, else (None here) the estimated
+    orbit's energy when nominal flight first runs."""
 
     def __init__(self, model, ledger):
         self.ledger = ledger
@@ -50,6 +52,10 @@ class Control:
         self.energy_error = math.nan
         self.w_body_radps = np.zeros(3)
         self.wheel_speed_radps = np.zeros(model.n_wheels)
+        cfg = model.cfg
+        if cfg.target_r_eci_m is not None:
+            self.set_energy_target(target_energy(np.asarray(cfg.target_r_eci_m), np.asarray(cfg.target_v_eci_mps),
+                                                 model.force))
 
     # ------------------------------------------------------------------ the guarded part
 
@@ -159,6 +165,13 @@ class Control:
         if b_body is not None:
             self.b_prev_body_T = b_body
         return w, h_w
+
+    def keep_rates(self, w_body, h_w) -> None:
+        """Keep the body rate and wheel momenta a successful step used (telemetry);
+        the cycle calls it after the guarded step, so a failed step leaves the last."""
+        if w_body is not None:
+            self.w_body_radps = w_body
+            self.wheel_speed_radps = h_w / self.model.cfg.wheel_rotor_inertia_kgm2
 
     def _burn_control(self, t_s: float, w_body, h_w, run, estimation, tick_us: int) -> bool:
         """Manoeuvre mode: thruster axis onto the burn direction; thrust on for n ticks.
