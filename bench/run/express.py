@@ -9,9 +9,10 @@ path runs it at ~1 ms a tick; here the quiet ticks run inside one numba loop tha
 calls the *same* compiled kernels the Python path calls (plant: `forces.orbit_run`,
 `forces.truth_fill`, `actuators.thrust_kernel`; sensor: `gps_week_tow_ms`;
 flight software: `ekf.predict_kernel`, `ekf.update_kernel`, `core.gps_fix_eci`,
-`energy.energy_thrust_kernel`; codec: `can_codec.quantise_kernel`, the rounding of
-`CanCodec.from_physical`) with the same scalar arithmetic in the same order, so its
-results are bit-identical to the Python path (tests/integration/test_express.py
+`energy.energy_thrust_kernel`), or the compiled twin of the one function the Python
+path calls (`stages.drivers.sample_time_s_kernel`, a sample's latency undone;
+`can_codec.quantise_kernel`, the rounding of `CanCodec.from_physical`), with the same
+scalar arithmetic in the same order, so its results are bit-identical to the Python path (tests/integration/test_express.py
 compares both, and a shortened `hil` run, column by column).
 
 Only quiet ticks run here; a tick that needs anything else goes through the normal
@@ -37,6 +38,7 @@ from firmware_sim.core import FlightSoftware, Sample, gps_fix_eci
 from firmware_sim.manoeuvre import G0_MPS2 as FSW_G0_MPS2
 from firmware_sim.orbit.ekf import GpsUpdate, predict_kernel, update_kernel
 from firmware_sim.orbit.energy import energy_thrust_kernel
+from firmware_sim.stages.drivers import sample_time_s_kernel
 from plant import actuators
 from plant import forces
 from plant.constants import G0_MPS2, GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
@@ -119,9 +121,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
             valid = 1 if fix != 0 else 0
             ok = valid == 1 and fix == 2
             gps_s = (week & 0xFFFF) * 604800.0 + tow_ms * 1e-3
-            now8 = (tick % 65536) % 256
-            age_ticks = (now8 - epoch_mod) % 256
-            te = (t_us - age_ticks * tick_us) * 1e-6
+            te = sample_time_s_kernel(t_us, (tick % 65536) % 256, epoch_mod, tick_us)
             if not ok:
                 C[C_INVALID] += 1
             if F[F_GPS_PRESENT] == 1.0 and te < F[F_GPS_T]:

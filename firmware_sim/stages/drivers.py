@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
 from firmware_sim import mathutil as mu
 from firmware_sim.onboard import time as onboard_time
@@ -66,6 +67,18 @@ SIGNALS_USED = {
     "CSS_A": ("css_0", "css_1", "css_2", "css_3"), "CSS_B": ("css_4", "css_5"),
 }
 _SYNC = DecodedFrame("SYNC", {}, 0x010, 0.0)
+
+
+def sample_time_s(t_us: int, now8: int, epoch_mod: int, tick_us: int) -> float:
+    """The measurement time [s since the run epoch] of a sample that carries the tick
+    it belongs to (`epoch_mod`, the tick mod 256) and arrived at tick `now8` (mod 256)
+    at `t_us`: its latency undone. The compiled long-mission loop calls
+    `sample_time_s_kernel`, this same function compiled."""
+    age_ticks = (now8 - epoch_mod) % 256
+    return (t_us - age_ticks * tick_us) * 1e-6
+
+
+sample_time_s_kernel = njit(cache=True)(sample_time_s)
 
 
 @dataclass
@@ -148,8 +161,7 @@ class Drivers:
     # ------------------------------------------------------------------ frames in
 
     def _epoch_of(self, t_us: int, tick_mod8_now: int, epoch_mod: int) -> float:
-        age_ticks = (tick_mod8_now - int(epoch_mod)) % 256
-        return (t_us - age_ticks * self.tick_us) * 1e-6
+        return sample_time_s(t_us, tick_mod8_now, int(epoch_mod), self.tick_us)
 
     def ingest(self, t_us: int, tick_mod: int, frames: Sequence[DecodedFrame]) -> None:
         """One tick's frames into the store; a frame that raises is a counted fault."""

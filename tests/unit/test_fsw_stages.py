@@ -210,3 +210,16 @@ def test_mode_names_are_the_telemetry_modes():
     _, _, calls, modes = recorded()
     last = next(args for who, m, _, args, _, _ in reversed(calls) if (who, m) == ("control", "step"))
     assert last[2] == modes[-1]
+
+
+def test_sample_time_kernel_equals_the_drivers_function():
+    """Reference: the drivers' sample_time_s (the latency undo of every sample), which the
+    compiled long-mission loop calls compiled: the same floats over the tick-mod wrap."""
+    from firmware_sim.stages.drivers import sample_time_s, sample_time_s_kernel
+    for t_us in (0, 100_000, 123_456_700_000, 5_000_000_000_000):
+        for now8 in (0, 1, 128, 255):
+            for epoch_mod in (0, 1, 200, 255):
+                for tick_us in (1_000, 100_000, 10_000_000):
+                    got = sample_time_s_kernel(t_us, now8, epoch_mod, tick_us)
+                    assert struct.pack("<d", got) == struct.pack("<d", sample_time_s(t_us, now8, epoch_mod, tick_us))
+    assert sample_time_s(1_000_000, 1, 255, 100_000) == pytest.approx(0.8, abs=1e-12)   # two ticks old, wrapped
