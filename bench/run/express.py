@@ -115,7 +115,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
                     counts[i] = _counts(tbuf[o + i] + gps_block[row, i], K[K_POS_LSB], lo32, hi32)
                     counts[3 + i] = _counts(tbuf[o + 3 + i] + gps_block[row, 3 + i], K[K_VEL_LSB], lo32, hi32)
             C[C_GPS_WEEK], C[C_GPS_TOW], C[C_GPS_FIX], C[C_GPS_EPOCH] = week & 0xFFFF, tow_ms, fix, epoch_mod
-            # ---- flight software: the GPS driver (core._ingest / _group / _store)
+            # ---- flight software: the GPS driver (stages.drivers: ingest, the GPS group, the store)
             C[C_FRAMES] += 4
             C[C_COMPLETE] += 1
             valid = 1 if fix != 0 else 0
@@ -142,7 +142,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
         t_s = t_us * 1e-6
         F[F_T_S] = t_s
         C[C_CYCLES] += 1
-        # _estimate_orbit
+        # stages: control.book_propellant, estimation.orbit
         mass = K[K_MASS_CFG] - F[F_PROP_USED]
         if F[F_THRUST_ON] == 1.0:
             F[F_PROP_USED] += F[F_THRUST_CMD] * dt / (K[K_ISP] * K[K_FSW_G0])
@@ -167,11 +167,11 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
             S_out[:, :] = S
             F[F_NIS] = nis
             C[C_UPDATES] += 1
-        # _sensor_health (gps the only fitted sensor) and the degraded flag of _mode_logic
+        # modes.sensor_health (gps the only fitted sensor) and the degraded flag of modes.step
         stale = 1.0 if t_s - F[F_LAST_VALID_GPS] > K[K_TIMEOUT] else 0.0
         F[F_STALE] = stale
         F[F_DEGRADED] = 1.0 if stale != 0.0 else 0.0
-        # _control, nominal: the energy controller at 10 Hz, held in between
+        # control.step, nominal: the energy controller at 10 Hz, held in between
         if t_us >= F[F_NEXT_THRUST_US]:
             F[F_NEXT_THRUST_US] = t_us - t_us % 100_000 + 100_000
             t_clamped, e_minus, t_cmd = energy_thrust_kernel(K[K_ET], K[K_GAIN], K[K_NORMALISED] == 1.0, K[K_TMIN],
@@ -180,7 +180,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
             F[F_THRUST_CMD] = t_clamped
             F[F_WANTS] = 0.0 if (K[K_OFF_SURPLUS] == 1.0 and t_cmd < K[K_TMIN]) else 1.0
         F[F_THRUST_ON] = F[F_WANTS]
-        # _commands: THRUST_CMD raw, as the codec quantises it; the plant decodes it
+        # commands.encode: THRUST_CMD raw, as the codec quantises it; the plant decodes it
         x_cmd = F[F_THRUST_CMD] if F[F_THRUST_ON] == 1.0 else 0.0
         raw = quantise_kernel(x_cmd, K[K_THR_FACTOR], K[K_THR_OFFSET], K[K_THR_LO], K[K_THR_HI])
         C[C_TICKS] += 1
