@@ -22,7 +22,6 @@ from bench.scenario.base import (
     R_EARTH_EQ_KM,
     Angle,
     ModeName,
-    Vec3,
     _rule,
     _Spec,
 )
@@ -76,7 +75,17 @@ class TargetOrbit(_Spec):
 
 
 
-Positive = Annotated[float, Field(gt=0.0)]
+def _bounded(high: float, low: float = 0.0, strict: bool = True):
+    """A number above `low` (strictly when `strict`) and at most `high`: the bounds refuse
+    nonsense (a 1e300 m centre of mass), not a flight team's values."""
+    return Annotated[float, Field(gt=low, le=high)] if strict else Annotated[float, Field(ge=low, le=high)]
+
+
+Length10 = Annotated[float, Field(ge=-10.0, le=10.0)]         # m: inside a CubeSat's frame, with margin
+Point = Annotated[list[Length10], Field(min_length=3, max_length=3)]
+Unit = Annotated[float, Field(ge=-1.0, le=1.0)]
+Direction = Annotated[list[Unit], Field(min_length=3, max_length=3)]
+InertiaRow = Annotated[list[Annotated[float, Field(ge=-1.0e4, le=1.0e4)]], Field(min_length=3, max_length=3)]
 
 
 class Knowledge(_Spec):
@@ -91,26 +100,26 @@ class Knowledge(_Spec):
     knowledge error is a dispersion of these keys. Names and units are those of the
     flight software's configuration (`firmware_sim.config.FswConfig`)."""
 
-    mass_kg: Annotated[float | None, Field(gt=0.0, le=1.0e4)] = None
-    inertia_kgm2: Annotated[list[Vec3] | None, Field(min_length=3, max_length=3)] = None
-    com_body_m: Vec3 | None = None                  # centre of mass, body frame
-    drag_area_m2: Positive | None = None            # onboard drag model: reference area
-    drag_cd: Positive | None = None
-    thruster_axis_body: Vec3 | None = None          # unit direction of the force on the spacecraft
-    thruster_position_body_m: Vec3 | None = None
-    thrust_min_N: Annotated[float | None, Field(ge=0.0, le=10.0)] = None
-    thrust_max_N: Annotated[float | None, Field(ge=0.0, le=10.0)] = None
-    isp_s: Annotated[float | None, Field(gt=0.0, le=1.0e5)] = None
+    mass_kg: _bounded(1.0e4) | None = None
+    inertia_kgm2: Annotated[list[InertiaRow] | None, Field(min_length=3, max_length=3)] = None
+    com_body_m: Point | None = None                 # centre of mass, body frame
+    drag_area_m2: _bounded(100.0) | None = None     # onboard drag model: reference area
+    drag_cd: _bounded(10.0) | None = None
+    thruster_axis_body: Direction | None = None     # unit direction of the force on the spacecraft
+    thruster_position_body_m: Point | None = None
+    thrust_min_N: _bounded(10.0, strict=False) | None = None
+    thrust_max_N: _bounded(10.0, strict=False) | None = None
+    isp_s: _bounded(1.0e5) | None = None
     # data-sheet noise (1 sigma) the estimators weight the measurements with
-    mag_sigma_nT: Positive | None = None
-    css_sigma_rad: Positive | None = None
-    fss_sigma_rad: Positive | None = None
-    gps_sigma_r_m: Positive | None = None
-    gps_sigma_v_mps: Positive | None = None
-    gyro_arw_rad_sqrts: Positive | None = None
-    gyro_rrw_rad_s1p5: Positive | None = None
-    accel_sigma_mps2: Positive | None = None
-    accel_bias_sigma_mps2: Positive | None = None
+    mag_sigma_nT: _bounded(1.0e6) | None = None
+    css_sigma_rad: _bounded(3.2) | None = None
+    fss_sigma_rad: _bounded(3.2) | None = None
+    gps_sigma_r_m: _bounded(1.0e5) | None = None
+    gps_sigma_v_mps: _bounded(1.0e3) | None = None
+    gyro_arw_rad_sqrts: _bounded(1.0) | None = None
+    gyro_rrw_rad_s1p5: _bounded(1.0) | None = None
+    accel_sigma_mps2: _bounded(100.0) | None = None
+    accel_bias_sigma_mps2: _bounded(100.0) | None = None
 
     @field_validator("inertia_kgm2")
     @classmethod
@@ -119,7 +128,9 @@ class Knowledge(_Spec):
             return value
         problem = inertia_problem(value)
         if problem:
-            raise _rule(f"{problem} — give the 3x3 inertia tensor about the centre of mass, body axes, kg m^2")
+            rows = ", ".join(f"fsw.knowledge.inertia_kgm2.{i}" for i in range(3))
+            raise _rule(f"the tensor (its rows {rows}) is {problem} — give the 3x3 inertia tensor about the "
+                        "centre of mass, body axes, kg m^2")
         return value
 
     @field_validator("thruster_axis_body")
@@ -134,7 +145,8 @@ class Knowledge(_Spec):
     def _thrust_range(self) -> Knowledge:
         if (self.thrust_min_N is not None and self.thrust_max_N is not None
                 and self.thrust_min_N > self.thrust_max_N):
-            raise _rule("thrust_min_N is above thrust_max_N — swap them", "thrust_min_N")
+            raise _rule(f"thrust_min_N = {self.thrust_min_N} is above fsw.knowledge.thrust_max_N = "
+                        f"{self.thrust_max_N} — swap them", "thrust_min_N")
         return self
 
     def given(self) -> dict:
