@@ -2,7 +2,7 @@
 
 Each case starts `cubesat-bench run scenarios/quickstart.toml` as a subprocess (hil over
 the bench's own relay unless the case says another mode), waits until the tick loop is
-past 12 s of sim time (read from can.log, whose stamps are sim time), then does one
+past 12 s of sim time (read from can.log, stamped epoch + sim time: records.can_log_sim_time_s), then does one
 thing to it: SIGINT or SIGTERM to the bench in each mode, SIGKILL or SIGSTOP to the
 flight software, SIGKILL or SIGSTOP to the bus relay, SIGKILL to the bench itself
 (followed by `cubesat-bench recover`). Figures per case: `reliability_<case>_exit_s`

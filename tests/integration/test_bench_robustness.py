@@ -2,7 +2,7 @@
 
 `cubesat-bench run` is started as a subprocess on a long quickstart (hil, python-can-remote
 protocol on loopback, unless a test says another mode); once the tick loop is past 30 s of
-sim time (read from can.log, whose timestamps are sim time) the test kills, stops or
+sim time (read from can.log, stamped epoch + sim time: records.can_log_sim_time_s) the test kills, stops or
 interrupts a process and checks the summary's end_reason against the list in
 bench/run/runner.py, the files against their readers (pandas, python-can's log reader),
 and /proc for leftover processes. Time is bounded only by a hang guard (HANG_GUARD_S)

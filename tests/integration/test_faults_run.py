@@ -44,12 +44,16 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 
 def _frames(out: Path, name: str) -> list[tuple[float, dict]]:
+    """(sim time, signals) of every `name` frame in can.log. Its stamps are scenario epoch
+    + sim time, and the first frame goes out at sim time 0 (bench.outputs.records)."""
     codec = CanCodec()
     got = []
+    t0 = None
     for msg in can.CanutilsLogReader(str(out / "can.log")):
+        t0 = msg.timestamp if t0 is None else t0
         d = codec.decode(msg)
         if d is not None and d.name == name:
-            got.append((round(msg.timestamp, 6), dict(d.signals)))
+            got.append((round(msg.timestamp - t0, 6), dict(d.signals)))
     return got
 
 
