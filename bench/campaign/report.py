@@ -227,6 +227,16 @@ def _save(fig: Figure, path: Path) -> None:
     fig.savefig(path, dpi=90)
 
 
+def _save_metric_plot(fig: Figure, ax, xlabel: str, metric: str, path: Path) -> None:
+    """A metric-against-key plot's labels, grid and legend (when it has bands), saved."""
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(metric, fontsize=8)
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    _save(fig, path)
+
+
 def build_report(out: Path) -> Path:
     out = Path(out)
     manifest = results.read_manifest(out)
@@ -258,13 +268,8 @@ def build_report(out: Path) -> Path:
             fig = Figure(figsize=(5.2, 3.4))
             ax = fig.add_subplot()
             _bands(ax, x, pd.to_numeric(df[m], errors="coerce").to_numpy(float), discrete)
-            ax.set_xlabel(label, fontsize=8)
-            ax.set_ylabel(m, fontsize=8)
-            ax.grid(alpha=0.3)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
             name = f"vs_{_slug(key)}__{m}.png"
-            _save(fig, pics / name)
+            _save_metric_plot(fig, ax, label, m, pics / name)
             imgs.append(name)
         sections.append(f"<h2>Metrics against {html.escape(key)} ({html.escape(kind)})</h2>"
                         + "".join(f'<img src="report/{n}" alt="{html.escape(n)}">' for n in imgs))
@@ -272,7 +277,7 @@ def build_report(out: Path) -> Path:
     if len(grids) >= 2 and table_metrics:
         # the first grid key along x, one band per value of the second (seed 001's
         # figures: the estimate's error against alpha, one curve per noise level)
-        (xa, la, _), (xb, lb, _) = axes[grids[0]], axes[grids[1]]
+        (xa, la, _), (xb, _, _) = axes[grids[0]], axes[grids[1]]
         imgs = []
         for m in table_metrics:
             fig = Figure(figsize=(5.6, 3.6))
@@ -282,13 +287,8 @@ def build_report(out: Path) -> Path:
                 sel = xb == b
                 _bands(ax, xa[sel], y[sel], True, color=f"C{n}", label=f"{grids[1].rsplit('.', 1)[-1]} = {b:g}",
                        points=False)
-            ax.set_xlabel(la, fontsize=8)
-            ax.set_ylabel(m, fontsize=8)
-            ax.grid(alpha=0.3)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
             name = f"grid_{_slug(grids[0])}__{_slug(grids[1])}__{m}.png"
-            _save(fig, pics / name)
+            _save_metric_plot(fig, ax, la, m, pics / name)
             imgs.append(name)
         sections.append(f"<h2>{html.escape(', '.join(table_metrics))} against {html.escape(grids[0])}, one band "
                         f"per {html.escape(grids[1])}</h2>"
