@@ -5,8 +5,10 @@ how the frames arrived (a CAN bus in `hil` and `inprocess`, handed over directly
 `direct`). It composes the stages of firmware_sim.stages, each owning its state:
 ground commands queued since the last cycle take effect; the drivers turn the raw
 counts of each sensor message into timed, checked samples (`stages.drivers`); the
-estimators run (orbit EKF, QUEST and the attitude filter, `stages.estimation`); the
-mode logic steps detumble → sun-point → nominal, flies the planned or commanded
+estimators run (orbit EKF, QUEST and the attitude filter, `stages.estimation`); FDIR
+checks the samples and gates the estimators' measurements, isolating what is stale,
+implausible or inconsistent and declaring failed wheels (`stages.fdir`); the mode
+logic steps detumble → sun-point → nominal, flies the planned or commanded
 burns in the manoeuvre mode and falls to safe when a sensor goes silent
 (`stages.modes`); the controllers produce wheel torques, magnetorquer dipoles and
 the thrust level (`stages.control`); the thrust determination of a burn books what
@@ -49,6 +51,7 @@ from firmware_sim.stages.control import THRUST_HOLD_US, Control
 from firmware_sim.stages.drivers import SIGNALS_USED as _SIGNALS_USED
 from firmware_sim.stages.drivers import Drivers, Sample
 from firmware_sim.stages.estimation import TT_MINUS_UTC_S, Estimation, gps_fix_eci
+from firmware_sim.stages.fdir import Fdir
 from firmware_sim.stages.guard import FAULTS_TO_RESET, Guard, Ledger
 from firmware_sim.stages.model import FswModel, secondary_axis
 from firmware_sim.stages.modes import STALE_BIT, Modes
@@ -152,6 +155,9 @@ class FlightSoftware:
         self.guard = Guard(self.ledger, self.modes.go_safe)
         self.drivers = Drivers(codec or CanCodec(), self.ledger, self.guard)
         self.estimation = Estimation(self.ledger, self.guard, reference_window_s)
+        self.fdir = Fdir(self.ledger)
+        self.drivers.isolated = self.fdir.isolated
+        self.estimation.fdir = self.fdir
         self.control = Control(self.model, self.ledger)
         self._install(self.model)
         if cfg.target_r_eci_m is not None:
@@ -164,12 +170,12 @@ class FlightSoftware:
 
     def _configure(self, cfg: FswConfig) -> None:
         """Rebuild the model block from the configuration table (on PARAM_SET)."""
-        self._install(FswModel(cfg))
+        self._install(FswModel(cfg, self.fdir.failed_wheels))
 
     def _install(self, model: FswModel) -> None:
         """Put `model` in force in every stage."""
         self.model = model
-        for stage in (self.drivers, self.estimation, self.modes, self.control):
+        for stage in (self.drivers, self.estimation, self.fdir, self.modes, self.control):
             stage.model = model
         self.estimation.ekf_spec_burn = model.ekf_spec
         if self.control.energy_spec is not None:
@@ -259,11 +265,13 @@ class FlightSoftware:
         drivers.ingest(t_us, tick_mod, frames)
         drivers.close_groups()
         gps_updated = guard.run("orbit", est, "ekf", self._estimate_orbit, t_s) is True
+        if guard.run("fdir", None, None, self.fdir.check, t_s, drivers, est, ctl):
+            self._install(FswModel(self.model.cfg, self.fdir.failed_wheels))   # fly around the failed wheels
         if self.model.cfg.adcs != "external":
             guard.run("attitude", est, "att", est.attitude, t_s, drivers.tick_us * 1e-6, drivers)
         modes.sensor_health(t_s, drivers)
         guard.run("modes", None, None, modes.step, t_s, drivers, est.ekf, est.att, ctl.att_error_rad,
-                  self.troubled(t_s))
+                  self.troubled(t_s), self.fdir.safe_hold)
         w, h_w = guard.run("control", ctl, "outputs", ctl.step, t_s, t_us, modes.name, drivers, est, modes.burn,
                            drivers.tick_us) or (None, None)
         if w is not None:
@@ -287,7 +295,7 @@ class FlightSoftware:
         cycles = self.ledger.counters["cycles"]
         if self._telemetry_cycle != cycles:
             self._telemetry = fsw_telemetry.record(self.ledger.t_s, self.ledger, self.estimation, self.modes,
-                                                   self.control) if cycles else {}
+                                                   self.control, self.fdir) if cycles else {}
             self._telemetry_cycle = cycles
         return self._telemetry
 

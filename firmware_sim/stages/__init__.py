@@ -6,6 +6,8 @@ One cycle (firmware_sim.core.FlightSoftware.cycle) runs, in this order:
    (and the bench clock: tick period, run epoch);
 2. `estimation.Estimation`: orbit EKF, QUEST and the attitude filter against the
    onboard references, and the in-flight thrust determination of a burn;
+   `fdir.Fdir` runs between the two estimators: frozen and implausible data
+   isolated, the filters' innovation gates, failed wheels declared;
 3. `modes.Modes`: sensor health, the mode sequence, the burn plan;
 4. `control.Control`: pointing, B-dot, momentum dumping, burn and energy control →
    wheel torques, dipoles, thrust level (and the propellant they used);

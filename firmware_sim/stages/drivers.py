@@ -108,6 +108,8 @@ class Drivers:
         self.rejected: Counter = Counter()
         self.last_rejected_t: dict[str, float] = {}
         self.model = None   # the model block in force, set by the cycle before each ingest
+        # sensors the FDIR stage isolated (its dict, shared): `fresh` does not offer them
+        self.isolated: dict = {}
 
     # ------------------------------------------------------------------ time
 
@@ -294,8 +296,12 @@ class Drivers:
 
     # ------------------------------------------------------------------ samples out
 
-    def fresh(self, key: str, t_s: float, max_age_s: float | None = None) -> Sample | None:
-        """The valid sample of `key` no older than max_age_s (sensor_timeout_s if None)."""
+    def fresh(self, key: str, t_s: float, max_age_s: float | None = None, *,
+              isolated_too: bool = False) -> Sample | None:
+        """The valid sample of `key` no older than max_age_s (sensor_timeout_s if None);
+        None for a sensor FDIR isolated, unless `isolated_too` (to gate it, not use it)."""
+        if key in self.isolated and not isolated_too:
+            return None
         s = self.samples.get(key)
         if s is None or not s.valid:
             return None

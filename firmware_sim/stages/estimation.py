@@ -27,6 +27,7 @@ from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.onboard import time as onboard_time
 from firmware_sim.onboard import wmm as onboard_wmm
 from firmware_sim.orbit import ekf as orbit_ekf
+from firmware_sim.stages import fdir as fdir_stage
 
 TT_MINUS_UTC_S = 69.184  # 37 s leap seconds (since 2017) + 32.184 s; valid for the mission epochs
 GPS_UPDATE_S = 1.0        # orbit EKF takes at most one fix per second (seed 000 §3.2, 1 Hz receiver)
@@ -52,12 +53,18 @@ def gps_fix_eci(rv_ecef, c_gcrf_tod, eqeq_rad, age_s):
     return r, v
 
 
+def _angle(a, b) -> float:
+    """The angle between unit vectors a and b [rad]."""
+    return math.acos(min(1.0, max(-1.0, float(a @ b))))
+
+
 class Estimation:
     """The estimators of one flight computer and their reference model."""
 
     def __init__(self, ledger, guard, reference_window_s: float):
         self.ledger = ledger
         self.guard = guard
+        self.fdir = None    # the FDIR stage whose gates the measurements pass, set by the cycle
         self.model = None   # the model block in force, set by the cycle
         # the window over which the attitude references' slow terms are held
         # (onboard.references; 0 evaluates them every cycle)
@@ -162,7 +169,7 @@ class Estimation:
                 orbit_ekf.predict(self.model.ekf_spec, self.ekf, dt, thrust_t, mass)
             if burn is not None:
                 mnv.step_coast(burn, self.model.ekf_spec, self.ekf, dt, t_s, mass)
-        gps = drivers.fresh("gps", t_s, max_age_s=0.5 * dt)
+        gps = drivers.fresh("gps", t_s, max_age_s=0.5 * dt, isolated_too=True)
         if gps is None or gps.t_s < self.gps_used_t_s + GPS_UPDATE_S - 1e-6:
             return False
         gps_s = float(gps.value[6])
@@ -176,9 +183,18 @@ class Estimation:
         r, v = gps_fix_eci(gps.value, slow.c_gcrf_tod, slow.eqeq_rad, t_s - gps.t_s)
         self.gps_used_t_s = gps.t_s
         drivers.consume("gps", gps)
+        isolated = "gps" in drivers.isolated
         if self.ekf is None:
+            if isolated:
+                return False
             self.ekf = orbit_ekf.OrbitEkfState.initial(t_s, r, v, cfg.gps_sigma_r_m, cfg.gps_sigma_v_mps)
             self.ledger.event(t_s, "orbit EKF initialised from GPS")
+            return False
+        # the innovation gate (FDIR): the fix against the prediction, within its spread
+        P = self.ekf.P
+        miss = mu.norm3(r - self.ekf.x[:3])
+        sigma = math.sqrt(P[0, 0] + P[1, 1] + P[2, 2] + 3.0 * cfg.gps_sigma_r_m ** 2)
+        if not self.fdir.gate("gps", t_s, gps.t_s, miss, sigma, fdir_stage.GATE_FLOOR_M) or isolated:
             return False
         self.ekf.t_s = t_s
         self.last_gps_update = orbit_ekf.update_gps(self.model.ekf_spec, self.ekf, r, v)
@@ -193,12 +209,40 @@ class Estimation:
         if self.att is not None and gyro is not None:
             mekf.propagate(self.model.mekf_spec, self.att, gyro.value, dt)
         s_ref, b_ref = self.references(t_s, drivers)
-        mag = drivers.fresh("mag", t_s, max_age_s=1.0)
-        sun = drivers.fresh("fss", t_s, max_age_s=1.0)
-        sun_sigma = c.fss_sigma_rad
-        if sun is None:
-            sun, sun_sigma = drivers.fresh("css", t_s, max_age_s=1.0), c.css_sigma_rad
+        mag = drivers.fresh("mag", t_s, max_age_s=1.0, isolated_too=True)
+        sun_key, sun_sigma = "fss", c.fss_sigma_rad
+        sun = drivers.fresh("fss", t_s, max_age_s=1.0, isolated_too=True)
+        if sun is None or "fss" in drivers.isolated and drivers.fresh("css", t_s, max_age_s=1.0) is not None:
+            sun_key, sun_sigma = "css", c.css_sigma_rad
+            sun = drivers.fresh("css", t_s, max_age_s=1.0, isolated_too=True)
         self.q_quest = None
+        mag_refused = False
+        # FDIR: each vector against its prediction from the estimate (an isolated
+        # sensor is gated, not used); one refused leaves the other, or the gyro alone
+        if self.att is not None:
+            c_bi = mu.quat_to_dcm(self.att.q_ib).T
+            att_var = float(max(self.att.P[0, 0], self.att.P[1, 1], self.att.P[2, 2]))
+            if mag is not None and b_ref is not None:
+                b_norm = mu.norm3(mag.value)
+                miss = _angle(mag.value / b_norm, c_bi @ (b_ref / mu.norm3(b_ref)))
+                sigma = math.sqrt(att_var + (c.mag_sigma_nT * 1e-9 / b_norm) ** 2)
+                if not self.fdir.gate("mag", t_s, mag.t_s, miss, sigma, fdir_stage.GATE_FLOOR_RAD) \
+                        or "mag" in drivers.isolated:
+                    mag, mag_refused = None, True
+            if sun is not None and s_ref is not None:
+                miss = _angle(sun.value, c_bi @ s_ref)
+                if not self.fdir.gate(sun_key, t_s, sun.t_s, miss, math.sqrt(att_var + sun_sigma ** 2),
+                                      fdir_stage.GATE_FLOOR_RAD) or sun_key in drivers.isolated:
+                    sun = None
+            if mag_refused and sun is not None and s_ref is not None:
+                # the field refused: the Sun alone still fixes two axes (Markley &
+                # Crassidis 2014, §6.2), the gyro carries the third
+                mekf.update_vector(self.att, sun.value, s_ref, sun_sigma)
+                return
+        elif mag is not None and "mag" in drivers.isolated:
+            mag = None
+        if sun is not None and sun_key in drivers.isolated:
+            sun = None
         if b_ref is None or mag is None:
             return
         b_norm = mu.norm3(mag.value)

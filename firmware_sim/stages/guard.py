@@ -23,7 +23,7 @@ from typing import Callable
 FAULTS_TO_RESET = 10
 COUNTERS = ("frames", "stale", "invalid", "gps_fixes", "gps_updates", "cycles", "commands", "commands_rejected",
             "param_sets", "burns", "burns_aborted", "frames_rejected", "estimator_faults", "software_errors",
-            "nonfinite_state")
+            "nonfinite_state", "fdir_isolations", "fdir_gate_refused", "fdir_wheels_failed")
 
 
 class Ledger:

@@ -2,7 +2,8 @@
 
 Everything a stage needs from `FswConfig` beyond the raw values (rotation matrices of
 the sensor mountings, the thruster's torque axis, the force model and filter specs,
-the controller spec) is computed here, at start and again on a parameter set, so no
+the controller spec, its allocation around the wheels FDIR declared failed) is computed
+here, at start and again on a parameter set or a wheel failure, so no
 stage recomputes it per cycle. The block is replaced, never changed in place: a
 stage reading `model` in one cycle sees one consistent table.
 """
@@ -32,7 +33,7 @@ class FswModel:
                  "css_normals", "thrust_axis", "thrust_axis_cfg", "secondary_axis", "torque_axis", "lever_m",
                  "force", "ekf_spec", "mekf_spec", "ctrl_spec")
 
-    def __init__(self, cfg: FswConfig):
+    def __init__(self, cfg: FswConfig, failed_wheels: tuple = ()):
         self.cfg = cfg
         self.inertia = np.asarray(cfg.inertia_kgm2, float)
         self.wheel_axes = np.asarray(cfg.wheel_axes_body, float)  # (n, 3)
@@ -59,6 +60,12 @@ class FswModel:
             tau_max_Nm=cfg.wheel_max_torque_Nm,
             h_max_Nms=0.9 * cfg.wheel_rotor_inertia_kgm2 * cfg.wheel_max_speed_radps,
             wheel_axes_body=self.wheel_axes.T)
+        if failed_wheels:
+            # the allocation flies around the failed wheels (FDIR): their columns out of
+            # the pseudo-inverse, so they are commanded nothing and the others make the torque
+            axes = self.wheel_axes.T.copy()
+            axes[:, list(failed_wheels)] = 0.0
+            object.__setattr__(self.ctrl_spec, "wheel_pinv", np.linalg.pinv(axes))
 
     def h_axis(self, w_body, h_w) -> float:
         """Angular momentum about the thruster's torque axis, â·(J ω + A h_w)."""

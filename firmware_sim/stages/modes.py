@@ -5,7 +5,8 @@ fitted sensor without a valid sample for sensor_timeout_s and any device whose i
 was refused lately; the cycle is degraded with a missing attitude sensor, no orbit
 after 10 s, a stale device or a recent fault. The sequence steps detumble → sun-point
 → nominal (each condition held for hold_s), falls to safe when an attitude sensor
-goes silent and comes back when it returns (unless safe was commanded). Burns
+goes silent or FDIR holds it safe (a lasting isolation, wheels that no longer span
+three axes) and comes back when that is over (unless safe was commanded). Burns
 (planned in the configuration or commanded from the ground) are planned one slew
 lead ahead, fly in the manoeuvre mode, are aborted when the thruster axis is not on
 the burn direction in time, and end after the thrust-estimation window.
@@ -88,12 +89,17 @@ class Modes:
         for key, t_rej in drivers.last_rejected_t.items():
             if key in STALE_BIT and t_s - t_rej < cfg.sensor_timeout_s:
                 mask |= 1 << STALE_BIT[key]
+        for key in drivers.isolated:   # isolated by FDIR: not to be used, as if stale
+            if key in STALE_BIT:
+                mask |= 1 << STALE_BIT[key]
         self.stale_mask = mask
 
-    def step(self, t_s: float, drivers, ekf, att, att_error_rad: float, troubled: bool) -> None:
+    def step(self, t_s: float, drivers, ekf, att, att_error_rad: float, troubled: bool,
+             fdir_hold: str | None = None) -> None:
         """The mode logic of one cycle. Inputs: the samples, the orbit and attitude
-        estimates (None before they exist), the last pointing error and whether a
-        stage failed or input was refused lately."""
+        estimates (None before they exist), the last pointing error, whether a
+        stage failed or input was refused lately, and why FDIR holds the spacecraft
+        safe (None: it does not)."""
         c = self.model.cfg
         name = MODES[self.mode]
         gyro = drivers.fresh("gyro", t_s, max_age_s=1.0)
@@ -107,8 +113,11 @@ class Modes:
             self.abort_burn(t_s, "attitude sensor timeout")
             self.enter("safe", t_s, "attitude sensor timeout")
             return
+        if name != "safe" and fdir_hold is not None:
+            self.go_safe(t_s, f"FDIR: {fdir_hold}")
+            return
         if name == "safe":
-            if not self.safe_commanded and gyro is not None and mag is not None and self._held(True, t_s):
+            if not self.safe_commanded and fdir_hold is None and gyro is not None and mag is not None and self._held(True, t_s):
                 self.enter(self.sequence[self.seq_index], t_s, "sensors back")
             return
         if name == "detumble":

@@ -3,7 +3,7 @@
 One flat row of plain Python values per cycle (the columns of `fsw.parquet`): mode
 and health, the estimates and their sigmas, the target and pointing error, the burn
 in progress (or the last) with its thrust estimates, propellant and mass, refusals
-and faults, and the commands. Vectors become one float column per component, NaN
+and faults, FDIR's isolations and failed wheels, and the commands. Vectors become one float column per component, NaN
 where there is no value yet.
 """
 
@@ -36,7 +36,7 @@ def _put(tm: dict, name: str, v) -> None:
             tm[k] = float(x)
 
 
-def record(t_s: float, ledger, estimation, modes, control) -> dict:
+def record(t_s: float, ledger, estimation, modes, control, fdir=None) -> dict:
     """The row of the cycle at `t_s` from the states the stages left."""
     nan = math.nan
     counters = ledger.counters
@@ -78,6 +78,12 @@ def record(t_s: float, ledger, estimation, modes, control) -> dict:
     tm["stale_sensor_mask"] = modes.stale_mask
     tm["frames_rejected"] = counters["frames_rejected"]
     tm["fsw_faults"] = counters["estimator_faults"] + counters["software_errors"]
+    # FDIR: what is isolated (FSW_HEALTH stale bits), the wheels failed, its safe hold
+    tm["fdir_isolated_mask"] = fdir.isolated_mask() if fdir is not None else 0
+    tm["fdir_failed_wheel_mask"] = fdir.failed_wheel_mask() if fdir is not None else 0
+    tm["fdir_safe_hold"] = fdir is not None and fdir.safe_hold is not None
+    tm["fdir_detections"] = fdir.detections if fdir is not None else 0
+    tm["fdir_gate_refused"] = counters["fdir_gate_refused"]
     last = estimation.last_gps_update
     tm["gps_nis"] = last.nis if last is not None else nan
     _put(tm, "mtq_dipole_cmd_Am2", control.dipole_cmd)
