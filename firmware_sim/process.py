@@ -15,7 +15,9 @@ queued into the flight software and take effect at the start of its next cycle, 
 run depends on the cycles at which they arrived and on nothing else of the MAVLink
 traffic. Between ticks it keeps serving the ground station (and a wall-clock heartbeat
 while the plant is idle). It logs its state to `fsw.parquet` as it goes; on SIGTERM or
-SIGINT it finishes its logs, prints its counters and exits 0.
+SIGINT it finishes its logs, prints its counters and exits 0. Once a second of sim time
+it writes the state a restart resumes from (firmware_sim.nvm, `fsw_state.json`);
+started with `--restart N` after a watchdog reset it reads that state back first.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from firmware_sim import manoeuvre as mnv
+from firmware_sim import nvm
 from firmware_sim import params as fsw_params
 from firmware_sim.config import MODES, BurnConfig, FswConfig
 from firmware_sim.core import FlightSoftware
@@ -49,6 +52,7 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_BURN = 31010   # MAV_CMD_USER_1
 TELEMETRY_PERIOD_US = 1_000_000   # 1 Hz in sim time
 IDLE_HEARTBEAT_S = 1.0            # wall-clock heartbeat while no tick arrives
+PERSIST_PERIOD_US = 1_000_000     # the non-volatile state written once a second of sim time
 # SYS_STATUS sensor bits (common.xml MAV_SYS_STATUS_SENSOR) of the drivers that have one
 _SENSOR_BITS = {"gyro": 1, "accel": 2, "mag": 4, "gps": 32}
 
@@ -60,8 +64,12 @@ class FswRunner:
     ``missed_ticks`` (a callable) feeds its missed-tick counter."""
 
     def __init__(self, fsw: FlightSoftware, log: RowLog | None = None, log_every: int = 1, mavlink=None,
-                 health_pipe=None, missed_ticks=lambda: 0):
+                 health_pipe=None, missed_ticks=lambda: 0, state_path: Path | None = None):
         self.fsw = fsw
+        # non-volatile memory (firmware_sim.nvm): the state a restart resumes from,
+        # written every PERSIST_PERIOD_US of sim time
+        self.state_path = state_path
+        self._next_persist_us = 0
         self.codec = fsw.codec
         self.log = log
         self.log_every = max(1, int(log_every))
@@ -107,6 +115,9 @@ class FswRunner:
         tick = t_us // fsw.tick_us
         if self.log is not None and tick % self.log_every == 0:
             self.log.append(dict(fsw.telemetry, tick=int(tick)))
+        if self.state_path is not None and t_us >= self._next_persist_us:
+            self._next_persist_us = t_us - t_us % PERSIST_PERIOD_US + PERSIST_PERIOD_US
+            nvm.write(self.state_path, nvm.snapshot(fsw))
         if self.mav is not None:
             self.last_cycle_wall = time.monotonic()
             self._mavlink(t_us)
@@ -343,7 +354,12 @@ def main(argv=None) -> int:
     ap.add_argument("--signing-key", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help="directory for fsw.parquet and mavlink.tlog")
     ap.add_argument("--log-every", type=int, default=1, help="log one cycle in N")
+    ap.add_argument("--restart", type=int, default=0, metavar="N",
+                    help="the Nth start after a watchdog reset: resume from OUT/fsw_state.json and log to "
+                         "fsw.restart-N.parquet and mavlink.restart-N.tlog (0: a first start)")
     args = ap.parse_args(argv)
+    if args.restart and not args.out:
+        ap.error("--restart needs --out (the directory holding fsw_state.json)")
     key = _signing_key(ap, args)
     if not 1 <= args.system_id <= 255:
         ap.error(f"--system-id {args.system_id}: expected an integer in 1..255")
@@ -351,21 +367,28 @@ def main(argv=None) -> int:
     codec = CanCodec()
     fsw = FlightSoftware(cfg, codec)
     out = Path(args.out) if args.out else None
+    life = f".restart-{args.restart}" if args.restart else ""
+    if args.restart and (out / nvm.STATE_FILE).exists():
+        try:
+            nvm.restore(fsw, nvm.load(out / nvm.STATE_FILE))
+        except (ValueError, KeyError, TypeError) as err:   # a bad file: from scratch, said so
+            fsw.ledger.event(0.0, f"NVM state not restored: {err}"[:200])
     mav = None
     if args.mavlink:
         try:
-            mav = attach_mavlink(fsw, args.mavlink, out / "mavlink.tlog" if out else None, key,
+            mav = attach_mavlink(fsw, args.mavlink, out / f"mavlink{life}.tlog" if out else None, key,
                                  system_id=args.system_id, bind_address=args.mavlink_bind)
         except ValueError as e:   # a bad URL or bind address: say so, no traceback
             ap.error(f"--mavlink {args.mavlink}: {e}")
         print(f"flight software: {mav.describe()}", file=sys.stderr, flush=True)
-    log = RowLog(out / "fsw.parquet") if out else None
+    log = RowLog(out / f"fsw{life}.parquet") if out else None
     bus = open_bus(args.can)
     # answers go out CAN FD packed when the plant's ticks come packed (the bench does
     # that for the bundled flight software on python-can-remote): one relayed frame
     # per answer instead of one per command
     pipe = FramePipe(bus, ignore_ids=codec.ids_sent_by("FSW"), fd_pack_like_peer=True)
-    runner = FswRunner(fsw, log, args.log_every, mav, health_pipe=pipe)
+    runner = FswRunner(fsw, log, args.log_every, mav, health_pipe=pipe,
+                       state_path=out / nvm.STATE_FILE if out else None)
     client = LockstepClient(pipe, codec, runner.on_tick, runner.status, transport_echoes=echoes_own_frames(args.can))
     runner.missed_ticks = lambda: client.stats["missed_ticks"]
     stop = {"now": False}

@@ -53,7 +53,7 @@ GATE_SAMPLES = 10
 # WHEEL_WINDOWS windows running, has failed
 WHEEL_WINDOW_S = 1.0
 WHEEL_RESPONSE_MIN = 0.25
-WHEEL_MIN_IMPULSE_NMS = 1.0e-4
+WHEEL_MIN_IMPULSE_NMS = 1.0e-5   # 1 % of a 1 mN m wheel for a second: ~50 LSB of its tachometer
 WHEEL_WINDOWS = 2
 READMIT_S = 30.0     # a sensor passing every check this long is trusted again
 SAFE_AFTER_S = 60.0  # an attitude sensor isolated this long: safe mode
