@@ -85,6 +85,13 @@ class _BusFault:
         return messages is None or name in messages
 
 
+class _Injected:
+    """A plan entry made from an injection (what `_arm` and the records read of one)."""
+
+    def __init__(self, unit: str, type_: str, start_s: float):
+        self.unit, self.type, self.start_s, self.end_s = unit, type_, start_s, None
+
+
 class FaultLayer:
     """The plan of one run, armed and disarmed at tick boundaries; the bus faults on the frames."""
 
@@ -106,6 +113,13 @@ class FaultLayer:
         self._sensor_messages = sensor_messages()
 
     # -- the schedule -------------------------------------------------------------------
+    def inject(self, tick: int, unit: str, type_: str, params: dict) -> None:
+        """A fault injected during the run (a signed MAV_CMD_INJECT_FAILURE,
+        bench.run.inject), checked already: planned to start at `tick`, armed by
+        `at_tick` like a planned one; it lasts to the end of the run."""
+        entry = _Injected(unit, type_, tick * self.tick_us * 1e-6)
+        self.plan.append((len(self.plan), entry, dict(params), tick, None))
+
     def at_tick(self, tick: int, t_us: int) -> None:
         """Arm the faults starting at this tick and disarm those ending at it (before the
         sensors sample and the devices act)."""
