@@ -56,7 +56,7 @@ def _get(r: dict, key: str, default="—"):
 def render(r: dict) -> str:
     mods = r.get("modules", {})
     stamp = {m: f"commit {mods[m].get('commit', '?')}, {mods[m].get('finished_utc', '?')}, load "
-                f"{mods[m].get('load_average_1min', float('nan')):.1f}" for m in ("bench_fuzz", "bench_reliability")
+                f"{mods[m].get('load_average_1min', float('nan')):.1f}" for m in ("bench_fuzz", "bench_reliability", "bench_fdir")
              if m in mods}
     lines = [
         "# Reliability: bad input, bus garbage, process faults",
@@ -130,6 +130,33 @@ def render(r: dict) -> str:
         "or every second of wall time (`firmware_sim.log.RowLog`), so at most the last second of each log; "
         "`cubesat-bench recover` (or `report`) turns the rest into Parquet and writes a summary saying the run was "
         "killed and how far its records reach.",
+        "",
+        "## Faults and the flight software's answer",
+        "",
+        "One short quick-start run per fault class, injected by the scenario's `[[faults]]` plan "
+        "(`benchmarks/bench_fdir.py`; the same cases with their bounds asserted are "
+        "`tests/integration/test_fdir_run.py` and `tests/integration/test_fsw_watchdog.py`). Detection is sim "
+        "time from the fault to the first `fsw.parquet` row (2 Hz) showing it (`fdir_*` columns); the FDIR "
+        "checks and their bounds are `firmware_sim/stages/fdir.py`'s.",
+        "",
+        "| fault | detected after [s] | reaction | figure |",
+        "|---|---|---|---|",
+        f"| none (clean run, 60 s) | — | nothing isolated | {_get(r, 'fdir_clean_isolations')} isolations, "
+        f"{_get(r, 'fdir_clean_gate_refused')} gate refusals |",
+        f"| magnetometer stuck at 20 s, tumbling | {_get(r, 'fdir_mag_stuck_detect_s')} | isolated (frozen over a "
+        f"turn); attitude on gyro + sun sensors | attitude error after it {_get(r, 'fdir_mag_stuck_att_err_max_deg')}"
+        f" deg max (clean run {_get(r, 'fdir_mag_clean_att_err_max_deg')} deg) |",
+        f"| GPS off at 30 s | — (stale) | orbit EKF predicts on | position error {_get(r, 'fdir_gps_off_pos_err_at_outage_m')}"
+        f" m at the outage, {_get(r, 'fdir_gps_off_pos_err_after_90s_m')} m after 90 s |",
+        f"| z wheel off at 1 s of a slew | {_get(r, 'fdir_wheel_off_detect_s')} | x and y do not span 3 axes: "
+        f"safe on the magnetorquers | mode at the end: {_get(r, 'fdir_wheel_off_mode_after')} |",
+        f"| 30 % of sensor frames lost from 5 s | — | counted, stale, nothing isolated | "
+        f"{_get(r, 'fdir_bus_loss_frames_lost')} frames lost, {_get(r, 'fdir_bus_loss_isolations')} isolations |",
+        f"| flight software killed at 12 s (hil, watchdog 4 s) | — | restarted, resumed from `fsw_state.json` | "
+        f"{_get(r, 'fdir_watchdog_restarts')} restart, {_get(r, 'fdir_watchdog_sim_gap_s')} s of sim time after "
+        f"the state it resumed, {_get(r, 'fdir_watchdog_restart_wall_s')} s wall to its first heartbeat |",
+        "",
+        f"Faults injected {_get(r, 'fdir_faults_injected')}, runs that completed {_get(r, 'fdir_faults_survived')}.",
         "",
         "## Tests per case",
         "",

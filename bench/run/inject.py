@@ -71,3 +71,35 @@ class FailureInjection:
     def take(self) -> list[tuple[str, str, dict]]:
         out, self.pending = self.pending, []
         return out
+
+
+INJECT_PORT_OFFSET = 5   # inside an instance's stride of 10 ports (bench.run.processes.MAVLINK_PORT_STRIDE)
+
+
+class InjectionLink:
+    """The bench's endpoint of one run: `udpin` on the ground port of the flight
+    software's link + INJECT_PORT_OFFSET, the run's system id, component
+    INJECT_COMPONENT_ID, the run's signing key (from the passphrase file the bench
+    wrote). `poll()` serves it and returns the injections accepted since."""
+
+    def __init__(self, mavlink_plan: dict):
+        from protocols.mavlink_link import MavlinkEndpoint, load_signing_key, parse_mavlink_url
+        port = parse_mavlink_url(mavlink_plan["ground_url"]).port
+        self.url = f"udpin:{mavlink_plan['bind']}:{port + INJECT_PORT_OFFSET}"
+        key = load_signing_key(mavlink_plan["signing_passphrase_file"], passphrase=True)
+        self.endpoint = MavlinkEndpoint(self.url, system_id=mavlink_plan["system_id"],
+                                        component_id=INJECT_COMPONENT_ID, secret_key=key, heartbeat_period_s=0.0,
+                                        bind_address=mavlink_plan["bind"])
+        self.injection = FailureInjection()
+        self.injection.attach(self.endpoint)
+
+    def poll(self) -> list[tuple[str, str, dict]]:
+        self.endpoint.poll()
+        return self.injection.take()
+
+    def summary(self) -> dict:
+        return {"url": self.url, "accepted": self.injection.accepted, "refused": self.injection.refused,
+                "mavlink": {str(k): int(v) for k, v in dict(self.endpoint.stats).items()}}
+
+    def close(self) -> None:
+        self.endpoint.close()

@@ -149,6 +149,8 @@ class BusLink:
         self.alive = lambda: True
         self.describe_death = lambda: "the flight software stopped"
         self.relay_problem = lambda: None
+        # (why) -> True when a watchdog restarted the flight software (the run goes on)
+        self.recover = lambda why: False
         self.unacked_since: float | None = None
         self.fsw_mode = 0
         # real-time schedule as the lockstep keeps it: tick k due at t0 + (k - k0) dt / f, t0 = the first SYNC
@@ -199,6 +201,9 @@ class BusLink:
         """Raise RunAborted when the flight software died or stopped answering, or the
         relay between the two stopped relaying."""
         if not self.alive():
+            if self.recover(self.describe_death()):
+                self.unacked_since = None
+                return
             raise RunAborted("fsw_crashed", self.describe_death())
         if self.unacked_since is None:
             return
@@ -206,6 +211,9 @@ class BusLink:
         if relay:
             raise RunAborted("bus_failed", f"{relay}: ticks go unacknowledged")
         if time.monotonic() - self.unacked_since > self.hang_s:
+            if self.recover(f"no tick acknowledged for {self.hang_s:.0f} s"):
+                self.unacked_since = None
+                return
             raise RunAborted("fsw_hung", f"no tick acknowledged for {self.hang_s:.0f} s")
 
     def wait_for_peer(self, timeout_s: float = 120.0) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
+import json
 import os
 import secrets
 import shlex
@@ -26,6 +27,8 @@ from pathlib import Path
 
 from bench.scenario import Scenario
 from bench.run.options import RunOptions
+from firmware_sim import nvm
+from firmware_sim.log import finish_stream
 from firmware_sim.process import FswRunner, warm_up
 from protocols.can_codec import DBC_PATH
 from protocols.lockstep import LockstepClient
@@ -252,19 +255,23 @@ def plan_mavlink(scn: Scenario) -> MavlinkPlan:
 
 
 def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every: int,
-              summary: dict | None = None) -> subprocess.Popen:
+              summary: dict | None = None, restart: int = 0) -> subprocess.Popen:
     """Start the flight software: the bundled one with this run's MAVLink plan and its
     signing passphrase in a file only this user can read (never on a command line,
     which every user sees in ps), or the scenario's command with the same facts as
-    placeholders and environment variables."""
+    placeholders and environment variables. `restart` > 0: the watchdog's restart
+    number (the bundled one resumes from its persisted state, a foreign one is told
+    by CUBESAT_BENCH_RESTART); the signing passphrase stays the one the ground has."""
     from protocols.mavlink_link import write_private_file
     plan = plan_mavlink(scn)
     secret = out / SIGNING_PASSPHRASE_FILE
-    with contextlib.suppress(FileNotFoundError):
-        secret.unlink()   # created anew, mode 0600 from the first byte
-    # one word, so that MAVProxy's "signing key PASSPHRASE" takes it as it is
-    write_private_file(secret, secrets.token_urlsafe(32) + "\n")
-    env = dict(os.environ, CUBESAT_BENCH_CAN=tspec, CUBESAT_BENCH_CONFIG=str(out / "fsw_config.json"),
+    if not (restart and secret.exists()):
+        with contextlib.suppress(FileNotFoundError):
+            secret.unlink()   # created anew, mode 0600 from the first byte
+        # one word, so that MAVProxy's "signing key PASSPHRASE" takes it as it is
+        write_private_file(secret, secrets.token_urlsafe(32) + "\n")
+    env = dict(os.environ, CUBESAT_BENCH_RESTART=str(restart), CUBESAT_BENCH_CONFIG=str(out / "fsw_config.json"),
+               CUBESAT_BENCH_CAN=tspec,
                CUBESAT_BENCH_OUT=str(out), CUBESAT_BENCH_DBC=str(DBC_PATH), CUBESAT_BENCH_MAVLINK=plan.url,
                CUBESAT_BENCH_MAVLINK_SYSTEM_ID=str(plan.system_id), CUBESAT_BENCH_SIGNING_PASSPHRASE_FILE=str(secret))
     command = opts.fsw_command or scn.fsw.command
@@ -275,7 +282,7 @@ def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every:
         argv = [sys.executable, "-m", "firmware_sim", "--can", tspec, "--config", str(out / "fsw_config.json"),
                 "--out", str(out), "--log-every", str(fsw_every), "--mavlink", plan.url,
                 "--mavlink-bind", plan.bind, "--system-id", str(plan.system_id),
-                "--signing-passphrase-file", str(secret)]
+                "--signing-passphrase-file", str(secret)] + (["--restart", str(restart)] if restart else [])
     if summary is not None:   # where a ground station finds this run, in its summary too
         summary["mavlink"] = {"url": plan.url, "ground_url": plan.ground_url, "system_id": plan.system_id,
                               "bind": plan.bind, "instance": plan.instance, "signing_passphrase_file": str(secret)}
@@ -284,7 +291,7 @@ def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every:
               f"instance {plan.instance}); a ground station opens {plan.ground_url}, signing passphrase in "
               f"{secret}", file=sys.stderr, flush=True)
     try:
-        with (out / "fsw_stderr.log").open("w") as stderr:
+        with (out / "fsw_stderr.log").open("a" if restart else "w") as stderr:
             # its own session: a Ctrl-C at the terminal reaches the bench only, which then
             # stops the flight software in order (SIGTERM: it finishes its logs)
             return subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr,
@@ -312,4 +319,53 @@ def fsw_thread_of(cfg, codec, tspec: str, runner: FswRunner, stop: threading.Eve
         finally:
             fbus.shutdown()
     return threading.Thread(target=serve, name="fsw", daemon=True), client.stats
+
+
+class Watchdog:
+    """The flight computer's watchdog, kept by the bench: a flight software that died or
+    stopped acknowledging ticks is stopped (SIGKILL after `STOP_GRACE_S`: a hung one
+    does not answer SIGTERM) and started again with `start(restart_number)`, which
+    resumes from its persisted state; the run goes on where it was (lockstep: the
+    plant waits for the flight computer's reboot, as the tick it was on stays
+    unacknowledged). `period_s` is the watchdog period in wall time: the longest a
+    silent flight software is left before the restart. Each restart is a record
+    (`restarts`: sim time, why, wall seconds to the new one's first heartbeat); after
+    `max_restarts` the run ends as it would without a watchdog."""
+
+    STOP_GRACE_S = 1.0
+
+    def __init__(self, start, proc: subprocess.Popen, period_s: float, procs: list, out: Path,
+                 max_restarts: int = 10):
+        self.start, self.proc, self.period_s, self.out = start, proc, float(period_s), Path(out)
+        self.procs = procs   # the run's list of processes to stop at its end: the live one in it
+        self.max_restarts = max_restarts
+        self.restarts: list[dict] = []
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def recover(self, link, t_s: float, why: str) -> bool:
+        """Restart the flight software (True), or not any more (False: the caller ends the run)."""
+        if len(self.restarts) >= self.max_restarts:
+            return False
+        t0 = time.monotonic()
+        stop_process(self.proc, timeout_s=self.STOP_GRACE_S)
+        if self.proc in self.procs:
+            self.procs.remove(self.proc)
+        n = len(self.restarts)
+        life = f"fsw.restart-{n}" if n else "fsw"
+        # the log of the life that ended (a killed process leaves its stream)
+        finish_stream(self.out / f"{life}.arrows", self.out / f"{life}.parquet")
+        # the state the new life resumes from, kept as it was read (the new life overwrites it)
+        state, resumed_from = self.out / nvm.STATE_FILE, None
+        with contextlib.suppress(OSError, ValueError, KeyError):
+            text = state.read_text()
+            resumed_from = float(json.loads(text)["t_s"])
+            (self.out / f"fsw_state.restart-{n + 1}.json").write_text(text)
+        self.proc = self.start(n + 1)
+        self.procs.append(self.proc)
+        link.wait_for_peer(max(self.period_s, 60.0))
+        self.restarts.append({"t_s": t_s, "why": why, "resumed_from_t_s": resumed_from,
+                              "restart_wall_s": time.monotonic() - t0, "pid": self.proc.pid})
+        return True
 

@@ -48,7 +48,7 @@ from bench.outputs.records import CanLog, TickProfile, count_tlog, jitter_figure
 from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
-from bench.run.processes import fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
+from bench.run.processes import Watchdog, fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
@@ -121,6 +121,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     stop_thread = threading.Event()
     thread_failure: list[str] = []
     in_fsw = None
+    watchdog = None
+    injection = None   # the bench's MAV_CMD_INJECT_FAILURE endpoint (hil, bench.run.inject)
     link = None
     profile = TickProfile()
     delta_v = 0.0
@@ -179,6 +181,20 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     link.alive = lambda: proc.poll() is None
                     link.describe_death = lambda: (f"flight-software process exited with code {proc.returncode} "
                                                    f"(see fsw_stderr.log)")
+                    if scn.fsw.watchdog_s > 0:   # restarted when it dies or hangs (bench.run.processes.Watchdog)
+                        watchdog = Watchdog(lambda n: start_fsw(scn, opts, tspec, out, fsw_every, restart=n), proc,
+                                            scn.fsw.watchdog_s, procs, out)
+                        link.alive, link.hang_s = watchdog.alive, scn.fsw.watchdog_s
+                        link.describe_death = lambda: (f"flight-software process exited with code "
+                                                       f"{watchdog.proc.returncode} (see fsw_stderr.log)")
+                        link.recover = lambda why: watchdog.recover(link, plant.t_us * 1e-6, why)
+                    if summary.get("mavlink", {}).get("ground_url", "").startswith("udp"):
+                        from bench.run.inject import InjectionLink
+                        try:
+                            injection = InjectionLink(summary["mavlink"])
+                            summary["mavlink"]["inject_url"] = injection.url
+                        except (OSError, ValueError) as err:   # the run goes on without it, said so
+                            summary["mavlink"]["inject_url"] = f"off: {err}"
                 link.wait_for_peer(opts.startup_timeout_s)
             stop_alt = scn.run.stop_on_reentry_altitude_km
             # everything built so far lives for the whole run: keep it out of the collector's
@@ -220,6 +236,12 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 t0 = perf()
                 try:
                     t_us = plant.t_us
+                    if injection is not None and tick % 10 == 0:   # signed injections, once a second of sim time
+                        for unit, kind, params in injection.poll():
+                            if faults is None:
+                                faults = FaultLayer([], suite=suite, actuators=actuators, run_seed=scn.run.seed,
+                                                    tick_us=plant.tick_us)
+                            faults.inject(tick, unit, kind, params)
                     if faults is not None:
                         faults.at_tick(tick, t_us)
                     truth = plant.truth()
@@ -292,6 +314,11 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         summary.update(_figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0, t_loop1))
         summary["fsw"] = _flight_software_stats(out, in_fsw, fsw_lockstep, foreign)
         summary["actuators"] = actuators.telemetry()
+        if watchdog is not None:
+            summary["watchdog"] = {"period_s": watchdog.period_s, "restarts": watchdog.restarts}
+        if injection is not None:
+            summary["injection"] = injection.summary()
+            injection.close()
         if faults is not None:
             from bench.outputs.faults import write_faults
             write_faults(out, faults.records())

@@ -176,6 +176,10 @@ class FswSection(_Spec):
     mavlink_system_id: Annotated[int, Field(ge=1, le=255)] | None = None   # None: 1 + instance
     # local address of the flight software's MAVLink socket; another only when asked
     mavlink_bind: str = "127.0.0.1"
+    # hil: the flight computer's watchdog period [s, wall time]; a flight software that
+    # dies or acknowledges no tick for this long is restarted and resumes from its
+    # persisted state (bench.run.processes.Watchdog); 0: none, the run ends instead
+    watchdog_s: Annotated[float, Field(ge=0.0, le=600.0)] = 0.0
 
     @field_validator("mavlink_url")
     @classmethod
