@@ -194,10 +194,12 @@ class FlightSoftware:
         return self.drivers.fresh(key, t_s, max_age_s)
 
     def troubled(self, t_s: float) -> bool:
-        """A guarded stage failed, or some input was refused, within sensor_timeout_s
-        (the cycle is degraded; a fast path that does not re-check input must not run)."""
+        """A guarded stage failed, or some input was refused (by the drivers or FDIR's
+        gates) or FDIR isolated a sensor, within sensor_timeout_s (the cycle is
+        degraded; a fast path that does not re-check input must not run)."""
         timeout = self.model.cfg.sensor_timeout_s
-        return self.guard.troubled(t_s, timeout) or self.drivers.refused_lately(t_s, timeout)
+        return self.guard.troubled(t_s, timeout) or self.drivers.refused_lately(t_s, timeout) \
+            or self.fdir.troubled(t_s, timeout)
 
     def slow_terms(self, t_s: float) -> onboard_refs.SlowTerms:
         """The onboard reference model's slow terms for the window holding `t_s`."""

@@ -72,6 +72,7 @@ class Fdir:
         self.safe_hold: str | None = None   # why FDIR keeps the spacecraft safe (None: it does not)
         self.detections = 0
         self.gate_refused = 0
+        self.last_refused_t = -math.inf
         self.last_suspect_t: dict[str, float] = {}
         self._gated: dict[str, tuple[float, bool]] = {}   # key -> (sample time, verdict)
         self._last: dict[str, tuple[float, np.ndarray]] = {}
@@ -94,6 +95,11 @@ class Fdir:
     def _readmit(self, key: str, t_s: float) -> None:
         del self.isolated[key]
         self.ledger.event(t_s, f"FDIR {key} readmitted")
+
+    def troubled(self, t_s: float, timeout_s: float) -> bool:
+        """Something is isolated, or a measurement was refused within timeout_s (a fast
+        path that does not gate its input must not run)."""
+        return bool(self.isolated) or t_s - self.last_refused_t < timeout_s
 
     def isolated_mask(self) -> int:
         """FSW_HEALTH's stale bits of the isolated sensors."""
@@ -118,6 +124,7 @@ class Fdir:
             self._gate_run[key] = 0
             return True
         self.gate_refused += 1
+        self.last_refused_t = t_s
         self.ledger.counters["fdir_gate_refused"] += 1
         n = self._gate_run[key] = self._gate_run.get(key, 0) + 1
         if n >= GATE_SAMPLES:

@@ -71,7 +71,7 @@ def test_injection_signed_accepted_unsigned_refused(tmp_path):
     assert s["end_reason"] == "completed"
     assert s["mavlink"]["inject_url"] == f"udpin:127.0.0.1:{port}"
     inj = s["injection"]
-    assert inj["accepted"] == 1 and sum(v for k, v in inj["mavlink"].items() if "unsigned" in k) == 1
+    assert inj["accepted"] == 1 and inj["mavlink"]["cmd_unsigned"] == 1 and inj["mavlink"]["refused"] == 1
     rows = pd.read_parquet(out / "faults.parquet")
     assert list(rows["unit"]) == ["mag"] and list(rows["type"]) == ["stuck"]
     t0 = float(rows["t_start_s"].iloc[0])
