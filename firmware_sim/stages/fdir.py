@@ -15,7 +15,8 @@ orbit prediction without GPS. It is readmitted after READMIT_S of passing every 
 A failed wheel is flown around when the remaining wheels still span three axes (the
 control allocation without it, `FswModel(failed_wheels=...)`), else the spacecraft goes
 safe on the magnetorquers and stays there; any isolation lasting SAFE_AFTER_S sends it
-safe as well. Every decision is an event (a STATUSTEXT) and a telemetry column.
+safe as well. Every decision is an event (a STATUSTEXT, so each text fits its 50
+characters) and a telemetry column.
 
 The checks are bounds a clean run never reaches (tests/integration/test_fdir_run.py
 runs the quick-start and finds no detection), so a healthy spacecraft flies exactly
@@ -160,7 +161,7 @@ class Fdir:
             self._last[key] = (s.t_s, s.value)
             if n + 1 >= FROZEN_SAMPLES and self._turn.get(key, 0.0) >= FROZEN_TURN_RAD:
                 suspect.add(key)
-                self.isolate(key, t_s, f"frozen {n + 1} samples, {math.degrees(self._turn[key]):.1f} deg turned")
+                self.isolate(key, t_s, f"frozen x{n + 1}, {math.degrees(self._turn[key]):.1f} deg turn")
         mag = samples.get("mag")
         if mag is not None and mag.valid and estimation.ekf is not None and drivers.epoch_jd_utc is not None:
             _, b_ref = estimation.references(t_s, drivers)
@@ -231,7 +232,7 @@ class Fdir:
         axes, or an attitude sensor isolated for SAFE_AFTER_S."""
         why = None
         if self.failed_wheels and not self.wheels_span():
-            why = f"wheels {list(self.failed_wheels)} failed, the rest do not span 3 axes"
+            why = f"wheels {list(self.failed_wheels)} failed, rest span < 3 axes"
         for key in ATTITUDE_KEYS:
             since = self.isolated.get(key)
             if since is not None and t_s - since[0] >= SAFE_AFTER_S:
