@@ -59,7 +59,7 @@ def bases() -> dict[str, dict[str, Any]]:
     full = copy.deepcopy(q)
     full["run"].update(realtime_factor=50.0)
     full["fsw"]["mode_sequence"] = ["detumble", "sun_point", "nominal", "manoeuvre"]
-    full["fsw"].update(mavlink_instance=3, mavlink_system_id=42)
+    full["fsw"].update(mavlink_instance=3, mavlink_system_id=42, watchdog_s=5.0)
     full["fsw"]["burns"] = [{"start_s": 100.0, "duration_s": 5.0, "thrust_N": 1.0e-4},
                             {"true_latitude_deg": 90.0, "not_before_s": 10.0, "duration_s": 5.0, "thrust_N": 1.0e-4}]
     full["fsw"]["target"] = {"perigee_altitude_km": 390.0, "apogee_altitude_km": 400.0, "inclination_deg": 51.64,

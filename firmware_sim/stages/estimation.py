@@ -53,11 +53,6 @@ def gps_fix_eci(rv_ecef, c_gcrf_tod, eqeq_rad, age_s):
     return r, v
 
 
-def _angle(a, b) -> float:
-    """The angle between unit vectors a and b [rad]."""
-    return math.acos(min(1.0, max(-1.0, float(a @ b))))
-
-
 class Estimation:
     """The estimators of one flight computer and their reference model."""
 
@@ -217,30 +212,19 @@ class Estimation:
             sun = drivers.fresh("css", t_s, max_age_s=1.0, isolated_too=True)
         self.q_quest = None
         mag_refused = False
-        # FDIR: each vector against its prediction from the estimate (an isolated
-        # sensor is gated, not used); one refused leaves the other, or the gyro alone
-        if self.att is not None:
-            c_bi = mu.quat_to_dcm(self.att.q_ib).T
-            att_var = float(max(self.att.P[0, 0], self.att.P[1, 1], self.att.P[2, 2]))
-            if mag is not None and b_ref is not None:
-                b_norm = mu.norm3(mag.value)
-                miss = _angle(mag.value / b_norm, c_bi @ (b_ref / mu.norm3(b_ref)))
-                sigma = math.sqrt(att_var + (c.mag_sigma_nT * 1e-9 / b_norm) ** 2)
-                if not self.fdir.gate("mag", t_s, mag.t_s, miss, sigma, fdir_stage.GATE_FLOOR_RAD) \
-                        or "mag" in drivers.isolated:
-                    mag, mag_refused = None, True
-            if sun is not None and s_ref is not None:
-                miss = _angle(sun.value, c_bi @ s_ref)
-                if not self.fdir.gate(sun_key, t_s, sun.t_s, miss, math.sqrt(att_var + sun_sigma ** 2),
-                                      fdir_stage.GATE_FLOOR_RAD) or sun_key in drivers.isolated:
-                    sun = None
-            if mag_refused and sun is not None and s_ref is not None:
-                # the field refused: the Sun alone still fixes two axes (Markley &
-                # Crassidis 2014, §6.2), the gyro carries the third
-                mekf.update_vector(self.att, sun.value, s_ref, sun_sigma)
-                return
-        elif mag is not None and "mag" in drivers.isolated:
-            mag = None
+        # FDIR: a vector sensor it isolated is not used (the attitude vectors are not
+        # gated on their innovation: in the orbit fidelity the attitude jumps to the
+        # commanded one without the gyro seeing it, and the sun sensors' albedo and
+        # the QUEST weights disagree with the filter by more than any fixed gate)
+        if mag is not None and "mag" in drivers.isolated:
+            mag, mag_refused = None, True
+        if sun is not None and sun_key in drivers.isolated:
+            sun = None
+        if mag_refused and self.att is not None and sun is not None and s_ref is not None:
+            # the field refused: the Sun alone still fixes two axes (Markley &
+            # Crassidis 2014, §6.2), the gyro carries the third
+            mekf.update_vector(self.att, sun.value, s_ref, sun_sigma)
+            return
         if sun is not None and sun_key in drivers.isolated:
             sun = None
         if b_ref is None or mag is None:

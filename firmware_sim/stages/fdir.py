@@ -7,9 +7,9 @@ counts for FROZEN_SAMPLES samples running while the gyro says the direction it
 measures turned: a real one's noise, or the turn, would have moved it), the magnetometer's
 magnitude against the onboard WMM at the estimated position, and each wheel's response
 to its own command (the momentum its tachometer shows against the torque commanded
-over a second). The attitude and orbit filters gate each measurement on its
-innovation (`gate`); a sensor failing its gate GATE_SAMPLES times running is isolated
-too. An isolated sensor is invisible to the other stages (the drivers' `fresh` does not
+over a second). The orbit filter gates each GPS fix on its innovation (`gate`); a
+sensor failing its gate GATE_SAMPLES times running is isolated too. An isolated
+sensor is invisible to the other stages (the drivers' `fresh` does not
 offer it), so estimation goes on degraded: gyro propagation and the remaining vector,
 orbit prediction without GPS. It is readmitted after READMIT_S of passing every check.
 A failed wheel is flown around when the remaining wheels still span three axes (the
@@ -51,11 +51,12 @@ GATE_FLOOR_M = 1000.0
 GATE_SAMPLES = 10
 # a wheel that shows less than WHEEL_RESPONSE_MIN of the momentum commanded over a
 # WHEEL_WINDOW_S window (while at least WHEEL_MIN_IMPULSE_NMS was commanded), for
-# WHEEL_WINDOWS windows running, has failed
+# WHEEL_WINDOWS windows running, has failed, once some window showed a wheel answering
 WHEEL_WINDOW_S = 1.0
 WHEEL_RESPONSE_MIN = 0.25
 WHEEL_MIN_IMPULSE_NMS = 1.0e-5   # 1 % of a 1 mN m wheel for a second: ~50 LSB of its tachometer
 WHEEL_WINDOWS = 2
+WHEEL_RESPONDS = 0.5   # a window showing this much of its impulse: the tachometers see the wheels answer
 READMIT_S = 30.0     # a sensor passing every check this long is trusted again
 SAFE_AFTER_S = 60.0  # an attitude sensor isolated this long: safe mode
 ATTITUDE_KEYS = ("mag", "gyro")
@@ -82,6 +83,7 @@ class Fdir:
         self._gate_run: dict[str, int] = {}
         self._wheel = None   # (window start t, tach at start, commanded impulse so far) per window
         self._wheel_bad: dict[int, int] = {}
+        self.wheels_seen_responding = False
 
     # ------------------------------------------------------------------ decisions
 
@@ -207,8 +209,13 @@ class Fdir:
         for k in range(len(h)):
             if k in self.failed_wheels:
                 continue
-            if abs(impulse[k]) >= WHEEL_MIN_IMPULSE_NMS and dh[k] * math.copysign(1.0, impulse[k]) \
-                    < WHEEL_RESPONSE_MIN * abs(impulse[k]):
+            if abs(impulse[k]) >= WHEEL_MIN_IMPULSE_NMS \
+                    and dh[k] * math.copysign(1.0, impulse[k]) >= WHEEL_RESPONDS * abs(impulse[k]):
+                self.wheels_seen_responding = True
+            # only tachometers that have shown a wheel answering its command are evidence
+            # (a plant that does not turn its wheels, the orbit fidelity, never does)
+            if self.wheels_seen_responding and abs(impulse[k]) >= WHEEL_MIN_IMPULSE_NMS \
+                    and dh[k] * math.copysign(1.0, impulse[k]) < WHEEL_RESPONSE_MIN * abs(impulse[k]):
                 n = self._wheel_bad[k] = self._wheel_bad.get(k, 0) + 1
                 if n >= WHEEL_WINDOWS:
                     self.failed_wheels = tuple(sorted((*self.failed_wheels, k)))

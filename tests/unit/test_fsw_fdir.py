@@ -102,7 +102,8 @@ def test_gate_isolates_after_gate_samples_and_readmits():
 
 @pytest.mark.parametrize("axes, spans", [(FswConfig().wheel_axes_body, False), (PYRAMID, True)])
 def test_failed_wheel_detected_and_geometry_decides(axes, spans):
-    """Wheel 1 commanded 5e-4 N m and not turning: failed after 2 windows of a second; the
+    """Wheel 1 commanded 5e-4 N m, turning for a second and then not: failed after 2 more
+    windows of a second (a tachometer that never showed a wheel answer is no evidence); the
     others still span 3 axes for a pyramid of four, not for three orthogonal ones
     (then FDIR holds the spacecraft safe)."""
     f, d = _fdir(FswConfig(wheel_axes_body=axes))
@@ -114,12 +115,12 @@ def test_failed_wheel_detected_and_geometry_decides(axes, spans):
     for k in range(40):
         t = 0.1 * k
         speed = np.full(n, h_rate * t)
-        speed[1] = 0.0
+        speed[1] = h_rate * min(t, 1.05)   # answering for the first window, then off
         d.samples["tach"] = Sample(t, speed, True)
         if f.check(t, d, _Est(), ctl) and t_fail is None:
             t_fail = t
     assert f.failed_wheels == (1,)
-    assert t_fail == pytest.approx(fdir_stage.WHEEL_WINDOWS * fdir_stage.WHEEL_WINDOW_S, abs=0.15)
+    assert t_fail == pytest.approx((1 + fdir_stage.WHEEL_WINDOWS) * fdir_stage.WHEEL_WINDOW_S, abs=0.15)
     assert f.wheels_span() == spans
     assert (f.safe_hold is None) == spans
 
