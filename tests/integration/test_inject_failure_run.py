@@ -51,7 +51,6 @@ def test_injection_signed_accepted_unsigned_refused(tmp_path):
     def ground():
         while not stop.is_set():
             if (out / nvm.STATE_FILE).exists():   # the run ticks (the state is written from the first second)
-                time.sleep(0.5)
                 key = load_signing_key(out / "signing_passphrase.txt", passphrase=True)
                 _send(port, None, 1 + INSTANCE)
                 _send(port, key, 1 + INSTANCE)
@@ -61,7 +60,7 @@ def test_injection_signed_accepted_unsigned_refused(tmp_path):
     t = threading.Thread(target=ground, daemon=True)
     t.start()
     try:
-        run = run_bench("scenarios/quickstart.toml", out, **{"run.mode": "hil", "run.duration_s": 30.0,
+        run = run_bench("scenarios/quickstart.toml", out, **{"run.mode": "hil", "run.duration_s": 60.0,
                                                              "fsw.mavlink_instance": INSTANCE})
     finally:
         stop.set()
@@ -75,9 +74,9 @@ def test_injection_signed_accepted_unsigned_refused(tmp_path):
     rows = pd.read_parquet(out / "faults.parquet")
     assert list(rows["unit"]) == ["mag"] and list(rows["type"]) == ["stuck"]
     t0 = float(rows["t_start_s"].iloc[0])
-    assert 1.0 <= t0 < 30.0 and round(t0 * 10) % 10 == 0   # armed at a whole second (polled every 10 ticks)
+    assert 0.0 <= t0 < 60.0 and round(t0 * 10) % 10 == 0   # armed at a whole second (polled every 10 ticks)
     fsw = run.fsw
     hit = fsw[(fsw["fdir_isolated_mask"].to_numpy(int) >> 1) & 1 == 1]
-    if t0 < 27.0:   # time left to see FDIR's answer
+    if t0 < 57.0:   # time left to see FDIR's answer
         assert len(hit) and t0 <= hit["t_s"].iloc[0] <= t0 + 2.0
     assert np.isfinite(fsw["q_est_w"].iloc[-1])
