@@ -276,6 +276,10 @@ class FswSection(_Spec):
     mavlink_bind: str = "127.0.0.1"
     # the flight team's table of the vehicle (empty: the spacecraft's nominal values)
     knowledge: Knowledge = Knowledge()
+    # hil: the flight computer's watchdog period [s, wall time]; a flight software that
+    # dies or acknowledges no tick for this long is restarted and resumes from its
+    # persisted state (bench.run.processes.Watchdog); 0: none, the run ends instead
+    watchdog_s: Annotated[float, Field(ge=0.0, le=600.0)] = 0.0
 
     @field_validator("mavlink_url")
     @classmethod
