@@ -19,7 +19,7 @@ import copy
 import functools
 import math
 import struct
-from types import MappingProxyType
+from types import MappingProxyType, SimpleNamespace
 
 import numpy as np
 import pytest
@@ -28,6 +28,7 @@ from firmware_sim.stages import commands
 from firmware_sim.stages.control import Control
 from firmware_sim.stages.drivers import Drivers
 from firmware_sim.stages.estimation import Estimation
+from firmware_sim.stages.fdir import Fdir
 from firmware_sim.stages.guard import Guard, Ledger
 from firmware_sim.stages.model import FswModel
 from firmware_sim.stages.modes import Modes
@@ -37,13 +38,17 @@ from test_fsw_core import SLOW_TUMBLE, Loop, scenario
 
 N_TICKS = 400          # 40 s: detumble ends at ~5 s, nominal is reached at ~20 s (hold_s = 5 s)
 # the methods of each stage the cycle calls, in the order it calls them
-# (consume: the orbit estimator marks the GPS fix it took, an input of the drivers)
+# (consume: the orbit estimator marks the GPS fix it took, an input of the drivers;
+# gate: the estimator asks FDIR whether a GPS fix's innovation is plausible)
 CALLS = {"drivers": ("ingest", "close_groups", "consume"), "estimation": ("orbit", "attitude", "thrust_estimates"),
-         "modes": ("sensor_health", "step"), "control": ("book_propellant", "step", "keep_rates")}
-KINDS = {Drivers: "drivers", Estimation: "estimation", Modes: "modes", Control: "control"}
+         "fdir": ("gate", "check"), "modes": ("sensor_health", "step"),
+         "control": ("book_propellant", "step", "keep_rates")}
+NOT_EVERY_TICK = ("consume", "gate")   # once per GPS fix
+KINDS = {Drivers: "drivers", Estimation: "estimation", Fdir: "fdir", Modes: "modes", Control: "control"}
 # references to what a stage shares with the others (not its own state)
-# (the group assemblers hold frames in flight: their effect shows in the samples)
-SHARED = ("ledger", "guard", "model", "codec", "wmm", "_drivers", "_route", "_conv", "assemblers")
+# (the group assemblers hold frames in flight: their effect shows in the samples;
+# `fdir` is the estimator's reference to the FDIR stage, driven as a stage of its own)
+SHARED = ("ledger", "guard", "model", "codec", "wmm", "_drivers", "_route", "_conv", "assemblers", "fdir")
 
 
 def _state(stage) -> dict:
@@ -81,7 +86,8 @@ def recorded():
     # velocity-aligned attitude is still going on (~2 min), so the short run thrusts too
     loop = Loop(scenario(*SLOW_TUMBLE), dict(hold_s=5.0, pointing_ok_rad=math.pi))
     fsw = loop.fsw
-    stages = {"drivers": fsw.drivers, "estimation": fsw.estimation, "modes": fsw.modes, "control": fsw.control}
+    stages = {"drivers": fsw.drivers, "estimation": fsw.estimation, "fdir": fsw.fdir, "modes": fsw.modes,
+              "control": fsw.control}
     # what a copy shares with the composed run: the immutable tables, and the book
     shared = {id(x): x for x in (fsw.drivers.codec, fsw.ledger, fsw.guard, fsw.model, fsw.estimation.wmm,
                                  fsw.drivers.assemblers)}
@@ -130,7 +136,7 @@ def _alone(name: str, cfg, window: float):
     ledger = Ledger()
     guard = Guard(ledger, lambda t_s, why: None)
     stage = {"drivers": lambda: Drivers(CanCodec(), ledger, guard),
-             "estimation": lambda: Estimation(ledger, guard, window),
+             "estimation": lambda: Estimation(ledger, guard, window), "fdir": lambda: Fdir(ledger),
              "modes": lambda: Modes(cfg, ledger), "control": lambda: Control(model, ledger)}[name]()
     stage.model = model
     if name == "estimation":
@@ -142,6 +148,9 @@ def _drive(name: str, perturb=None) -> tuple[int, str | None]:
     """Drive stage `name` alone through the recorded run: (calls, first difference)."""
     cfg, window, calls, _ = recorded()
     stage, ledger = _alone(name, cfg, window)
+    if name == "estimation":   # FDIR's verdicts on its GPS fixes, as the composed run's FDIR gave them
+        verdicts = iter([out for who, method, _, _, _, out in calls if (who, method) == ("fdir", "gate")])
+        stage.fdir = SimpleNamespace(gate=lambda *args: next(verdicts))
     if perturb is not None:
         perturb(stage)
     n = 0
@@ -171,7 +180,7 @@ def test_each_stage_alone_equals_the_composed_cycle_bit_for_bit(name):
     n, diff = _drive(name)
     assert diff is None, diff
     # every tick's calls (thrust_estimates: each tick too; consume: once a second)
-    assert n >= N_TICKS * len([m for m in CALLS[name] if m != "consume"])
+    assert n >= N_TICKS * len([m for m in CALLS[name] if m not in NOT_EVERY_TICK])
 
 
 def test_command_encoding_alone_equals_the_composed_cycle():
