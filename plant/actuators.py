@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from plant.constants import G0_MPS2
 from plant.spacecraft import SpacecraftSpec
 
 
@@ -89,6 +88,8 @@ class ThrusterState:
     noise_u: np.ndarray = field(default=None)   # (k, NOISE_BLOCK)
     noise_row: np.ndarray = field(default=None)  # (k,) next unused draw per thruster
     table: np.ndarray = field(default=None)      # thruster_table of the spec
+    direction_body: np.ndarray = field(default=None)   # (k, 3) unit force direction per thruster, body
+    position_body_m: np.ndarray = field(default=None)  # (k, 3) point of application per thruster, body (m)
 
     @classmethod
     def initial(cls, spec: SpacecraftSpec, seed_seq: np.random.SeedSequence | None = None,
@@ -98,7 +99,9 @@ class ThrusterState:
         seeds = seed_seq.spawn(k) if seed_seq is not None else [np.random.SeedSequence(0).spawn(k)[i] for i in range(k)]
         return cls(np.zeros(k), np.zeros(k), np.zeros(k, bool), prop.astype(float), np.zeros(k),
                    [np.random.default_rng(s) for s in seeds], np.zeros((k, NOISE_BLOCK)),
-                   np.full(k, NOISE_BLOCK, dtype=np.int64), thruster_table(spec))
+                   np.full(k, NOISE_BLOCK, dtype=np.int64), thruster_table(spec),
+                   np.array([t.force_direction_body() for t in spec.thrusters], float).reshape(-1, 3),
+                   np.array([t.position_m for t in spec.thrusters], float).reshape(-1, 3))
 
     def refill_noise(self) -> None:
         """A fresh block of draws for each thruster that has used its block up."""
@@ -116,8 +119,9 @@ def thruster_table(spec: SpacecraftSpec) -> np.ndarray:
 
 @njit(cache=True)
 def thrust_kernel(table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row, dt_s, g0):
-    """Advance the thrusters one tick (the one implementation: `thrust_step` and the
-    compiled long-mission loop call it). Needs a draw left in each noisy thruster's
+    """Advance the thrusters one tick (the one implementation: the plant's thrusting
+    tick, `plant.tick.thrust_tick_kernel`, calls it for `Plant.step` and for the
+    compiled long-mission loop alike). Needs a draw left in each noisy thruster's
     block (`ThrusterState.refill_noise`)."""
     for i in range(table.shape[0]):
         t_min, t_max, noise, ramp_up, ramp_down, isp = (table[i, 0], table[i, 1], table[i, 2], table[i, 3],
@@ -142,25 +146,6 @@ def thrust_kernel(table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noi
         propellant_kg[i] -= dm
         thrust_N[i] = target
         impulse_Ns[i] += target * dt_s
-
-
-def thrust_step(spec: SpacecraftSpec, st: ThrusterState, dt_s: float) -> np.ndarray:
-    """Advance the thrusters one tick: delivered thrust (N) over it; consumes propellant."""
-    st.refill_noise()
-    thrust_kernel(st.table if st.table is not None else thruster_table(spec), st.on, st.command_N, st.propellant_kg, st.thrust_N, st.impulse_Ns,
-                  st.noise_u, st.noise_row, float(dt_s), G0_MPS2)
-    return st.thrust_N
-
-
-def thrust_wrench_body(spec: SpacecraftSpec, thrust_N: np.ndarray, com_body_m: np.ndarray):
-    """Total thruster force (body, N) and torque about the CoM (body, N m)."""
-    F = np.zeros(3)
-    T = np.zeros(3)
-    for i, t in enumerate(spec.thrusters):
-        f = thrust_N[i] * t.force_direction_body()
-        F += f
-        T += np.cross(np.asarray(t.position_m) - com_body_m, f)
-    return F, T
 
 
 @njit(cache=True)

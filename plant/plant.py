@@ -67,13 +67,14 @@ machine shared with other work).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
-from plant import actuators, block, forces, passive
+from plant import actuators, block, forces, passive, tick
 from plant.config import ECLIPSE_MODELS, GRAVITY_MODELS, EnvironmentConfig, atmosphere_spec, atmosphere_values
-from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
+from plant.constants import G0_MPS2, GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
 from plant.environment import atmosphere, frames, geomagnetic, gravity
 from plant.environment.time import Epoch
 from plant.mjcf import spacecraft_mjcf
@@ -84,6 +85,17 @@ from plant.spacecraft import SpacecraftSpec
 
 __all__ = ["EnvironmentConfig", "Plant", "PlantDiverged", "quat_from_matrix", "quat_to_matrix",
            "specific_energy_at", "velocity_pointing_matrix"]
+
+
+class StateViews(NamedTuple):
+    """The plant's in-place arrays for compiled loops that compose its kernels."""
+
+    wmm: np.ndarray                  # the field model's planes (forces.env_update)
+    qpos: np.ndarray                 # MuJoCo's qpos (6dof) or its stand-in (orbit)
+    qvel: np.ndarray
+    held_propellant_kg: np.ndarray   # (1,) the propellant the mass was last set for
+    tank_share: np.ndarray           # (k,) each tank's share of the propellant
+    dry_mass_kg: float               # the spacecraft without propellant
 
 
 class Plant(EnvironmentRefresh, TruthReadout):
@@ -144,7 +156,14 @@ class Plant(EnvironmentRefresh, TruthReadout):
             q_ib = quat_from_matrix(velocity_pointing_matrix(r0, v0))
         q0 = np.asarray(q_ib, float)
         q0 = q0 / np.linalg.norm(q0)
-        self._mass_prop = None
+        self._mass_prop = None                 # the propellant (kg) the CoM and inertia were last set for
+        # the propellant the mass was last set for (NaN: never), updated by the compiled
+        # mass kernel (tick.mass_update_kernel) from Python and compiled loops alike
+        self._held_prop = np.full(1, math.nan)
+        total = spacecraft.propellant_kg
+        self._tank_share = np.array([t.propellant_kg / total if total > 0 else 0.0 for t in spacecraft.thrusters],
+                                    float)
+        self.delta_v_mps = 0.0                 # ΔV delivered by the thrusters so far (sum of T/m dt)
 
         if fidelity == "6dof":
             xml = spacecraft_mjcf(spacecraft, timestep_s=self.dt_s / substeps, visual=False)
@@ -175,7 +194,7 @@ class Plant(EnvironmentRefresh, TruthReadout):
             self._qvel = np.zeros(6 + self.n_wheels)
             self._ctrl = np.zeros(self.n_wheels)
         self._init_block(sh_deg)
-        self._update_mass_properties()
+        self.set_propellant_mass()
         P = self.P
         if fidelity == "6dof":
             R = quat_to_matrix(q0)
@@ -195,6 +214,32 @@ class Plant(EnvironmentRefresh, TruthReadout):
                 forces.velocity_pointing(P, P[forces.R_IB:forces.R_IB + 9].reshape(3, 3))
         self._truth_len = 28 + 2 * self.n_wheels
         self._update_environment()
+
+    # ---- what compiled loops composing the plant's kernels need -----------------------
+
+    @property
+    def truth_width(self) -> int:
+        """Length of the buffer `tick.truth_fill` fills (TruthSample's vectors)."""
+        return self._truth_len
+
+    def state_views(self) -> "StateViews":
+        """The arrays the plant's compiled kernels step in place (views, not copies)."""
+        return StateViews(self._wmm, self._qpos, self._qvel, self._held_prop, self._tank_share,
+                          self.spec.dry_mass_kg)
+
+    def serve(self, flags: int, t_end_us: float) -> None:
+        """Serve the cache refreshes a compiled `env_update` asked for (its NEED_* flags)."""
+        self._serve(flags, t_end_us)
+
+    def thrusters_changed(self) -> None:
+        """Call after the thruster state was stepped outside `step()` (a compiled loop):
+        the next step runs the thrusters while any is commanded on or still thrusting,
+        and the CoM and inertia follow the mass the loop left."""
+        st = self.thrusters
+        self._thrust_active = bool(st.on.any() or st.thrust_N.any())
+        held = float(self._held_prop[0])
+        if held == held and held != self._mass_prop:
+            self._mass_properties_for(held)
 
     # ---- parameter block ----------------------------------------------------------
 
@@ -336,15 +381,20 @@ class Plant(EnvironmentRefresh, TruthReadout):
     def propellant_kg(self) -> float:
         return float(self.thrusters.propellant_kg.sum())
 
-    def _update_mass_properties(self, prop: float | None = None) -> None:
-        """Mass, CoM and inertia for the propellant left (or `prop`, the value a compiled
-        tick loop last updated them for); MuJoCo's body follows."""
-        if prop is None:
-            prop = self.propellant_kg()
-        if self._mass_prop is not None and abs(self._mass_prop - prop) < 1e-6:
-            return
+    def set_propellant_mass(self) -> None:
+        """Mass, CoM and inertia for the propellant left; MuJoCo's body follows. The mass
+        comes from the compiled kernel the compiled loops call (tick.mass_update_kernel)."""
+        v = self.state_views()
+        _, changed = tick.mass_update_kernel(self.P, v.held_propellant_kg, v.dry_mass_kg, v.tank_share,
+                                             self.thrusters.propellant_kg)
+        if changed:
+            self._mass_properties_for(float(self._held_prop[0]))
+
+    _update_mass_properties = set_propellant_mass
+
+    def _mass_properties_for(self, prop: float) -> None:
         self._mass_prop = prop
-        m, com, inertia = self.spec.mass_properties(prop)
+        _, com, inertia = self.spec.mass_properties(prop)
         P = self.P
         if self.fidelity == "6dof":
             # keep the CoM state continuous: shift the body origin if the CoM moves in the body
@@ -358,9 +408,9 @@ class Plant(EnvironmentRefresh, TruthReadout):
             mdl.body_inertia[self._body] = evals
             mdl.body_iquat[self._body] = quat_from_matrix(evecs)
             # MuJoCo's derived subtree masses (mj_setConst) follow by hand
+            m = P[forces.MASS]
             mdl.body_subtreemass[self._body] = m
             mdl.body_subtreemass[0] = m
-        P[forces.MASS] = m
         P[forces.COM:forces.COM + 3] = com
         P[forces.INERTIA:forces.INERTIA + 9] = inertia.ravel()
         tab = self._plate_table()
@@ -385,12 +435,12 @@ class Plant(EnvironmentRefresh, TruthReadout):
 
         Skipped while every thruster is off and idle: then the step is exactly a no-op
         (zero thrust, no propellant, no random draw)."""
-        st, P = self.thrusters, self.P
-        thrust = actuators.thrust_step(self.spec, st, self.dt_s)
-        F_thr, T_thr = actuators.thrust_wrench_body(self.spec, thrust, P[forces.COM:forces.COM + 3].copy())
-        P[forces.F_THR:forces.F_THR + 3] = F_thr
-        P[forces.TAU_THR:forces.TAU_THR + 3] = T_thr
-        self._thrust_active = bool(st.on.any() or thrust.any())
+        st = self.thrusters
+        st.refill_noise()
+        self.delta_v_mps += tick.thrust_tick_kernel(self.P, st.table, st.on, st.command_N, st.propellant_kg,
+                                                    st.thrust_N, st.impulse_Ns, st.noise_u, st.noise_row,
+                                                    st.direction_body, st.position_body_m, self.dt_s, G0_MPS2)
+        self._thrust_active = bool(st.on.any() or st.thrust_N.any())
 
     # ---- stepping -------------------------------------------------------------------
 
@@ -416,7 +466,7 @@ class Plant(EnvironmentRefresh, TruthReadout):
             if w[a] or w[b] or w[c]:
                 raise self._divergence(t_us0)
             if thrusting:
-                self._update_mass_properties()
+                self.set_propellant_mass()
                 flags = forces.env_update(P, self._wmm, self._qpos, self._qvel, P[forces.T_US])
         else:
             _, flags = forces.orbit_run(P, self._wmm, self._qpos, self._qvel, self.dipole_cmd, 1,
@@ -424,7 +474,7 @@ class Plant(EnvironmentRefresh, TruthReadout):
             if not math.isfinite(P[forces.X_ORBIT] + P[forces.X_ORBIT + 3]):   # NaN spreads to all of x in a step
                 raise self._divergence(t_us0)
             if thrusting:
-                self._update_mass_properties()
+                self.set_propellant_mass()
         if flags:
             self._serve(flags, P[forces.T_US])
 

@@ -206,6 +206,12 @@ class SpacecraftSpec(_Strict):
     def propellant_kg(self) -> float:
         return sum(t.propellant_kg for t in self.thrusters)
 
+    @property
+    def dry_mass_kg(self) -> float:
+        """Mass without propellant, wheels included (kg): the dry parts summed in the
+        order `mass_properties` sums them, so dry + tank shares gives its mass exactly."""
+        return sum(p[0] for p in self._dry_parts(True))
+
     def all_plates(self) -> "PlateArrays":
         """Every plate of the vehicle as arrays: bus faces first, then deployables."""
         rows = []

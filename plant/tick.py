@@ -393,3 +393,65 @@ def truth_fill(P, qpos, qvel, out):
     return p.t_us, p.jd_utc, p.sun_frac, p.flux, p.mass, p.alt
 
 
+
+
+@numba.njit(cache=True)
+def thrust_tick_kernel(P, table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
+                       direction_body, position_body_m, dt_s, g0):
+    """The thrusters over one tick and their wrench into the block; returns the tick's
+    ΔV (m/s: the thrust summed over the thrusters, over the mass before the tick).
+
+    The one implementation of a thrusting tick: `Plant.step` and the compiled
+    long-mission loop of the bench both call it. The torque is about the CoM the block
+    holds (body axes); each thruster pushes along its own force direction."""
+    p = header(P)
+    m_before = p.mass
+    actuators.thrust_kernel(table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
+                            dt_s, g0)
+    f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+    thrust_sum_N = 0.0
+    for i in range(table.shape[0]):
+        a0 = thrust_N[i] * direction_body[i, 0]
+        a1 = thrust_N[i] * direction_body[i, 1]
+        a2 = thrust_N[i] * direction_body[i, 2]
+        d0 = position_body_m[i, 0] - p.com[0]
+        d1 = position_body_m[i, 1] - p.com[1]
+        d2 = position_body_m[i, 2] - p.com[2]
+        f0 += a0
+        f1 += a1
+        f2 += a2
+        t0 += d1 * a2 - d2 * a1
+        t1 += d2 * a0 - d0 * a2
+        t2 += d0 * a1 - d1 * a0
+        thrust_sum_N += thrust_N[i]
+    p.f_thr[0] = f0
+    p.f_thr[1] = f1
+    p.f_thr[2] = f2
+    p.tau_thr[0] = t0
+    p.tau_thr[1] = t1
+    p.tau_thr[2] = t2
+    return thrust_sum_N / m_before * dt_s
+
+
+@numba.njit(cache=True)
+def mass_update_kernel(P, held_propellant_kg, dry_mass_kg, tank_share, propellant_kg):
+    """The block's mass for the propellant left; returns (propellant left, kg; whether
+    the mass changed). `held_propellant_kg[0]`: the propellant the mass was last set
+    for (NaN: never); a change under 1 µg is not applied (the mass properties, and in
+    6dof MuJoCo's body, are not recomputed for round-off). The mass is the dry mass
+    plus each tank's share, summed in the order `SpacecraftSpec.mass_properties` sums
+    its parts, so both give the same value bit for bit."""
+    prop = 0.0
+    for i in range(propellant_kg.shape[0]):
+        prop += propellant_kg[i]
+    held = held_propellant_kg[0]
+    if held == held and abs(held - prop) < 1e-6:
+        return prop, False
+    held_propellant_kg[0] = prop
+    m = dry_mass_kg
+    for i in range(tank_share.shape[0]):
+        mp = prop * tank_share[i]
+        if mp > 0:
+            m += mp
+    header(P).mass = m
+    return prop, True

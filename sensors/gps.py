@@ -23,13 +23,17 @@ from plant.constants import JD_GPS_EPOCH, TAI_MINUS_GPS_S
 from plant.truth import TruthSample
 
 from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
-from .errors import ChannelErrorSpec, CountField, make_error_spec, make_error_state, measure, to_counts
+from .errors import ChannelErrorSpec, CountField, make_error_spec, make_error_state, measure
 
 POS_FIELD = CountField(lsb=0.01, bits=32, signed=True)    # GPS x, y, z: i32, factor 0.01 m
 VEL_FIELD = CountField(lsb=0.001, bits=32, signed=True)   # GPS vx, vy, vz: i32, factor 0.001 m/s
 
 FIX_NONE, FIX_2D, FIX_3D = 0, 1, 2
 MS_PER_WEEK = 604_800_000
+# the count fields as compiled constants (both i32: one range)
+_POS_LSB_M, _VEL_LSB_MPS = POS_FIELD.lsb, VEL_FIELD.lsb
+_COUNT_LO, _COUNT_HI = float(POS_FIELD.lo), float(POS_FIELD.hi)
+assert (VEL_FIELD.lo, VEL_FIELD.hi) == (POS_FIELD.lo, POS_FIELD.hi)
 
 
 @njit(cache=True)
@@ -44,6 +48,24 @@ def gps_week_tow_ms(jd_utc, tai_minus_utc_s):
         week += 1
         tow_ms -= MS_PER_WEEK
     return int(week), int(tow_ms)
+
+
+@njit(cache=True)
+def gps_sample_kernel(jd_utc, tai_minus_utc_s, t_us, ttff_us, available, pv_measured, counts):
+    """One GPS sample, measured value to counts: returns (week mod 2^16, time of week
+    [ms], fix) and fills `counts` (6: x, y, z in 0.01 m, vx, vy, vz in 0.001 m/s;
+    rounded half to even, clamped to i32; zero without a fix). `pv_measured`: the
+    ECEF position and velocity with the receiver's errors (sensors.errors.measure).
+    The one implementation: `GpsReceiver` and the compiled long-mission loop call it."""
+    week, tow_ms = gps_week_tow_ms(jd_utc, tai_minus_utc_s)
+    fix = FIX_3D if available and t_us >= ttff_us else FIX_NONE
+    for i in range(6):
+        if fix == FIX_NONE:
+            counts[i] = 0.0
+            continue
+        c = np.rint(pv_measured[i] / (_POS_LSB_M if i < 3 else _VEL_LSB_MPS))
+        counts[i] = _COUNT_LO if c < _COUNT_LO else (_COUNT_HI if c > _COUNT_HI else c)
+    return week & 0xFFFF, tow_ms, fix
 
 
 def utc_day_key(jd_utc: float) -> int:
@@ -108,16 +130,13 @@ class GpsReceiver(Sensor):
 
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
         pv = measure(self.spec.errors, self.err, np.concatenate([truth.r_ecef_m, truth.v_ecef_mps]))
-        week, tow_ms = gps_week_tow_ms(truth.jd_utc, self.tai_minus_utc_s(truth.jd_utc))
-        fix = FIX_3D if available and truth.t_us >= self.spec.ttff_us else FIX_NONE
-        if fix == FIX_NONE:
-            x = y = z = vx = vy = vz = 0
-        else:
-            (x, y, z), _ = to_counts(pv[:3], POS_FIELD)
-            (vx, vy, vz), _ = to_counts(pv[3:], VEL_FIELD)
+        counts = np.empty(6)
+        week, tow_ms, fix = gps_sample_kernel(truth.jd_utc, self.tai_minus_utc_s(truth.jd_utc), truth.t_us,
+                                              self.spec.ttff_us, available, pv, counts)
+        x, y, z, vx, vy, vz = (int(c) for c in counts)
         valid = int(fix != FIX_NONE)
         return [
-            ("GPS_TIME", {"week": week & 0xFFFF, "tow_ms": tow_ms,
+            ("GPS_TIME", {"week": week, "tow_ms": tow_ms,
                           "valid": valid, "fix": fix, **trailer}),
             ("GPS_POS_XY", {"x": x, "y": y}),
             ("GPS_POS_Z_VX", {"z": z, "vx": vx}),

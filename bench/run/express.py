@@ -39,16 +39,18 @@ from firmware_sim.manoeuvre import G0_MPS2 as FSW_G0_MPS2
 from firmware_sim.orbit.ekf import GpsUpdate, predict_kernel, update_kernel
 from firmware_sim.orbit.energy import energy_thrust_kernel
 from firmware_sim.stages.drivers import sample_time_s_kernel
-from plant import actuators
 from plant import forces
-from plant.constants import G0_MPS2, GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
-from plant.environment.gravity import specific_energy_zonal_kernel
+from plant.constants import G0_MPS2
+from plant.tick import mass_update_kernel, thrust_tick_kernel
 from protocols.can_codec import quantise_kernel
 from sensors.errors import ensure_block
-from sensors.gps import GpsReceiver, POS_FIELD, VEL_FIELD, gps_week_tow_ms, utc_day_key
+from sensors.gps import GpsReceiver, gps_sample_kernel, utc_day_key
 
-# stop codes of the loop
-DONE, STOP_REFILL, STOP_FLAGS, STOP_REENTRY, STOP_PROPELLANT, STOP_TARGET_ENERGY = 0, 1, 2, 3, 4, 5
+from bench.run.stops import NO_STOP, PlantStops, plant_stop_code
+
+# stop codes of the loop; STOP_PLANT: one of the run's plant conditions fired (bench.run.stops,
+# its code in ExpressTicks.plant_code)
+DONE, STOP_REFILL, STOP_FLAGS, STOP_PLANT = 0, 1, 2, 3
 CONFIG_PERIOD_US = 10_000_000   # protocols.lockstep: BENCH_CONFIG every 10 s; reference window 10 s
 
 # flight-software scalars (array F)
@@ -57,32 +59,27 @@ CONFIG_PERIOD_US = 10_000_000   # protocols.lockstep: BENCH_CONFIG every 10 s; r
  F_MASS_PROP, N_F) = range(19)
 # counters (array C)
 (C_FRAMES, C_INVALID, C_FIXES, C_UPDATES, C_CYCLES, C_STALE, C_COMPLETE, C_TICKS, C_GPS_ROW, C_GPS_SEQ,
- C_FLAGS, C_GPS_WEEK, C_GPS_TOW, C_GPS_FIX, C_GPS_EPOCH, C_GPS_SEQ_LAST, N_C) = range(17)
+ C_FLAGS, C_GPS_WEEK, C_GPS_TOW, C_GPS_FIX, C_GPS_EPOCH, C_GPS_SEQ_LAST, C_PLANT_STOP, N_C) = range(18)
 # constants (array K)
 (K_TICK_US, K_DT, K_MASS_CFG, K_ISP, K_FSW_G0, K_Q, K_CDA, K_MASS_NOM, K_ET, K_GAIN, K_NORMALISED, K_TMIN,
- K_TMAX, K_OFF_SURPLUS, K_TIMEOUT, K_EQEQ, K_GPS_PERIOD, K_GPS_PHASE, K_TTFF_US, K_POS_LSB, K_VEL_LSB,
+ K_TMAX, K_OFF_SURPLUS, K_TIMEOUT, K_EQEQ, K_GPS_PERIOD, K_GPS_PHASE, K_TTFF_US,
  K_POS_FACTOR, K_POS_OFFSET, K_VEL_FACTOR, K_VEL_OFFSET, K_THR_FACTOR, K_THR_OFFSET, K_THR_LO, K_THR_HI,
- K_DAT, K_DAT_DAY, K_STOP_ALT, K_STOP_PROP, K_DRY_MASS, K_THRUSTER_ID, K_PLANT_G0, K_PROP_TOTAL_POS,
- K_WIN, K_WIN_KEY, K_DIR, K_STOP_ENERGY, K_MU, K_REQ, N_K) = range(44)
+ K_DAT, K_DAT_DAY, K_DRY_MASS, K_THRUSTER_ID, K_PLANT_G0,
+ K_WIN, K_WIN_KEY, K_DIR, N_K) = range(36)
 
 
 @njit(cache=True)
-def _counts(v, lsb, lo, hi):
-    c = np.rint(v / lsb)   # Python's round(): half to even
-    return lo if c < lo else (hi if c > hi else c)
-
-
-@njit(cache=True)
-def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, th_dir, th_pos, th_share,
-                 on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
-                 gps_block, gps_value, ekf_x, ekf_P, ekf_R, ekf_p, c_gcrf_tod, nu_out, S_out, F, C, K, j_zonal):
+def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, th_dir, th_pos, held_prop,
+                 tank_share, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
+                 gps_block, gps_value, ekf_x, ekf_P, ekf_R, ekf_p, c_gcrf_tod, nu_out, S_out, F, C, K, limits):
     """Up to n_max quiet ticks from tick0; returns (ticks done, stop code)."""
     tick_us = int(K[K_TICK_US])
     dt = K[K_DT]
     nw = int(P[forces.N_WHEELS])
     o = 22 + 2 * nw
     n_thr = th_table.shape[0]
-    lo32, hi32 = -2147483648.0, 2147483647.0
+    counts = np.zeros(6)
+    pv = np.zeros(6)
     for n in range(n_max):
         tick = tick0 + n
         t_us = int(P[forces.T_US])
@@ -95,7 +92,7 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
         for i in range(n_thr):
             if th_table[i, 2] > 0 and noise_row[i] >= noise_u.shape[1]:
                 return n, STOP_REFILL
-        # ---- plant truth and the GPS receiver (sensors.gps.GpsReceiver._sample)
+        # ---- plant truth and the GPS receiver (sensors.gps.GpsReceiver: measure, gps_sample_kernel)
         if gps_due:
             res = forces.truth_fill(P, qpos, qvel, tbuf)
             jd_utc = res[1]
@@ -103,24 +100,20 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
                 return n, STOP_REFILL            # a new UTC day: its TAI - UTC from the Python path
             row = C[C_GPS_ROW]
             C[C_GPS_ROW] = row + 1
-            week, tow_ms = gps_week_tow_ms(jd_utc, K[K_DAT])
-            fix = 2 if t_us >= K[K_TTFF_US] else 0
+            for i in range(6):   # sensors.errors.measure with a unit gain (eligible)
+                pv[i] = tbuf[o + i] + gps_block[row, i]
+            week, tow_ms, fix = gps_sample_kernel(jd_utc, K[K_DAT], t_us, K[K_TTFF_US], True, pv, counts)
             seq = C[C_GPS_SEQ]
             C[C_GPS_SEQ] = (seq + 1) & 0xF
             C[C_GPS_SEQ_LAST] = seq
             epoch_mod = tick & 0xFF
-            counts = np.zeros(6)
-            if fix != 0:
-                for i in range(3):
-                    counts[i] = _counts(tbuf[o + i] + gps_block[row, i], K[K_POS_LSB], lo32, hi32)
-                    counts[3 + i] = _counts(tbuf[o + 3 + i] + gps_block[row, 3 + i], K[K_VEL_LSB], lo32, hi32)
-            C[C_GPS_WEEK], C[C_GPS_TOW], C[C_GPS_FIX], C[C_GPS_EPOCH] = week & 0xFFFF, tow_ms, fix, epoch_mod
+            C[C_GPS_WEEK], C[C_GPS_TOW], C[C_GPS_FIX], C[C_GPS_EPOCH] = week, tow_ms, fix, epoch_mod
             # ---- flight software: the GPS driver (stages.drivers: ingest, the GPS group, the store)
             C[C_FRAMES] += 4
             C[C_COMPLETE] += 1
             valid = 1 if fix != 0 else 0
             ok = valid == 1 and fix == 2
-            gps_s = (week & 0xFFFF) * 604800.0 + tow_ms * 1e-3
+            gps_s = week * 604800.0 + tow_ms * 1e-3
             te = sample_time_s_kernel(t_us, (tick % 65536) % 256, epoch_mod, tick_us)
             if not ok:
                 C[C_INVALID] += 1
@@ -188,61 +181,19 @@ def express_loop(tick0, n_max, P, wmm, qpos, qvel, dipole_cmd, tbuf, th_table, t
         i_thr = int(K[K_THRUSTER_ID])
         on[i_thr] = F[F_THRUST_ON] == 1.0
         command_N[i_thr] = raw * K[K_THR_FACTOR] + K[K_THR_OFFSET]
-        m_before = P[forces.MASS]
-        actuators.thrust_kernel(th_table, on, command_N, propellant_kg, thrust_N, impulse_Ns, noise_u, noise_row,
-                                dt, K[K_PLANT_G0])
-        f_sum0 = 0.0
-        f_sum1 = 0.0
-        f_sum2 = 0.0
-        t_sum0 = 0.0
-        t_sum1 = 0.0
-        t_sum2 = 0.0
-        for i in range(n_thr):
-            f0 = thrust_N[i] * th_dir[i, 0]
-            f1 = thrust_N[i] * th_dir[i, 1]
-            f2 = thrust_N[i] * th_dir[i, 2]
-            d0 = th_pos[i, 0] - P[forces.COM]
-            d1 = th_pos[i, 1] - P[forces.COM + 1]
-            d2 = th_pos[i, 2] - P[forces.COM + 2]
-            f_sum0 += f0
-            f_sum1 += f1
-            f_sum2 += f2
-            t_sum0 += d1 * f2 - d2 * f1
-            t_sum1 += d2 * f0 - d0 * f2
-            t_sum2 += d0 * f1 - d1 * f0
-        P[forces.F_THR] = f_sum0
-        P[forces.F_THR + 1] = f_sum1
-        P[forces.F_THR + 2] = f_sum2
-        P[forces.TAU_THR] = t_sum0
-        P[forces.TAU_THR + 1] = t_sum1
-        P[forces.TAU_THR + 2] = t_sum2
+        # (Plant.step: plant.tick's thrusting tick, the orbit step, the mass update)
+        F[F_DELTA_V] += thrust_tick_kernel(P, th_table, on, command_N, propellant_kg, thrust_N, impulse_Ns,
+                                           noise_u, noise_row, th_dir, th_pos, dt, K[K_PLANT_G0])
         done, flags = forces.orbit_run(P, wmm, qpos, qvel, dipole_cmd, 1, P[forces.T_US] + tick_us)
-        # Plant._update_mass_properties (orbit fidelity: the mass is what the dynamics use)
-        prop = 0.0
-        for i in range(n_thr):
-            prop += propellant_kg[i]
-        if not (F[F_MASS_PROP] == F[F_MASS_PROP] and abs(F[F_MASS_PROP] - prop) < 1e-6):
-            F[F_MASS_PROP] = prop
-            m = K[K_DRY_MASS]
-            for i in range(n_thr):
-                mp = prop * th_share[i] if K[K_PROP_TOTAL_POS] == 1.0 else 0.0
-                if mp > 0:
-                    m += mp
-            P[forces.MASS] = m
-        th_sum = 0.0
-        for i in range(n_thr):
-            th_sum += thrust_N[i]
-        F[F_DELTA_V] += th_sum / m_before * dt
+        prop, _ = mass_update_kernel(P, held_prop, K[K_DRY_MASS], tank_share, propellant_kg)
         if flags:
             C[C_FLAGS] = flags
-            return n + 1, STOP_FLAGS
-        if K[K_STOP_ALT] == K[K_STOP_ALT] and P[forces.ALT] < K[K_STOP_ALT]:
-            return n + 1, STOP_REENTRY
-        if K[K_STOP_PROP] == 1.0 and prop <= 0.0:
-            return n + 1, STOP_PROPELLANT
-        if K[K_STOP_ENERGY] == K[K_STOP_ENERGY] and specific_energy_zonal_kernel(
-                P[forces.X_ORBIT:forces.X_ORBIT + 6], K[K_MU], K[K_REQ], j_zonal) <= K[K_STOP_ENERGY]:
-            return n + 1, STOP_TARGET_ENERGY
+            return n + 1, STOP_FLAGS             # the run's stops are checked after the refresh
+        x = forces.X_ORBIT
+        code = plant_stop_code(P, P[x:x + 3], P[x + 3:x + 6], prop, limits)
+        if code != NO_STOP:
+            C[C_PLANT_STOP] = code
+            return n + 1, STOP_PLANT
     return n_max, DONE
 
 
@@ -273,16 +224,12 @@ class ExpressTicks:
     object (plant, GPS receiver, flight software, link counters) exactly as the Python
     path would have left it."""
 
-    def __init__(self, plant, suite, fsw: FlightSoftware, link, *, stop_alt_km, stop_on_propellant: bool,
-                 stop_energy_m2ps2: float | None = None):
-        self.plant, self.fsw, self.link = plant, fsw, link
+    def __init__(self, plant, suite, fsw: FlightSoftware, link, plant_stops: PlantStops):
+        self.plant, self.fsw, self.link, self.plant_stops = plant, fsw, link, plant_stops
         self.gps: GpsReceiver = suite.sensors[0]
-        spec = plant.spec
-        self.th_dir = np.array([t.force_direction_body() for t in spec.thrusters], float).reshape(-1, 3)
-        self.th_pos = np.array([t.position_m for t in spec.thrusters], float).reshape(-1, 3)
-        total = spec.propellant_kg
-        self.th_share = np.array([t.propellant_kg / total if total > 0 else 0.0 for t in spec.thrusters], float)
-        self.tbuf = np.empty(plant._truth_len)
+        self.views = plant.state_views()
+        self.plant_code = NO_STOP    # the plant condition that ended the last call (STOP_PLANT)
+        self.tbuf = np.empty(plant.truth_width)
         codec = fsw.codec
         K = np.zeros(N_K)
         K[K_TICK_US] = plant.tick_us
@@ -291,7 +238,6 @@ class ExpressTicks:
         K[K_GPS_PERIOD] = gsp.timing.period_ticks
         K[K_GPS_PHASE] = gsp.timing.phase_ticks
         K[K_TTFF_US] = gsp.ttff_us
-        K[K_POS_LSB], K[K_VEL_LSB] = POS_FIELD.lsb, VEL_FIELD.lsb
         sig = codec.signal
         pos = [sig("GPS_POS_XY", "x"), sig("GPS_POS_XY", "y"), sig("GPS_POS_Z_VX", "z")]
         vel = [sig("GPS_POS_Z_VX", "vx"), sig("GPS_VEL_YZ", "vy"), sig("GPS_VEL_YZ", "vz")]
@@ -302,13 +248,8 @@ class ExpressTicks:
         thrust = sig("THRUST_CMD", "thrust")
         K[K_THR_FACTOR], K[K_THR_OFFSET] = thrust.factor, thrust.offset
         K[K_THR_LO], K[K_THR_HI] = thrust.raw_min, thrust.raw_max
-        K[K_STOP_ALT] = math.nan if stop_alt_km is None else stop_alt_km * 1e3
-        K[K_STOP_PROP] = 1.0 if stop_on_propellant else 0.0
-        K[K_DRY_MASS] = sum(p[0] for p in spec._dry_parts(True))
+        K[K_DRY_MASS] = self.views.dry_mass_kg
         K[K_PLANT_G0] = G0_MPS2
-        K[K_PROP_TOTAL_POS] = 1.0 if total > 0 else 0.0
-        K[K_STOP_ENERGY] = math.nan if stop_energy_m2ps2 is None else stop_energy_m2ps2
-        K[K_MU], K[K_REQ] = GM_EARTH_M3PS2, R_EQ_EGM96_M
         self.K = K
         self.F = np.zeros(N_F)
         self.C = np.zeros(N_C, dtype=np.int64)
@@ -327,13 +268,13 @@ class ExpressTicks:
                 # refused input or a failed stage lately: the Python path, which checks its input
                 and not f.troubled(f.t_s))
 
-    def run(self, tick0: int, n_max: int, config_frames: int = 0, delta_v_mps: float = 0.0) -> tuple[int, int]:
+    def run(self, tick0: int, n_max: int, config_frames: int = 0) -> tuple[int, int]:
         """Up to n_max ticks from tick0 (the caller keeps log and period-start ticks
         alone, and has logged the first tick's truth row); `config_frames`: the
         BENCH_CONFIG / BENCH_EPOCH frames the first tick delivers (counted; the
         epoch they carry is already known). Runs at least one tick; returns (ticks
-        done, stop code). `delta_v_mps`: the run's ΔV so far, which the loop goes on
-        summing tick by tick as the Python loop does (`F[F_DELTA_V]` after)."""
+        done, stop code); the plant's ΔV goes on being summed tick by tick as its
+        thrusting tick sums it (`Plant.delta_v_mps`)."""
         plant, fsw, gps, F, C, K = self.plant, self.fsw, self.gps, self.F, self.C, self.K
         P = plant.P
         st = plant.thrusters
@@ -378,17 +319,18 @@ class ExpressTicks:
         F[F_EKF_T] = fsw.ekf.t_s
         F[F_NIS] = fsw.last_gps_update.nis if fsw.last_gps_update is not None else math.nan
         F[F_STALE], F[F_DEGRADED] = fsw.stale_mask, float(fsw.degraded)
-        F[F_DELTA_V] = delta_v_mps
-        F[F_MASS_PROP] = math.nan if plant._mass_prop is None else plant._mass_prop
+        F[F_DELTA_V] = plant.delta_v_mps
         C[:] = 0
         C[C_GPS_ROW], C[C_GPS_SEQ] = err.row, gps.state.seq
         ekf_x = fsw.ekf.x.copy()
         ekf_P = fsw.ekf.P.copy()
-        n, code = express_loop(tick0, n_max, P, plant._wmm, plant._qpos, plant._qvel, plant.dipole_cmd, self.tbuf,
-                               st.table, self.th_dir, self.th_pos, self.th_share, st.on, st.command_N,
-                               st.propellant_kg, st.thrust_N, st.impulse_Ns, st.noise_u, st.noise_row,
-                               err.block_total, self.gps_value, ekf_x, ekf_P, spec.R, spec.force.packed,
-                               slow.c_gcrf_tod, self.nu, self.S, F, C, K, J_ZONAL_EGM96)
+        v = self.views
+        n, code = express_loop(tick0, n_max, P, v.wmm, v.qpos, v.qvel, plant.dipole_cmd, self.tbuf,
+                               st.table, st.direction_body, st.position_body_m, v.held_propellant_kg,
+                               v.tank_share, st.on, st.command_N, st.propellant_kg, st.thrust_N, st.impulse_Ns,
+                               st.noise_u, st.noise_row, err.block_total, self.gps_value, ekf_x, ekf_P, spec.R,
+                               spec.force.packed, slow.c_gcrf_tod, self.nu, self.S, F, C, K,
+                               self.plant_stops.limits)
         # ---- state out: every object as the Python path leaves it
         fsw.t_s = F[F_T_S]
         fsw.propellant_used_kg = F[F_PROP_USED]
@@ -418,15 +360,19 @@ class ExpressTicks:
         gps.state.seq = int(C[C_GPS_SEQ])
         if C[C_COMPLETE]:
             gps.state.last_frames = _LazyFrames(self._last_gps_frames, C.copy(), self.gps_value.copy())
-        plant._thrust_active = bool(st.on.any() or st.thrust_N.any())
-        if F[F_MASS_PROP] == F[F_MASS_PROP] and F[F_MASS_PROP] != plant._mass_prop:
-            plant._update_mass_properties(float(F[F_MASS_PROP]))
+        plant.thrusters_changed()
+        plant.delta_v_mps = float(F[F_DELTA_V])
         stats = self.link.link.stats
         stats["ticks"] += n
         stats["acked"] += n
         self.ticks += n
+        self.plant_code = int(C[C_PLANT_STOP])
         if code == STOP_FLAGS:
-            plant._serve(int(C[C_FLAGS]), P[forces.T_US])
+            plant.serve(int(C[C_FLAGS]), P[forces.T_US])
+            # the Python loop checks the run's stops after the refresh: so here
+            self.plant_code = self.plant_stops.code(plant)
+            if self.plant_code != NO_STOP:
+                code = STOP_PLANT
         return n, code
 
     def _last_gps_frames(self, C, v) -> list:

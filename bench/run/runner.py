@@ -50,13 +50,11 @@ from bench.run.links import BusLink, DirectPlantLink, RunAborted
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
 from bench.run.processes import Watchdog, fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
+from bench.run.stops import PlantStops, StopList, duration_stop, interrupt_stop, supervision_stop
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
 from firmware_sim.process import FswRunner, flight_stats, warm_up
-from plant import forces as plant_forces
-from plant.constants import GM_EARTH_M3PS2, J_ZONAL_EGM96, R_EQ_EGM96_M
-from plant.environment.gravity import specific_energy_zonal_kernel
 from plant.plant import PlantDiverged
 from protocols.can_codec import CanCodec
 from protocols.lockstep import CLIENT_VIOLATIONS, SERVER_VIOLATIONS
@@ -117,7 +115,10 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                "mode": mode, "fidelity": scn.run.fidelity, "versions": _versions(), "end_reason": "running"}
     procs: list[subprocess.Popen] = []
     express = None
-    stop_energy = _target_energy(cfg) if scn.run.stop_on_target_energy else None
+    plant_stops = PlantStops.of(plant, reentry_altitude_km=scn.run.stop_on_reentry_altitude_km,
+                                on_propellant=scn.run.stop_on_propellant_exhausted,
+                                **({"target_r_eci_m": cfg.target_r_eci_m, "target_v_eci_mps": cfg.target_v_eci_mps}
+                                   if scn.run.stop_on_target_energy else {}))
     server = None
     fsw_thread = None
     fsw_lockstep = None   # the inprocess flight software's end of the lockstep counters
@@ -128,7 +129,6 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     injection = None   # the bench's MAV_CMD_INJECT_FAILURE endpoint (hil, bench.run.inject)
     link = None
     profile = TickProfile()
-    delta_v = 0.0
     prop0 = plant.propellant_kg()
     end_reason, detail = "completed", ""
     t_loop0 = t_loop1 = None
@@ -149,10 +149,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 if why_not is None and scn.output.can_log:
                     why_not = "can.log requested (every frame is written from the Python path)"
                 if why_not is None:
-                    express = express_mod.ExpressTicks(plant, suite, in_fsw.fsw, link,
-                                                       stop_alt_km=scn.run.stop_on_reentry_altitude_km,
-                                                       stop_on_propellant=scn.run.stop_on_propellant_exhausted,
-                                                       stop_energy_m2ps2=stop_energy)
+                    express = express_mod.ExpressTicks(plant, suite, in_fsw.fsw, link, plant_stops)
                 summary["express"] = "on" if why_not is None else f"off: {why_not}"
             else:
                 tspec, why, serve = resolve_transport(scn, opts, mode)
@@ -206,7 +203,10 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     _warm_plant(scn, spec, codec)   # meanwhile the flight software warms up its own
                 progress.stage("waiting for the flight software's first heartbeat (its compiled kernels loading)")
                 link.wait_for_peer(opts.startup_timeout_s)
-            stop_alt = scn.run.stop_on_reentry_altitude_km
+            # the run's end conditions, one list for the Python ticks (and, through the same
+            # compiled predicates, the express ticks): bench.run.stops
+            stops = StopList([interrupt_stop(signals), supervision_stop(link), *plant_stops.stops(),
+                              duration_stop(n_ticks)])
             # everything built so far lives for the whole run: keep it out of the collector's
             # scans, which otherwise walk the plant, the flight software and their imports
             gc.collect()
@@ -218,8 +218,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             tick = -1
             while tick + 1 < n_ticks:
                 tick += 1
-                if signals:
-                    raise KeyboardInterrupt(signals[-1])
+                stops.check("start", tick, plant)
                 if express is not None and express.ready():
                     # express ticks: a tick that logs or starts a 10 s period runs alone (its
                     # truth row before it, its flight-software row after it), the quiet
@@ -228,19 +227,12 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     if tick % truth_every == 0:
                         truth_log.append(truth_row(plant.truth(), plant))
                     span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
-                    n_done, code = express.run(tick, span, link.link.take_config_frames(plant.t_us), delta_v)
+                    n_done, code = express.run(tick, span, link.link.take_config_frames(plant.t_us))
                     tick += n_done - 1
                     in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
-                    delta_v = float(express.F[express_mod.F_DELTA_V])
                     profile.express_s += perf() - t0
-                    if code == express_mod.STOP_REENTRY:
-                        end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
-                        break
-                    if code == express_mod.STOP_PROPELLANT:
-                        end_reason = "propellant_exhausted"
-                        break
-                    if code == express_mod.STOP_TARGET_ENERGY:
-                        end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                    if code == express_mod.STOP_PLANT:
+                        end_reason, detail = plant_stops.describe(express.plant_code, plant)
                         break
                     progress.update(plant.t_us * 1e-6)
                     continue
@@ -271,15 +263,12 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 if faults is not None:
                     cmds = faults.to_devices(tick, cmds)
                 t3 = perf()
-                if tick % 50 == 0:
-                    link.check_peer()
-                m_before = plant.P[plant_forces.MASS]
+                stops.check("exchange", tick, plant)
                 try:
                     actuators.apply(cmds, t_us)
                     plant.step()
                 except Exception as err:  # noqa: BLE001 - the plant's failure ends the run, named
                     raise RunAborted("plant_crashed", f"step at tick {tick}: {err!r}") from err
-                delta_v += float(plant.thrusters.thrust_N.sum()) / m_before * plant.dt_s
                 t4 = perf()
                 tp = profile.total_s
                 tp["truth"] += t1 - t0
@@ -287,17 +276,12 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                 tp["link"] += t3 - t2
                 tp["plant_step"] += t4 - t3
                 profile.ticks += 1
-                if stop_alt is not None and plant.altitude_m < stop_alt * 1e3:
-                    end_reason, detail = "reentry", f"altitude {plant.altitude_m / 1e3:.1f} km"
+                ended = stops.check("step", tick, plant)
+                if ended is not None:
+                    if ended[0] == "completed" and isinstance(link, BusLink):
+                        link.finish_pacing(n_ticks)
+                    end_reason, detail = ended
                     break
-                if scn.run.stop_on_propellant_exhausted and spec.thrusters and plant.propellant_kg() <= 0.0:
-                    end_reason = "propellant_exhausted"
-                    break
-                if stop_energy is not None and _orbit_energy(plant) <= stop_energy:
-                    end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
-                    break
-                if tick == n_ticks - 1 and isinstance(link, BusLink):
-                    link.finish_pacing(n_ticks)
                 progress.mode = MODES[link.fsw_mode] if 0 <= link.fsw_mode < len(MODES) else f"mode {link.fsw_mode}"
                 progress.update(plant.t_us * 1e-6)
             # the state after the last step is no tick's start: without this row truth.parquet
@@ -349,7 +333,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             end_reason = "contract_violations"
         summary["end_reason"], summary["end_detail"] = end_reason, detail
         from bench.outputs.metrics import run_metrics
-        summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=delta_v,
+        summary["metrics"] = run_metrics(out, scn, cfg, delta_v_mps=plant.delta_v_mps,
                                          propellant_used_kg=prop0 - plant.propellant_kg(),
                                          end_reason=ended_as, sim_time_s=plant.t_us * 1e-6)
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
@@ -455,17 +439,6 @@ def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0
                            "overruns": int(stats.get("overruns", 0)),
                            **jitter_figures(link.late_s if isinstance(link, BusLink) else [])}
     return fig
-
-def _target_energy(cfg) -> float:
-    """J2-J6 energy of the flight software's target orbit (plant's zonal model)."""
-    x = np.concatenate([np.asarray(cfg.target_r_eci_m, float), np.asarray(cfg.target_v_eci_mps, float)])
-    return float(specific_energy_zonal_kernel(x, GM_EARTH_M3PS2, R_EQ_EGM96_M, J_ZONAL_EGM96))
-
-def _orbit_energy(plant) -> float:
-    """J2-J6 energy of the truth now (the same kernel the express ticks call)."""
-    r, v = plant.com_state()
-    return float(specific_energy_zonal_kernel(np.concatenate([r, v]), GM_EARTH_M3PS2, R_EQ_EGM96_M,
-                                              J_ZONAL_EGM96))
 
 def _quiet_span(tick: int, n_ticks: int, truth_every: int, fsw_every: int, tick_us: int) -> int:
     """How many ticks from `tick` on may run as express ticks: up to the next tick that
