@@ -349,6 +349,16 @@ class Plant(EnvironmentRefresh, TruthReadout):
         if getattr(self, "P", None) is not None:
             self._load_atmosphere()
 
+    @property
+    def atmosphere(self):
+        """The atmosphere spec the plant flies in (None: none); assigning one (e.g. a
+        variant of it, dataclasses.replace) reloads it into the block."""
+        return self._atm
+
+    @atmosphere.setter
+    def atmosphere(self, spec) -> None:
+        self._atm = spec
+
     def _load_atmosphere(self) -> None:
         """Which density refresh env_update runs itself (forces._refresh_density), with
         its data in the block; any other model is refreshed in Python (NEED_DENSITY)."""

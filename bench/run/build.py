@@ -111,7 +111,7 @@ def _apply_model_options(plant: Plant, scn: Scenario) -> None:
     if not e.corotating_atmosphere:
         plant.P[plant_forces.OMEGA_E] = 0.0
     if e.hyperthermal:
-        plant._atm = replace(plant._atm, temp_K=0.0)
+        plant.atmosphere = replace(plant.atmosphere, temp_K=0.0)
         plant.P[plant_forces.T_ATM] = 0.0
 
 
