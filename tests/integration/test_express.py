@@ -86,7 +86,39 @@ def test_express_stops_on_propellant_like_the_python_path(tmp_path):
     a, b = out[True], out[False]
     assert a["end_reason"] == b["end_reason"] == "propellant_exhausted"
     assert a["ticks"] == b["ticks"] < 4000
+    assert a["express_ticks"] >= 0.5 * a["ticks"]
     assert a["metrics"]["delta_v_mps"] == b["metrics"]["delta_v_mps"]
+    for name in ("fsw.parquet", "truth.parquet"):
+        assert (tmp_path / "True" / name).read_bytes() == (tmp_path / "False" / name).read_bytes(), name
+
+
+def test_express_stops_on_target_energy_like_the_python_path(tmp_path):
+    """Seed 000 Phase I on J2 only, its target orbit 100 m below the start: the run ends
+    `target_energy` at the same tick in express and Python ticks, the files byte for
+    byte equal up to it, and the energy the stop compared is the plant's own (J2 only,
+    bench.run.stops), reached within a tick of thrust."""
+    p1 = REPO_ROOT / "scenarios" / "seed000_phase1.toml"
+    sets = ["output.truth_rate_hz=0.1", "output.fsw_rate_hz=0.1", "environment.zonal_degree=2",
+            *[f"fsw.target.{k}={v}" for k, v in (("perigee_altitude_km", 413.9), ("apogee_altitude_km", 413.9),
+                                                  ("inclination_deg", 51.64), ("raan_deg", 0.0),
+                                                  ("argp_deg", 0.0), ("true_anomaly_deg", 0.0))]]
+    runs = {}
+    for express in (True, False):
+        d = tmp_path / str(express)
+        runs[express] = run_scenario(load_scenario(p1, sets), RunOptions(out_dir=d, mode="direct", duration_s=4000.0,
+                                                                         quiet=True, report=False, express=express))
+    a, b = runs[True], runs[False]
+    assert a["end_reason"] == b["end_reason"] == "target_energy"
+    assert a["ticks"] == b["ticks"] < 4000
+    assert a["express_ticks"] >= 0.85 * a["ticks"]
+    for name in ("fsw.parquet", "truth.parquet"):
+        assert (tmp_path / "True" / name).read_bytes() == (tmp_path / "False" / name).read_bytes(), name
+    assert a["metrics"]["delta_v_mps"] == b["metrics"]["delta_v_mps"]
+    # the last truth row is the state the stop fired on: at or below the target, by less
+    # than one tick's energy change at T_max (|v| T/m dt, ~0.4 m^2/s^2)
+    truth = pd.read_parquet(tmp_path / "True" / "truth.parquet")
+    target = float(a["end_detail"].split()[1])
+    assert target - 1.0 < truth["energy_m2ps2"].iloc[-1] <= target
 
 
 def test_express_at_a_1_hz_tick_equals_python_path(tmp_path):
