@@ -5,13 +5,17 @@
 end of the lockstep on a python-can bus (inprocess or hil), with real-time pacing on
 absolute deadlines and the checks that end a run when the flight software dies or
 hangs, or the bus relay stops relaying. Every wait here has a time limit. Both offer
-the same interface: `exchange`, `check_peer`, `stats`.
+the same interface (`Link`: `exchange`, `check_peer`, `stats`, `close`) and are
+registered by kind (`LINKS`, `open_link`), as python-can registers its bus back-ends;
+the transport under a bus link is chosen by configuration too
+(`protocols.transport.open_bus`, its `BUS_BACKENDS` table and python-can's own).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from typing import Callable, Protocol
 
 import can
 
@@ -30,6 +34,40 @@ class RunAborted(Exception):
 
 # ------------------------------------------------------------------------------ links
 
+class Link(Protocol):
+    """What the tick loop needs of a link to the flight software."""
+
+    stats: dict
+
+    def exchange(self, tick: int, t_us: int, samples: list, bookkeeping=None) -> list:
+        """The tick's samples out, the flight software's command frames back."""
+
+    def check_peer(self) -> None:
+        """Raise RunAborted when the flight software can no longer answer."""
+
+    def close(self) -> None:
+        """Release what the link holds (its bus); safe to call twice."""
+
+
+LINKS: dict[str, Callable[..., Link]] = {}
+
+
+def register_link(kind: str):
+    """Class decorator: the link `open_link(kind, ...)` builds."""
+    def add(cls):
+        LINKS[kind] = cls
+        return cls
+    return add
+
+
+def open_link(kind: str, *args, **kw) -> Link:
+    try:
+        cls = LINKS[kind]
+    except KeyError:
+        raise ValueError(f"link kind {kind!r}: expected one of {', '.join(sorted(LINKS))}") from None
+    return cls(*args, **kw)
+
+
 def epoch_config(plant) -> tuple[int, int]:
     """(MJD day, UTC time of day in µs) of the scenario epoch, for BENCH_CONFIG/EPOCH."""
     e = plant.epoch
@@ -37,6 +75,7 @@ def epoch_config(plant) -> tuple[int, int]:
     day = math.floor(mjd)
     return int(day), int(round((mjd - day) * 86400e6))
 
+@register_link("direct")
 class DirectPlantLink:
     """`direct` mode: the flight-software core on decoded samples, no encoding
     (protocols.lockstep.DirectLink builds exactly the input the wire would)."""
@@ -80,6 +119,9 @@ class DirectPlantLink:
 
     def check_peer(self) -> None:
         """The flight software runs inside `exchange`; its failures are raised there."""
+
+    def close(self) -> None:
+        """Nothing held: the flight software's log is the runner's to close."""
 
     @property
     def stats(self) -> dict:
@@ -125,6 +167,7 @@ def _sleep_precisely(wait_s: float, spin_s: float = 0.002) -> None:
     while time.monotonic() < end:
         pass
 
+@register_link("bus")
 class BusLink:
     """The plant's end of the lockstep on a python-can bus (inprocess or hil).
 
@@ -233,4 +276,8 @@ class BusLink:
     @property
     def stats(self) -> dict:
         return dict(self.server.stats)
+
+    def close(self) -> None:
+        """Shut the bus down (python-can's shutdown may be called again)."""
+        self.pipe.bus.shutdown()
 

@@ -46,7 +46,7 @@ from bench.run.progress import Progress
 from bench.scenario import Scenario
 from bench.outputs.records import (CanLog, TickProfile, count_tlog, epoch_unix_us, jitter_figures, truth_row,
                                    write_empty_table)
-from bench.run.links import BusLink, DirectPlantLink, RunAborted
+from bench.run.links import BusLink, DirectPlantLink, RunAborted, open_link
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
 from bench.run.processes import Watchdog, fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
@@ -139,7 +139,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
         try:
             if mode == "direct":
                 in_fsw = FswRunner(FlightSoftware(cfg, codec), RowLog(out / "fsw.parquet"), fsw_every)
-                link = DirectPlantLink(in_fsw, codec, plant, can_log)
+                link = open_link("direct", in_fsw, codec, plant, can_log)
                 summary["transport"] = "none (direct)"
                 progress.stage("loading the flight software's compiled kernels")
                 warm_up(cfg, codec)  # compiled kernels loaded before tick 0, as the other modes do
@@ -165,7 +165,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     bus = open_bus(tspec)
                 except (can.CanError, OSError, ValueError) as err:
                     raise RunAborted("bus_failed", f"cannot open {tspec}: {err}") from err
-                link = BusLink(bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
+                link = open_link("bus", bus, codec, plant, can_log, realtime, timeout_s=0.5 if mode == "hil" else 1.0,
                                fd=fd, hang_s=opts.hang_s, transport_echoes=echoes_own_frames(tspec))
                 if server is not None:
                     link.relay_problem = server.problem
@@ -392,7 +392,7 @@ def _finish(out, progress, plant, stop_thread, fsw_thread, procs, link, server, 
     steps = [lambda: progress.close(plant.t_us * 1e-6), stop_thread.set,
              lambda: fsw_thread is not None and fsw_thread.join(5.0)]
     steps += [lambda p=p: stop_process(p) for p in procs]
-    steps += [lambda: isinstance(link, BusLink) and link.pipe.bus.shutdown(),
+    steps += [lambda: link is not None and link.close(),
               lambda: server is not None and server.stop(),
               truth_log.close,
               lambda: finish_stream(out / "truth.arrows", out / "truth.parquet"),
