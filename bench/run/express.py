@@ -6,22 +6,25 @@ only sensor and a flight software whose attitude is held by an external unit
 (`fsw.adcs = "external"`: orbit EKF and energy controller only), a tick is: GPS
 sample → flight-software cycle → thrust command → thruster → orbit step. The Python
 path runs it at ~1 ms a tick; here the quiet ticks run inside one numba loop that
-calls the *same* compiled kernels the Python path calls (plant: `forces.orbit_run`,
-`forces.truth_fill`, `actuators.thrust_kernel`; sensor: `gps_week_tow_ms`;
-flight software: `ekf.predict_kernel`, `ekf.update_kernel`, `core.gps_fix_eci`,
-`energy.energy_thrust_kernel`), or the compiled twin of the one function the Python
-path calls (`stages.drivers.sample_time_s_kernel`, a sample's latency undone;
-`can_codec.quantise_kernel`, the rounding of `CanCodec.from_physical`), with the same
-scalar arithmetic in the same order, so its results are bit-identical to the Python path (tests/integration/test_express.py
-compares both, and a shortened `hil` run, column by column).
+calls the *same* compiled kernels the Python path calls, each owned by its layer
+(plant: `tick.orbit_run`, `tick.truth_fill`, `tick.thrust_tick_kernel` (thrusters,
+their wrench and ΔV), `tick.mass_update_kernel`; sensor: `gps.gps_sample_kernel`, after
+`errors.measure`'s sum with a unit gain; flight software: `ekf.predict_kernel`,
+`ekf.update_kernel`, `core.gps_fix_eci`, `energy.energy_thrust_kernel`,
+`stages.drivers.sample_time_s_kernel`; codec: `can_codec.quantise_kernel`), and the
+run's end conditions through the predicates of `bench.run.stops`, with the same scalar
+arithmetic in the same order, so its results are bit-identical to the Python path
+(tests/integration/test_express.py compares both, and a shortened `hil` run, column by column).
 
 Only quiet ticks run here; a tick that needs anything else goes through the normal
 Python path of `bench.run.runner`: the ticks that log a row, the first tick of each 10 s
 period (BENCH_CONFIG / BENCH_EPOCH frames and the onboard reference window), a tick
 that needs fresh random numbers (a GPS error block or a thrust-noise block used up),
 a new UTC day, and the plant's cache refreshes (served between ticks, as
-`Plant.step` serves them). The loop stops on the run's end conditions (re-entry
-altitude, propellant exhausted) exactly where the Python loop would.
+`Plant.step` serves them). The loop stops on the run's plant conditions (re-entry
+altitude, propellant exhausted, target energy: `stops.plant_stop_code`) exactly where
+the Python loop would. It reaches the plant through its public views
+(`Plant.state_views`, `truth_width`, `serve`, `thrusters_changed`).
 
 No library does this: it is the bench's own lockstep loop, compiled.
 """
@@ -56,7 +59,7 @@ CONFIG_PERIOD_US = 10_000_000   # protocols.lockstep: BENCH_CONFIG every 10 s; r
 # flight-software scalars (array F)
 (F_T_S, F_PROP_USED, F_THRUST_CMD, F_THRUST_ON, F_ENERGY_ERR, F_WANTS, F_NEXT_THRUST_US, F_GPS_USED_T,
  F_GPS_T, F_GPS_VALID, F_GPS_PRESENT, F_LAST_VALID_GPS, F_EKF_T, F_NIS, F_STALE, F_DEGRADED, F_DELTA_V,
- F_MASS_PROP, N_F) = range(19)
+ N_F) = range(18)
 # counters (array C)
 (C_FRAMES, C_INVALID, C_FIXES, C_UPDATES, C_CYCLES, C_STALE, C_COMPLETE, C_TICKS, C_GPS_ROW, C_GPS_SEQ,
  C_FLAGS, C_GPS_WEEK, C_GPS_TOW, C_GPS_FIX, C_GPS_EPOCH, C_GPS_SEQ_LAST, C_PLANT_STOP, N_C) = range(18)

@@ -14,7 +14,10 @@ three links, passes the command frames that come back to the actuator devices
 - `direct`: the flight-software core is handed the decoded samples without encoding.
 
 All three give bit-identical flight-software outputs for the same scenario and seed
-(sensors emit integers, the wire carries them losslessly). Records are written as
+(sensors emit integers, the wire carries them losslessly). The loop ends on one list
+of stop conditions (`bench.run.stops`: interrupt, supervision of the flight software,
+re-entry, propellant, target energy, duration), which the express ticks of `direct`
+evaluate through the same compiled predicates. Records are written as
 the run goes (crash-safe Arrow streams finished as Parquet, candump log), so an
 interrupted run still leaves readable files, and `summary.json` says how it ended
 (`end_reason`: completed, reentry, propellant_exhausted, interrupted, fsw_crashed,
