@@ -99,9 +99,7 @@ class ThrusterState:
         seeds = seed_seq.spawn(k) if seed_seq is not None else [np.random.SeedSequence(0).spawn(k)[i] for i in range(k)]
         return cls(np.zeros(k), np.zeros(k), np.zeros(k, bool), prop.astype(float), np.zeros(k),
                    [np.random.default_rng(s) for s in seeds], np.zeros((k, NOISE_BLOCK)),
-                   np.full(k, NOISE_BLOCK, dtype=np.int64), thruster_table(spec),
-                   np.array([t.force_direction_body() for t in spec.thrusters], float).reshape(-1, 3),
-                   np.array([t.position_m for t in spec.thrusters], float).reshape(-1, 3))
+                   np.full(k, NOISE_BLOCK, dtype=np.int64), thruster_table(spec), *thruster_geometry(spec))
 
     def refill_noise(self) -> None:
         """A fresh block of draws for each thruster that has used its block up."""
@@ -109,6 +107,13 @@ class ThrusterState:
             if self.noise_row[i] >= self.noise_u.shape[1]:
                 self.noise_u[i] = rng.random(self.noise_u.shape[1])
                 self.noise_row[i] = 0
+
+
+def thruster_geometry(spec: SpacecraftSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(k, 3) force direction and (k, 3) point of application (m) per thruster, body axes
+    (the misalignment of the spec applied)."""
+    return (np.array([t.force_direction_body() for t in spec.thrusters], float).reshape(-1, 3),
+            np.array([t.position_m for t in spec.thrusters], float).reshape(-1, 3))
 
 
 def thruster_table(spec: SpacecraftSpec) -> np.ndarray:

@@ -215,6 +215,19 @@ class Plant(EnvironmentRefresh, TruthReadout):
         self._truth_len = 28 + 2 * self.n_wheels
         self._update_environment()
 
+    @property
+    def spec(self) -> SpacecraftSpec:
+        return self._spec
+
+    @spec.setter
+    def spec(self, spec: SpacecraftSpec) -> None:
+        """A spec swapped during a run (a thruster fault's misalignment): the thrusters'
+        geometry the thrusting kernel reads follows it."""
+        self._spec = spec
+        st = getattr(self, "thrusters", None)
+        if st is not None:
+            st.direction_body, st.position_body_m = actuators.thruster_geometry(spec)
+
     # ---- what compiled loops composing the plant's kernels need -----------------------
 
     @property
