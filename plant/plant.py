@@ -59,6 +59,9 @@ feeding the environment refresh values it can never settle on: MuJoCo's own chec
 flags it in the 6dof fidelity (its automatic reset is off, so the state and the block
 stay as they diverged), one finite test of the orbit state in the orbit fidelity, and
 a bounded cache-refresh loop (tests/integration/test_hang_plant.py).
+The plant's public views for compiled loops that compose its kernels (`state_views`,
+`truth_width`, `serve`, `set_propellant_mass`, `thrusters_changed`) are here beside the
+state they expose, which keeps this module a little over 500 lines.
 Speed: benchmarks/bench_plant.py (a 12-plate 3U with the full environment: about
 16-17 us a 6dof tick with truth, 2 us an orbit tick through step_many, on a 2-core
 machine shared with other work).
