@@ -67,8 +67,9 @@ class RunSection(_Spec):
                                                    description="sim s per wall s")] = None
     stop_on_reentry_altitude_km: Annotated[float | None, Field(gt=0.0, le=1000.0)] = 120.0
     stop_on_propellant_exhausted: bool = True
-    # end the run ("target_energy") once the orbit's J2-J6 energy is down to the flight
-    # software's target orbit (seed 000 Phase I: the deorbit ends at the Phase II energy)
+    # end the run ("target_energy") once the orbit's energy (the scenario's own gravity
+    # model) is down to the flight software's target orbit's (seed 000 Phase I: the
+    # deorbit ends at the Phase II energy)
     stop_on_target_energy: bool = False
 
     @field_validator("transport")
