@@ -1,55 +1,54 @@
 """CAN codec: the only code that turns signal values into frame bytes and back.
 
 It owns the loaded CAN database (``protocols/cubesat.dbc``, through cantools) and
-everything built directly on it: encoding raw integer signals into ``can.Message``
+the ``CanCodec`` built on it: encoding raw integer signals into ``can.Message``
 frames, decoding frames back into raw integers without ever raising (bad frames
-are counted by reason and dropped), both through per-message packers compiled
-once from the database (each signal's bit position, byte order, width and
-signedness as a shift and a mask on the payload read as one integer: no
-per-frame work in cantools), the raw <-> physical conversion used by the
-flight software, the assemblers that join the multi-frame samples (GPS group,
-IMU pair, CSS pair), the optional CAN FD packing of several classic payloads
-into one 64-byte FD frame, and the worst-case bus-load figure.
+are counted by reason and dropped), both through the per-message packers of
+``protocols.can_packer`` compiled once from the database (no per-frame work in
+cantools), the raw <-> physical conversion used by the flight software (through
+``quantise``, the one rounding), the frozen signal and message specs, and the
+decoding of a frame stream with its FD packs unpacked.
 
 Raw integers are the contract: sensors quantise to device counts themselves and
 the wire carries those counts losslessly, so the same raw ints always give the
 same floats here (``raw * factor + offset`` with the DBC's factor and offset, in
 that order) in every run mode.
+
+The codec's other parts live beside it and are importable from here as before:
+``protocols.can_packer`` (payload layout, compiled packers, ``quantise`` and its
+compiled ``quantise_kernel``), ``protocols.can_groups`` (the multi-frame sample
+assemblers) and ``protocols.can_fd`` (CAN FD packing and the bus-load figure).
 """
 from __future__ import annotations
 
 import math
 import operator
-import struct
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Iterable, Mapping, NamedTuple, Sequence
+from typing import Iterable, Mapping, NamedTuple
 
 import can
 import cantools
 
+from protocols import can_packer
+from protocols.can_fd import (CLASSIC_DLC, FD_END_ID, FD_MAX_RECORDS, FD_PACK_ID, FD_RECORD_BYTES,
+                              bus_load, classic_frame_bits_worst, fd_pack, fd_unpack)
+from protocols.can_groups import (CSS_GROUP, GPS_GROUP, GROUPS, IMU_GROUP, GroupAssembler,
+                                  GroupSample, GroupSpec)
+from protocols.can_packer import MessagePacker, quantise, raw_limits
+
+__all__ = [
+    "DBC_PATH", "CanCodec", "DecodedFrame", "MessageSpec", "SignalSpec", "iter_decoded",
+    # from the modules beside this one, importable from here as they always were
+    "CLASSIC_DLC", "FD_END_ID", "FD_MAX_RECORDS", "FD_PACK_ID", "FD_RECORD_BYTES",
+    "bus_load", "classic_frame_bits_worst", "fd_pack", "fd_unpack",
+    "CSS_GROUP", "GPS_GROUP", "GROUPS", "IMU_GROUP", "GroupAssembler", "GroupSample", "GroupSpec",
+    "quantise",   # and quantise_kernel, compiled on first use (module __getattr__)
+]
+
 DBC_PATH = Path(__file__).with_name("cubesat.dbc")
-
-# Classic CAN 2.0A payload length of every message in the table.
-CLASSIC_DLC = 8
-
-# CAN FD packing mode (see docs/interface.md): one FD frame with this id carries
-# up to six classic frames as records of [u16 little-endian arbitration id | 8
-# payload bytes]; a record id of 0xFFFF (or fewer than 10 bytes left) ends the
-# list and the rest is 0xFF padding.  The id sits below SYNC's so an FD tick
-# batch wins arbitration like the frames it carries.
-FD_PACK_ID = 0x00F
-FD_RECORD_BYTES = 2 + CLASSIC_DLC
-FD_MAX_RECORDS = 6
-FD_END_ID = 0xFFFF
-_FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
-_FD_RECORD = struct.Struct("<H8s")
-_FD_END = FD_END_ID.to_bytes(2, "little")
-# bytes of n records -> the FD frame length that holds them
-_FD_SIZE = {FD_RECORD_BYTES * k: next(n for n in _FD_LENGTHS if n >= FD_RECORD_BYTES * k)
-            for k in range(1, FD_MAX_RECORDS + 1)}
 
 
 class DecodedFrame(NamedTuple):
@@ -92,167 +91,10 @@ class MessageSpec:
     comment: str
 
 
-def _raw_limits(sig) -> tuple[int, int]:
-    # Limits of the bit field itself, tightened by the DBC's [min|max] where that
-    # is narrower (e.g. GPS_TIME.fix 0..2 in a 2-bit field).
-    if sig.is_signed:
-        lo, hi = -(1 << (sig.length - 1)), (1 << (sig.length - 1)) - 1
-    else:
-        lo, hi = 0, (1 << sig.length) - 1
-    scale, offset = float(sig.scale), float(sig.offset)
-    if sig.minimum is not None:
-        lo = max(lo, math.ceil((sig.minimum - offset) / scale - 1e-6))
-    if sig.maximum is not None:
-        hi = min(hi, math.floor((sig.maximum - offset) / scale + 1e-6))
-    return lo, hi
-
-
-@dataclass(frozen=True, slots=True)
-class _Field:
-    """Where one DBC signal sits in its message's payload read as one integer.
-
-    A little-endian (Intel) signal of ``length`` bits starting at DBC bit ``start``
-    is ``(int.from_bytes(payload, "little") >> start) & mask``.  A big-endian
-    (Motorola) signal's DBC start bit is its most significant bit in the DBC's
-    sawtooth numbering; in network order (bit 0 = MSB of byte 0) that is bit
-    m = 8 (start // 8) + 7 - start % 8, so in ``int.from_bytes(payload, "big")``
-    its least significant bit is bit 8 n_bytes - m - length (the DBC format's
-    numbering, as cantools implements it).  Signed signals are two's complement: a
-    field above ``mask >> 1`` stands for ``field - (mask + 1)``.
-    """
-
-    name: str
-    shift: int
-    mask: int
-    big_endian: bool
-    signed: bool
-    raw_min: int
-    raw_max: int
-
-    @property
-    def narrower_than_field(self) -> bool:
-        """True when the DBC's [min|max] excludes some values the bits can hold
-        (e.g. GPS_TIME.fix 0..2 in 2 bits): only those need a check on decode."""
-        field_lo = -((self.mask + 1) >> 1) if self.signed else 0
-        field_hi = self.mask >> 1 if self.signed else self.mask
-        return self.raw_min > field_lo or self.raw_max < field_hi
-
-
-class _Packer:
-    """One message's encoder and decoder, compiled once from the database.
-
-    ``decode_word(data)`` returns the raw signals of a payload of the right
-    length as a dict in the DBC's signal order (cantools's order), or None when a
-    value is outside the DBC limits.  ``pack(raw)`` returns the payload of a
-    complete mapping of plain ``int`` values inside their limits and None for
-    anything else, which ``CanCodec`` then runs through its checking encoder for
-    the exact error.  Both are straight-line Python generated from the fields
-    (``source`` holds the text), as ``collections.namedtuple`` and ``dataclasses``
-    build their methods: one shift and mask per signal, no loop, no lookup.
-    """
-
-    __slots__ = ("name", "frame_id", "length", "fields", "by_name", "source", "decode_word", "pack")
-
-    def __init__(self, msg):
-        if msg.is_multiplexed():
-            raise ValueError(f"{msg.name}: multiplexed messages are not part of the wire contract")
-        self.name, self.frame_id, self.length = msg.name, msg.frame_id, msg.length
-        n_bits = 8 * msg.length
-        fields = []
-        for sig in msg.signals:
-            if sig.is_float:
-                raise ValueError(f"{msg.name}.{sig.name}: float signals are not part of the wire "
-                                 f"contract (raw integers are)")
-            big = sig.byte_order == "big_endian"
-            if big:
-                shift = n_bits - (8 * (sig.start // 8) + 7 - sig.start % 8) - sig.length
-            else:
-                shift = sig.start
-            if shift < 0 or shift + sig.length > n_bits:
-                raise ValueError(f"{msg.name}.{sig.name}: signal does not fit in {msg.length} bytes")
-            lo, hi = _raw_limits(sig)
-            fields.append(_Field(sig.name, shift, (1 << sig.length) - 1, big, bool(sig.is_signed), lo, hi))
-        self.fields = tuple(fields)
-        self.by_name = MappingProxyType({f.name: f for f in fields})
-        self.source = self._decoder_source() + "\n" + self._packer_source()
-        namespace: dict = {}
-        exec(compile(self.source, f"<can_codec {msg.name}>", "exec"), namespace)
-        self.decode_word, self.pack = namespace["decode_word"], namespace["pack"]
-
-    def _decoder_source(self) -> str:
-        lines = ["def decode_word(data):",
-                 "    le = int.from_bytes(data, 'little')"]
-        if any(f.big_endian for f in self.fields):
-            lines.append("    be = int.from_bytes(data, 'big')")
-        for i, f in enumerate(self.fields):
-            word = "be" if f.big_endian else "le"
-            lines.append(f"    v{i} = ({word} >> {f.shift}) & {f.mask:#x}" if f.shift else
-                         f"    v{i} = {word} & {f.mask:#x}")
-            if f.signed:
-                lines.append(f"    if v{i} > {f.mask >> 1:#x}:")
-                lines.append(f"        v{i} -= {f.mask + 1:#x}")
-            if f.narrower_than_field:
-                lines.append(f"    if v{i} < {f.raw_min} or v{i} > {f.raw_max}:")
-                lines.append("        return None")
-        lines.append("    return {" + ", ".join(f"{f.name!r}: v{i}" for i, f in enumerate(self.fields)) + "}")
-        return "\n".join(lines) + "\n"
-
-    def _packer_source(self) -> str:
-        fs = self.fields
-        v = [f"v{i}" for i in range(len(fs))]
-        lines = ["def pack(raw):",
-                 f"    if len(raw) != {len(fs)}:",
-                 "        return None",
-                 "    try:"]
-        lines += [f"        {v[i]} = raw[{f.name!r}]" for i, f in enumerate(fs)]
-        lines += ["    except KeyError:",
-                  "        return None"]
-        # plain ints only: numpy integers and bools take the checking path (a numpy
-        # int16 shifted left would wrap silently)
-        lines.append("    if not (" + " and ".join(f"type({x}) is int" for x in v) + "):")
-        lines.append("        return None")
-        lines.append("    if not (" + " and ".join(f"{f.raw_min} <= {v[i]} <= {f.raw_max}"
-                                               for i, f in enumerate(fs)) + "):")
-        lines.append("        return None")
-
-        def word(big: bool) -> str:
-            terms = [(f"({v[i]} & {f.mask:#x}) << {f.shift}" if f.shift else f"({v[i]} & {f.mask:#x})")
-                     for i, f in enumerate(fs) if f.big_endian == big]
-            return " | ".join(terms) if terms else "0"
-
-        lines.append(f"    le = {word(False)}")
-        if any(f.big_endian for f in fs):
-            lines.append(f"    le |= int.from_bytes(({word(True)}).to_bytes({self.length}, 'big'), 'little')")
-        lines.append(f"    return le.to_bytes({self.length}, 'little')")
-        return "\n".join(lines) + "\n"
-
-
-def quantise(x, factor, offset, lo, hi):
-    """The raw count of physical value ``x``: ``(x - offset) / factor`` to the nearest
-    integer, ties away from zero (what a C flight computer's lround() does, so both
-    ends of a foreign link quantise alike), held within ``[lo, hi]`` (an actuator
-    command saturates like the device would).
-
-    The one rounding of every encoder: ``CanCodec.from_physical`` calls it, compiled
-    loops call ``quantise_kernel``, this same function compiled with numba. Holding
-    the quotient in the integer limits before rounding gives the rounding's result
-    clamped (rounding is monotonic and the limits are integers) and keeps a compiled
-    integer from overflowing; ``lo``/``hi`` may be infinite for no limit."""
-    q = (x - offset) / factor
-    if q < lo:
-        q = lo
-    elif q > hi:
-        q = hi
-    return math.floor(q + 0.5) if q >= 0.0 else -math.floor(-q + 0.5)
-
-
 def __getattr__(name: str):
-    # quantise_kernel is compiled on first use only: a foreign process that encodes
-    # through CanCodec never imports numba
+    # quantise_kernel stays compiled on first use only (see protocols.can_packer)
     if name == "quantise_kernel":
-        from numba import njit
-        kernel = globals()["quantise_kernel"] = njit(cache=True)(quantise)
-        return kernel
+        return can_packer.quantise_kernel
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -267,13 +109,13 @@ class CanCodec:
 
     def __init__(self, dbc_path: str | Path = DBC_PATH):
         db = cantools.database.load_file(str(dbc_path), strict=True)
-        self._packers = {m.name: _Packer(m) for m in db.messages}
+        self._packers = {m.name: MessagePacker(m) for m in db.messages}
         self._packers_by_id = {p.frame_id: p for p in self._packers.values()}
         specs = {}
         for m in db.messages:
             sigs = []
             for s in m.signals:
-                lo, hi = _raw_limits(s)
+                lo, hi = raw_limits(s)
                 sigs.append(SignalSpec(s.name, s.start, s.length, s.is_signed,
                                        float(s.scale), float(s.offset), lo, hi,
                                        s.unit or ""))
@@ -327,7 +169,7 @@ class CanCodec:
         return self._payload(self._packers[name], raw_signals)
 
     @staticmethod
-    def _payload(p: _Packer, raw_signals: Mapping[str, int]) -> bytes:
+    def _payload(p: MessagePacker, raw_signals: Mapping[str, int]) -> bytes:
         payload = p.pack(raw_signals)
         if payload is not None:
             return payload
@@ -428,152 +270,6 @@ class CanCodec:
                 raise ValueError(f"{name}.{key}={value} outside [{lo * factor + offset}, {hi * factor + offset}]")
             out[key] = raw
         return out
-
-
-# --------------------------------------------------------------- assemblers
-@dataclass(frozen=True, slots=True)
-class GroupSpec:
-    """A multi-frame sample: ``opener`` first, then ``members`` in the same tick.
-
-    ``match_signal`` (if set) must carry the same value in every frame of the
-    group (e.g. the IMU pair's ``seq``).
-    """
-
-    name: str
-    opener: str
-    members: tuple[str, ...]
-    match_signal: str | None = None
-
-
-GPS_GROUP = GroupSpec("GPS", "GPS_TIME", ("GPS_POS_XY", "GPS_POS_Z_VX", "GPS_VEL_YZ"))
-IMU_GROUP = GroupSpec("IMU", "GYRO", ("ACCEL",), match_signal="seq")
-CSS_GROUP = GroupSpec("CSS", "CSS_A", ("CSS_B",), match_signal="seq")
-GROUPS = (GPS_GROUP, IMU_GROUP, CSS_GROUP)
-
-
-@dataclass(frozen=True, slots=True)
-class GroupSample:
-    """A completed group: frames by message name, in arrival order."""
-
-    group: str
-    frames: Mapping[str, DecodedFrame]
-
-    def merged(self) -> dict[str, int]:
-        """All raw signals of the group in one dict, keyed ``MESSAGE.signal``."""
-        return {f"{n}.{k}": v for n, f in self.frames.items() for k, v in f.signals.items()}
-
-
-@dataclass
-class GroupAssembler:
-    """Joins the frames of one ``GroupSpec`` arriving within one tick.
-
-    Feed every decoded frame (and SYNC, which closes the tick) to ``push``;
-    it returns a ``GroupSample`` when the group is complete.  ``stats``:
-    ``complete``, ``incomplete`` (group opened but not completed before the
-    next opener or SYNC), ``orphan`` (member frame with no open group),
-    ``mismatch`` (member whose ``match_signal`` differs), ``duplicate``.
-    """
-
-    spec: GroupSpec
-    stats: Counter = field(default_factory=Counter)
-    _open: dict | None = field(default=None, init=False, repr=False)
-
-    def push(self, frame: DecodedFrame) -> GroupSample | None:
-        spec = self.spec
-        if frame.name == "SYNC":
-            self._close_incomplete()
-            return None
-        if frame.name == spec.opener:
-            self._close_incomplete()
-            self._open = {frame.name: frame}
-        elif frame.name in spec.members:
-            if self._open is None:
-                self.stats["orphan"] += 1
-                return None
-            if frame.name in self._open:
-                self.stats["duplicate"] += 1
-                return None
-            if spec.match_signal is not None and (
-                    frame.signals.get(spec.match_signal)
-                    != self._open[spec.opener].signals.get(spec.match_signal)):
-                self.stats["mismatch"] += 1
-                return None
-            self._open[frame.name] = frame
-        else:
-            return None
-        if len(self._open) == 1 + len(spec.members):
-            done = GroupSample(spec.name, MappingProxyType(self._open))
-            self._open = None
-            self.stats["complete"] += 1
-            return done
-        return None
-
-    def _close_incomplete(self) -> None:
-        if self._open is not None:
-            self.stats["incomplete"] += 1
-            self._open = None
-
-
-# ---------------------------------------------------------------- CAN FD packing
-def fd_pack(frames: Sequence[can.Message]) -> list[can.Message]:
-    """Pack classic 8-byte frames, in order, into as few FD frames as possible."""
-    out = []
-    record = _FD_RECORD.pack
-    for i in range(0, len(frames), FD_MAX_RECORDS):
-        chunk = frames[i:i + FD_MAX_RECORDS]
-        records = []
-        for f in chunk:
-            data = f.data
-            if len(data) != CLASSIC_DLC or f.is_extended_id or f.arbitration_id > 0x7FF:
-                raise ValueError("only classic 11-bit, 8-byte frames can be FD-packed")
-            records.append(record(f.arbitration_id, data))
-        n = FD_RECORD_BYTES * len(records)
-        size = _FD_SIZE[n]
-        if size - n >= FD_RECORD_BYTES:
-            records.append(_FD_END)
-            n += 2
-        records.append(b"\xff" * (size - n))
-        out.append(can.Message(arbitration_id=FD_PACK_ID, data=b"".join(records), is_fd=True,
-                               is_extended_id=False, timestamp=chunk[0].timestamp))
-    return out
-
-
-def fd_unpack(frame: can.Message) -> list[can.Message]:
-    """Inverse of ``fd_pack``; a frame that is not an FD pack is returned as is."""
-    if frame.arbitration_id != FD_PACK_ID or frame.is_extended_id:
-        return [frame]
-    data = bytes(frame.data)
-    ts = frame.timestamp
-    out = []
-    for i in range(0, len(data) - FD_RECORD_BYTES + 1, FD_RECORD_BYTES):
-        arb = data[i] | data[i + 1] << 8   # u16 little-endian
-        if arb > 0x7FF:
-            break
-        out.append(can.Message(arbitration_id=arb, data=data[i + 2:i + FD_RECORD_BYTES],
-                               is_extended_id=False, timestamp=ts))
-    return out
-
-
-# ------------------------------------------------------------------ bus load
-def classic_frame_bits_worst(n_bytes: int) -> int:
-    """Worst-case bits on the wire of a classic 11-bit-id frame with n data bytes.
-
-    8n + 44 + floor((34 + 8n - 1) / 4): 44 bits of frame overhead (SOF to end
-    of frame) plus the worst-case stuff bits over the 34 + 8n stuffable bits
-    (Tindell & Burns 1994; Davis et al. 2007, eq. 2, whose 47 adds the 3-bit
-    interframe space, which this figure leaves out).  132 bits for 8 bytes.
-    """
-    return 8 * n_bytes + 44 + (34 + 8 * n_bytes - 1) // 4
-
-
-def bus_load(frames_per_second_by_message: Mapping[str, float], bitrate: int = 1_000_000,
-             n_bytes: int | Mapping[str, int] = CLASSIC_DLC) -> float:
-    """Worst-case bus utilisation (0..1) for classic frames at the given rates."""
-    bits = 0.0
-    for name, fps in frames_per_second_by_message.items():
-        n = n_bytes[name] if isinstance(n_bytes, Mapping) else n_bytes
-        bits += fps * classic_frame_bits_worst(n)
-    return bits / float(bitrate)
 
 
 def iter_decoded(codec: CanCodec, frames: Iterable[can.Message]):
