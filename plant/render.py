@@ -10,8 +10,9 @@ variable; headless machines need `egl` (libEGL with a Mesa or vendor driver) or
 pictures are made here; otherwise they are made in a child process that tries `egl`
 then `osmesa`. If no back-end works, `RenderingUnavailable` says why for each one, so
 that a caller can report "rendering not available on this machine". The same scene
-marks (`add_marks`: body axes, Sun and velocity directions as arrows) decorate these
-pictures, `render_animation`'s frames and the interactive viewer (`bench.outputs.view`).
+marks (`add_marks`: body axes, Sun, velocity, nadir and thrust directions as arrows)
+decorate these pictures, `render_animation`'s frames and the interactive viewer
+(`bench.outputs.view`).
 """
 
 from __future__ import annotations
@@ -32,10 +33,13 @@ HEADLESS_BACKENDS = ("egl", "osmesa")
 WIDTH, HEIGHT = 640, 480
 
 
-# arrow colours (RGBA): body axes x, y, z in red, green, blue as usual; Sun yellow; velocity magenta
+# arrow colours (RGBA): body axes x, y, z in red, green, blue as usual; Sun yellow; velocity
+# magenta; nadir cyan; thrust orange
 AXIS_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (0.0, 0.3, 1.0, 1.0))
 SUN_RGBA = (1.0, 0.9, 0.0, 1.0)
 VELOCITY_RGBA = (1.0, 0.0, 1.0, 1.0)
+NADIR_RGBA = (0.0, 1.0, 1.0, 1.0)
+THRUST_RGBA = (1.0, 0.45, 0.0, 1.0)
 AXIS_LENGTH_M = 0.35     # from the origin of the body frame: beyond a 3U's half length (0.17 m)
 DIRECTION_LENGTH_M = 0.5
 ARROW_WIDTH_M = 0.015
@@ -55,11 +59,12 @@ def _unit_or_none(v):
     return v / n if n > 0 and np.isfinite(n) else None
 
 
-def add_marks(scene, q_ib, sun_i=None, v_i=None) -> int:
+def add_marks(scene, q_ib, sun_i=None, v_i=None, nadir_i=None, thrust_i=None) -> int:
     """Add arrows to a `mujoco.MjvScene` in inertial axes: the body axes (columns of
-    R(q_ib), red/green/blue), the Sun direction (yellow) and the velocity direction
-    (magenta) from the origin; a direction that is None or zero is left out. Returns the
-    number of arrows added (as many as the scene has room for)."""
+    R(q_ib), red/green/blue), the Sun direction (yellow), the velocity direction
+    (magenta), the nadir (cyan) and the thrust direction (orange) from the origin; a
+    direction that is None or zero is left out. Returns the number of arrows added (as
+    many as the scene has room for)."""
     import mujoco
 
     q = np.asarray(q_ib, float)
@@ -67,7 +72,8 @@ def add_marks(scene, q_ib, sun_i=None, v_i=None) -> int:
     mujoco.mju_quat2Mat(R, q / np.linalg.norm(q))
     R = R.reshape(3, 3)
     arrows = [(R[:, k] * AXIS_LENGTH_M, AXIS_RGBA[k]) for k in range(3)]
-    for v, rgba in ((_unit_or_none(sun_i), SUN_RGBA), (_unit_or_none(v_i), VELOCITY_RGBA)):
+    for v, rgba in ((_unit_or_none(sun_i), SUN_RGBA), (_unit_or_none(v_i), VELOCITY_RGBA),
+                    (_unit_or_none(nadir_i), NADIR_RGBA), (_unit_or_none(thrust_i), THRUST_RGBA)):
         if v is not None:
             arrows.append((v * DIRECTION_LENGTH_M, rgba))
     added = 0
@@ -138,8 +144,8 @@ def render_views(spec: SpacecraftSpec, states: list, out_dir, prefix: str = "ren
 
     ``states``: a list of ``q_ib`` ([w, x, y, z]) or of ``(q_ib, wheel_angles_rad)``
     pairs (``wheel_angles_rad`` None or one angle per wheel). ``marks``: None, or per
-    state ``(sun_i, v_i)`` (inertial directions, each None or a 3-vector) to draw with
-    the body axes (`add_marks`). Returns the PNG paths.
+    state ``(sun_i, v_i)`` or ``(sun_i, v_i, nadir_i, thrust_i)`` (inertial directions,
+    each None or a 3-vector) to draw with the body axes (`add_marks`). Returns the PNG paths.
     Raises RenderingUnavailable when no OpenGL back-end works on this machine.
     """
     out_dir = Path(out_dir)
