@@ -78,29 +78,98 @@ def _prune(rdir: Path, logs: str) -> None:
             shutil.rmtree(path) if path.is_dir() else path.unlink()
 
 
+# A recycled worker must be back within this, or its cluster closes it for good (distributed's
+# default, 15 s, is shorter than a worker's restart on a loaded 2-core machine: the campaign then
+# lost a worker and waited out the whole restart timeout)
+_LOST_WORKER_TIMEOUT = "300s"
+
+
 @contextlib.contextmanager
 def dask_client(workers: int | None, scheduler: str | None):
     """A Client on `scheduler`, or on a LocalCluster of `workers` processes (default: one per
-    core), closed on the way out however the campaign ends."""
+    core), closed on the way out however the campaign ends: workers first, then the client,
+    then the scheduler, with distributed's shutdown chatter silenced while it closes."""
+    import dask
     from distributed import Client, LocalCluster
     if scheduler:
         client = Client(scheduler, timeout=60)
         try:
             yield client
         finally:
-            client.close(timeout=_CLOSE_TIMEOUT_S)
+            _close_quietly(client.close, timeout=_CLOSE_TIMEOUT_S)
         return
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=40)
-    try:
-        client = Client(cluster, timeout=60)
+    with dask.config.set({"distributed.deploy.lost-worker-timeout": _LOST_WORKER_TIMEOUT}):
+        # the scheduler's HTTP server (health and metrics routes, no dashboard) on a free
+        # loopback port: never the default 8787 another cluster may hold (and a warning)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=40,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
         try:
-            yield client
+            client = Client(cluster, timeout=60)
+            try:
+                yield client
+            finally:
+                with _shutdown_logs_quiet():
+                    _close_local(client, cluster)
         finally:
-            client.close(timeout=_CLOSE_TIMEOUT_S)
+            with _shutdown_logs_quiet():
+                _close_quietly(cluster.close, timeout=_CLOSE_TIMEOUT_S)
+
+
+_DISTRIBUTED_LOGGERS = ("distributed", "distributed.worker", "distributed.nanny", "distributed.core",
+                        "distributed.scheduler", "distributed.comm", "distributed.batched")
+
+
+def _quiet_distributed_logs() -> None:
+    """Raise distributed's loggers to CRITICAL in this worker (sent by Client.run just
+    before the cluster closes; the process ends with it): a worker whose heartbeat meets
+    the closing scheduler logs an ERROR with a traceback, which at a campaign's normal
+    end is only noise."""
+    import logging
+    for name in _DISTRIBUTED_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+@contextlib.contextmanager
+def _shutdown_logs_quiet():
+    """distributed's loggers at CRITICAL in the bench's process while its cluster closes,
+    as they were afterwards."""
+    import logging
+    loggers = [logging.getLogger(name) for name in _DISTRIBUTED_LOGGERS]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
     finally:
-        cluster.close(timeout=_CLOSE_TIMEOUT_S)
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
+def _close_local(client, cluster) -> None:
+    """Close a LocalCluster's workers (their shutdown logs silenced first), then the client;
+    the scheduler goes with the cluster, after them."""
+    _close_quietly(client.run, _quiet_distributed_logs)
+    _close_quietly(cluster.scale, 0)
+    deadline = time.monotonic() + _CLOSE_TIMEOUT_S
+    while time.monotonic() < deadline:
+        try:
+            if not client.scheduler_info(n_workers=-1)["workers"]:
+                break
+        except Exception:  # noqa: BLE001 - a scheduler already gone has no workers left
+            break
+        time.sleep(0.1)
+    _close_quietly(client.close, timeout=_CLOSE_TIMEOUT_S)
+
+
+def _close_quietly(close: Callable, *args, **kwargs) -> None:
+    """Run one closing step; a failure to close is said in one line, never a traceback."""
+    try:
+        close(*args, **kwargs)
+    except Exception as err:  # noqa: BLE001 - the campaign's results are already written
+        import sys
+        print(f"campaign: closing the Dask cluster: {type(err).__name__}: {err}", file=sys.stderr)
 
 
 def execute(spec: CampaignSpec, members: Iterable[Member], out: Path, *, client=None, quiet: bool = False,
