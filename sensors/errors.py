@@ -113,7 +113,23 @@ class ChannelErrorState:
     block_drift: np.ndarray      # (B, n) offset + GM + random walk of the coming samples
     block_noise: np.ndarray      # (B, n) white noise (σ applied) of the coming samples
     block_total: np.ndarray      # (B, n) drift + faults + scaled noise: what a sample adds
-    row: int                     # next unused row of the block
+    cursor: np.ndarray           # (1,) int64: next unused row of the block; a device with a compiled
+                                 # kernel points it into its data block (`bind_cursor`), so the kernel
+                                 # and this state advance one cursor
+
+    @property
+    def row(self) -> int:
+        return int(self.cursor[0])
+
+    @row.setter
+    def row(self, k: int) -> None:
+        self.cursor[0] = k
+
+    def bind_cursor(self, cursor: np.ndarray) -> None:
+        """Keep the cursor in `cursor` (a (1,) int64 view, e.g. a field of a device's
+        data block) from now on, carrying the current row over."""
+        cursor[0] = self.cursor[0]
+        self.cursor = cursor
 
 
 def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator,
@@ -131,7 +147,7 @@ def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator,
         fault_bias=np.zeros(n),
         noise_scale=1.0,
         block_drift=empty, block_noise=empty, block_total=empty,
-        row=0,
+        cursor=np.zeros(1, dtype=np.int64),
     )
 
 
