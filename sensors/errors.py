@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from scipy.signal import lfilter
 
 BLOCK_SAMPLES = 256  # pre-drawn samples per refill; fixed so the stream layout is fixed
@@ -197,12 +198,23 @@ def ensure_block(spec: ChannelErrorSpec, st: ChannelErrorState) -> None:
         _refill(spec, st)
 
 
+@njit(cache=True)
+def measure_into(gain, x, rand, row, y):
+    """y = gain·x + rand[row]: the reported physical value of one sample (the product
+    through BLAS, then the sample's row of pre-drawn errors, ``block_total``); returns
+    the next row. The one implementation, for `measure` and the sample kernels."""
+    np.dot(gain, x, y)
+    for i in range(y.shape[0]):
+        y[i] += rand[row, i]
+    return row + 1
+
+
 def measure(spec: ChannelErrorSpec, st: ChannelErrorState, x: np.ndarray) -> np.ndarray:
     """Reported physical value of the next sample for truth x: gain·x + errors."""
     ensure_block(spec, st)
-    k = st.row
-    st.row = k + 1
-    return spec.gain @ x + st.block_total[k]
+    y = np.empty(spec.n)
+    st.row = measure_into(spec.gain, np.ascontiguousarray(x, dtype=float), st.block_total, st.row, y)
+    return y
 
 
 @dataclass(frozen=True)
@@ -221,17 +233,33 @@ class CountField:
         return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
 
 
+@njit(cache=True)
+def quantise_into(y, lsb, lo, hi, out):
+    """Counts of y into out[:len(y)]: nearest LSB, ties to even (as Python's round),
+    clamped to [lo, hi]; True if any value was clamped. A NaN reads 0 and counts as
+    clamped (a reading the device cannot represent). The one implementation, for
+    `to_counts` and the sample kernels."""
+    saturated = False
+    for i in range(y.shape[0]):
+        c = np.rint(y[i] / lsb)
+        if c != c:
+            out[i] = 0
+            saturated = True
+        elif c > hi:
+            out[i] = hi
+            saturated = True
+        elif c < lo:
+            out[i] = lo
+            saturated = True
+        else:
+            out[i] = int(c)
+    return saturated
+
+
 def to_counts(y: np.ndarray, field: CountField) -> tuple[list[int], bool]:
     """Round to the nearest LSB (ties to even) and clamp to the field's range; the flag
-    is True if any value was clamped. Plain Python: cheaper than numpy for 2..6 values."""
-    lsb, lo, hi = field.lsb, field.lo, field.hi
-    counts = []
-    saturated = False
-    for v in y.tolist():
-        c = round(v / lsb)
-        if c > hi:
-            c, saturated = hi, True
-        elif c < lo:
-            c, saturated = lo, True
-        counts.append(c)
-    return counts, saturated
+    is True if any value was clamped (`quantise_into`)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    out = np.empty(y.shape[0], dtype=np.int64)
+    saturated = quantise_into(y, field.lsb, field.lo, field.hi, out)
+    return out.tolist(), bool(saturated)

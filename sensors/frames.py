@@ -4,26 +4,49 @@ A sensor sees the body-frame truth through its mounting rotation ``q_sensor_body
 (Hamilton, scalar first, ``v_sensor = q ⊗ v_body ⊗ q*``, the same convention as the
 plant's ``q_ib``) and through a small misalignment of its axes. Both are turned into
 3×3 direction-cosine matrices once, when a sensor's frozen spec is built, so that the
-per-tick work is one matrix-vector product.
+per-tick work is one matrix-vector product; the quaternion's matrix is compiled
+(`dcm_from_quat_into`) because a sample kernel also needs it for the attitude.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def dcm_from_quat_into(q, R):
+    """R (3×3, written) with R v = q ⊗ v ⊗ q* for a Hamilton quaternion q = [w, x, y, z].
+
+    Markley & Crassidis 2014, eq. 2.125 (written for the active rotation, scalar first).
+    The quaternion is normalised first (by sqrt(q·q), numpy's norm) so that a
+    hand-written mount is accepted.
+    """
+    n = np.sqrt(np.dot(q, q))
+    w = q[0] / n
+    x = q[1] / n
+    y = q[2] / n
+    z = q[3] / n
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
 def dcm_from_quat(q: np.ndarray) -> np.ndarray:
-    """Matrix R with R v = q ⊗ v ⊗ q* for a Hamilton quaternion q = [w, x, y, z].
-
-    Markley & Crassidis 2014, eq. 2.125 (written for the active rotation, scalar first).
-    The quaternion is normalised first so that a hand-written mount is accepted.
-    """
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """Matrix R with R v = q ⊗ v ⊗ q* for a Hamilton quaternion q = [w, x, y, z]
+    (`dcm_from_quat_into`)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    if q.shape != (4,):
+        raise ValueError(f"a quaternion has 4 components [w, x, y, z], got shape {q.shape}")
+    R = np.empty((3, 3))
+    dcm_from_quat_into(q, R)
+    return R
 
 
 def dcm_from_rotvec(theta_rad: np.ndarray) -> np.ndarray:

@@ -27,9 +27,9 @@ from plant.truth import TruthSample
 
 from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
 from .errors import (ChannelErrorSpec, CountField, ensure_block, gm_sigma_for_bias_instability, make_error_spec,
-                     make_error_state)
+                     make_error_state, measure_into, quantise_into)
 from .frames import dcm_from_quat, misalignment_dcm
-from .kernels import block_dtype, count_rows, fill_count, freeze, measure_into, new_block, out_values, quantise_into
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values
 
 GYRO_FIELD = CountField(lsb=1e-5, bits=16, signed=True)    # GYRO wx/wy/wz: i16, factor 1e-5 rad/s
 ACCEL_FIELD = CountField(lsb=1e-7, bits=20, signed=True)   # ACCEL ax/ay/az: i20, factor 1e-7 m/s²

@@ -6,19 +6,20 @@ one record: gains, quantisation, fields of view, ...) built once from its parame
 and a mutable *data* block (the cursors into its pre-drawn error blocks, the inputs
 other devices set), in the MjModel/MjData manner of `plant.block`; the device class
 calls that kernel for every sample, and a compiled tick loop can call the same one.
-This module owns what those kernels share: the block layout from a table of named
-fields (`block_dtype`), the error model's per-sample step (`measure_into`: the
-linear part through BLAS exactly as `sensors.errors.measure` computes it, plus the
-sample's row of pre-drawn errors) and the integer conversion (`quantise_into`: round
-to the nearest LSB, ties to even, clamp to the signal's range, as
-`sensors.errors.to_counts`). The pre-drawn errors themselves (drift, noise, fault
-offsets) stay in `sensors.errors`, refilled in Python before a kernel reads them
+This module owns the block layout from a table of named fields (`block_dtype`,
+`count_rows` for a signal's LSB and range), the small helpers that build and read
+blocks, and `power` (libm's pow, as Python's ``**``). The error model's per-sample step
+and the integer conversion the kernels call are `sensors.errors.measure_into` and
+`quantise_into`, the same functions behind `measure` and `to_counts`; the pre-drawn
+errors (drift, noise, fault offsets) are refilled in Python before a kernel reads them
 (`sensors.errors.ensure_block`); the frame-level faults stay in `sensors.faults`,
 applied to the frames a kernel's counts make. A kernel writes its counts into a block
-of named int64 fields (`out`), which the device turns into its CAN signals.
+of named int64 fields (``out``), which the device turns into its CAN signals.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -68,33 +69,8 @@ def out_values(out: np.ndarray) -> list[int]:
 
 
 @njit(cache=True)
-def measure_into(gain, x, rand, row, y):
-    """y = gain·x + rand[row] (the reported physical value of one sample, as
-    `sensors.errors.measure` computes it: the product through BLAS, then the sample's
-    pre-drawn errors); returns the next row."""
-    np.dot(gain, x, y)
-    for i in range(y.shape[0]):
-        y[i] += rand[row, i]
-    return row + 1
-
-
-@njit(cache=True)
-def quantise_into(y, lsb, lo, hi, out):
-    """Counts of y into out[:len(y)]: nearest LSB, ties to even (Python's round),
-    clamped to [lo, hi]; True if any value was clamped. A NaN reads 0 and counts as
-    clamped (a reading the device cannot represent)."""
-    saturated = False
-    for i in range(y.shape[0]):
-        c = np.rint(y[i] / lsb)
-        if c != c:
-            out[i] = 0
-            saturated = True
-        elif c > hi:
-            out[i] = hi
-            saturated = True
-        elif c < lo:
-            out[i] = lo
-            saturated = True
-        else:
-            out[i] = int(c)
-    return saturated
+def power(x, y):
+    """x ** y through the C library's pow, as Python's float ** computes it. Call it with
+    a y read from a block, not a literal: LLVM turns pow(x, 2.0) into x * x, which
+    differs from pow in the last bit for about one x in a thousand."""
+    return math.pow(x, y)

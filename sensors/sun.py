@@ -20,6 +20,8 @@ when s_z > 0 and |alpha|, |beta| are within the half-angle. Intensity 255 = full
 normal incidence.
 
 Both report the eclipse flag (and valid = 0) when f_sun is at or below ``eclipse_fraction``.
+One sample of each is a compiled kernel (`css_sample_kernel`, `fss_sample_kernel`) over
+the device's model block (`CSS_MODEL`, `FSS_MODEL`) and data block (its error cursor).
 """
 
 from __future__ import annotations
@@ -28,13 +30,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from plant.constants import R_EQ_WGS84_M, SOLAR_FLUX_1AU_WPM2
 from plant.truth import TruthSample
 
 from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
-from .errors import ChannelErrorSpec, CountField, make_error_spec, make_error_state, measure, to_counts
-from .frames import dcm_from_quat, misalignment_dcm
+from .errors import (ChannelErrorSpec, CountField, ensure_block, make_error_spec, make_error_state, measure_into,
+                     quantise_into)
+from .frames import dcm_from_quat, dcm_from_quat_into, misalignment_dcm
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values, power
 
 CSS_FIELD = CountField(lsb=1.0, bits=12, signed=False)               # CSS_A/B css_i: u12 ADC counts
 FSS_ANGLE_FIELD = CountField(lsb=np.deg2rad(0.005), bits=16, signed=True)  # FSS alpha/beta: i16, 0.005°
@@ -52,9 +57,118 @@ _FSS_PARAMS = ("q_sensor_body", "misalignment_rad", "misalignment_matrix", "fov_
                "flux_ref_Wpm2")
 
 
-def _inertial_to_body(q_ib: np.ndarray, v_i: np.ndarray) -> np.ndarray:
-    """v_b = q_ib* ⊗ v_i ⊗ q_ib (inverse of the body -> inertial rotation)."""
-    return dcm_from_quat(q_ib).T @ v_i
+# the error cursor: the whole data block of either Sun sensor
+SUN_DATA = block_dtype((("row", (), np.int64, "next unused row of the pre-drawn errors"),))
+
+CSS_MODEL = block_dtype((
+    ("gain", (6, 6), np.float64, "diode counts -> reported counts: scale"),
+    ("normals_body", (6, 3), np.float64, "unit outward normals, body"),
+    ("full_scale_counts", (), np.float64, "G: counts at flux_ref, normal incidence"),
+    ("cos_fov", (), np.float64, "cosine of the field-of-view half-angle"),
+    ("albedo", (), np.float64, "Earth's Bond albedo seen by the diodes (0 = off)"),
+    ("r_earth_m", (), np.float64, "radius of the Earth's disc in the view factor"),
+    ("view_exponent", (), np.float64, "2: the view factor (R_E/r)², a block value so the kernel calls pow"),
+    ("eclipse_fraction", (), np.float64, "f_sun at or below which the device reports eclipse"),
+    ("flux_ref_Wpm2", (), np.float64, "solar flux of the full-scale gain"),
+    *count_rows("css", "CSS css_i (ADC counts)"),
+))
+CSS_COUNTS = block_dtype((
+    ("css", (6,), np.int64, "CSS_A css_0..3, CSS_B css_4..5"),
+    ("saturated", (), np.int64, "1: a diode clamped"),
+    ("eclipse", (), np.int64, "1: f_sun at or below eclipse_fraction"),
+))
+
+
+@njit(cache=True)
+def css_sample_kernel(model, data, sun_body_unit, sun_fraction, solar_flux_Wpm2, r_eci_m, q_ib, rand, available,
+                      out):
+    """One sample of the six photodiodes: Sun, albedo and attitude in, counts out (zero
+    when not ``available``; the sample's row of errors is consumed either way)."""
+    m = model[0]
+    d = data[0]
+    o = out[0]
+    flux_ratio = solar_flux_Wpm2 / m.flux_ref_Wpm2
+    cos_sun = np.dot(m.normals_body, sun_body_unit)
+    sun_gain = m.full_scale_counts * flux_ratio * sun_fraction
+    counts = np.empty(6)
+    for i in range(6):
+        c = cos_sun[i]
+        counts[i] = sun_gain * ((c if c >= 0.0 else 0.0) if c >= m.cos_fov else 0.0)
+    if m.albedo > 0.0:
+        r_m = np.sqrt(np.dot(r_eci_m, r_eci_m))
+        r_ib = np.empty((3, 3))
+        dcm_from_quat_into(q_ib, r_ib)
+        zenith_body = np.dot(r_ib.T, r_eci_m / r_m)   # v_b = q_ib* ⊗ v_i ⊗ q_ib
+        sunlit_below = np.dot(sun_body_unit, zenith_body)
+        if sunlit_below < 0.0:
+            sunlit_below = 0.0
+        cos_zenith = np.dot(m.normals_body, zenith_body)
+        albedo_gain = (m.full_scale_counts * flux_ratio * m.albedo * power(m.r_earth_m / r_m, m.view_exponent)
+                       * sunlit_below)
+        for i in range(6):
+            c = -cos_zenith[i]
+            counts[i] = counts[i] + albedo_gain * (c if c >= 0.0 else 0.0)
+    reading = np.empty(6)
+    d.row = measure_into(m.gain, counts, rand, d.row, reading)
+    for i in range(6):
+        if reading[i] < 0.0:
+            reading[i] = 0.0   # a photodiode cannot go negative
+    o.eclipse = 1 if sun_fraction <= m.eclipse_fraction else 0
+    if available:
+        o.saturated = 1 if quantise_into(reading, m.css_lsb, m.css_lo, m.css_hi, o.css) else 0
+    else:
+        o.css[:] = 0
+        o.saturated = 0
+
+
+FSS_MODEL = block_dtype((
+    ("gain", (2, 2), np.float64, "alpha, beta -> reported angles: scale"),
+    ("r_sensor_body", (3, 3), np.float64, "mounting and misalignment, body -> sensor"),
+    ("tan_fov", (), np.float64, "tangent of the per-axis field-of-view half-angle"),
+    ("eclipse_fraction", (), np.float64, "f_sun at or below which the device reports eclipse"),
+    ("flux_ref_Wpm2", (), np.float64, "solar flux of intensity 255 at normal incidence"),
+    *count_rows("angle", "FSS alpha/beta (rad)"),
+    *count_rows("intensity", "FSS intensity (counts)"),
+))
+FSS_COUNTS = block_dtype((
+    ("angles", (2,), np.int64, "FSS alpha, beta"),
+    ("intensity", (), np.int64, "FSS intensity"),
+    ("valid", (), np.int64, "1: available and the Sun in the field of view"),
+    ("in_fov", (), np.int64, "1: the Sun in the field of view, not eclipsed"),
+    ("eclipse", (), np.int64, "1: f_sun at or below eclipse_fraction"),
+))
+
+
+@njit(cache=True)
+def fss_sample_kernel(model, data, sun_body_unit, sun_fraction, solar_flux_Wpm2, rand, available, out):
+    """One fine-Sun-sensor sample: Sun direction and flux in, FSS counts out (zero unless
+    valid; the sample's row of errors is consumed either way)."""
+    m = model[0]
+    d = data[0]
+    o = out[0]
+    s = np.dot(m.r_sensor_body, sun_body_unit)
+    s_x = s[0]
+    s_y = s[1]
+    s_z = s[2]
+    angles_true_rad = np.empty(2)
+    angles_true_rad[0] = math.atan2(s_x, s_z)
+    angles_true_rad[1] = math.atan2(s_y, s_z)
+    angles_rad = np.empty(2)
+    d.row = measure_into(m.gain, angles_true_rad, rand, d.row, angles_rad)
+    eclipse = sun_fraction <= m.eclipse_fraction
+    in_fov = (not eclipse and s_z > 0.0
+              and abs(s_x) <= m.tan_fov * s_z and abs(s_y) <= m.tan_fov * s_z)
+    valid = available and in_fov
+    o.eclipse = 1 if eclipse else 0
+    o.in_fov = 1 if in_fov else 0
+    o.valid = 1 if valid else 0
+    if valid:
+        quantise_into(angles_rad, m.angle_lsb, m.angle_lo, m.angle_hi, o.angles)
+        intensity = np.rint(255.0 * sun_fraction * solar_flux_Wpm2 / m.flux_ref_Wpm2 * s_z)
+        o.intensity = m.intensity_hi if intensity > m.intensity_hi else int(intensity)
+    else:
+        o.angles[:] = 0
+        o.intensity = 0
 
 
 @dataclass(frozen=True)
@@ -71,12 +185,32 @@ class CoarseSunSensorsSpec:
     flux_ref_Wpm2: float
 
 
+def css_model(spec: CoarseSunSensorsSpec) -> np.ndarray:
+    """The frozen model block of a coarse-Sun-sensor spec."""
+    model = new_block(CSS_MODEL)
+    model["gain"] = spec.errors.gain
+    model["normals_body"] = spec.normals_body
+    model["full_scale_counts"] = spec.full_scale_counts
+    model["cos_fov"] = spec.cos_fov
+    model["albedo"] = spec.albedo
+    model["r_earth_m"] = R_EQ_WGS84_M
+    model["view_exponent"] = 2.0
+    model["eclipse_fraction"] = spec.eclipse_fraction
+    model["flux_ref_Wpm2"] = spec.flux_ref_Wpm2
+    fill_count(model, "css", CSS_FIELD)
+    return freeze(model)
+
+
 class CoarseSunSensors(Sensor):
     device_class = "css"
 
     def __init__(self, spec: CoarseSunSensorsSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
+        self.model = css_model(spec)
+        self.data = new_block(SUN_DATA)
+        self.err.bind_cursor(self.data["row"])
+        self.out = new_block(CSS_COUNTS)
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> CoarseSunSensors:
@@ -104,29 +238,15 @@ class CoarseSunSensors(Sensor):
         return {"counts": self.err}
 
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
-        spec = self.spec
-        flux_ratio = truth.solar_flux_Wpm2 / spec.flux_ref_Wpm2
-        cos_sun = spec.normals_body @ truth.sun_body_unit
-        lit = np.where(cos_sun >= spec.cos_fov, np.maximum(cos_sun, 0.0), 0.0)
-        counts = spec.full_scale_counts * flux_ratio * truth.sun_fraction * lit
-        if spec.albedo > 0.0:
-            r_m = float(np.linalg.norm(truth.r_eci_m))
-            zenith_body = _inertial_to_body(truth.q_ib, truth.r_eci_m / r_m)
-            sunlit_below = max(float(truth.sun_body_unit @ zenith_body), 0.0)
-            cos_nadir = np.maximum(-(spec.normals_body @ zenith_body), 0.0)
-            counts = counts + (spec.full_scale_counts * flux_ratio * spec.albedo * (R_EQ_WGS84_M / r_m) ** 2
-                               * sunlit_below) * cos_nadir
-        reading = np.maximum(measure(spec.errors, self.err, counts), 0.0)  # a photodiode cannot go negative
-        eclipse = truth.sun_fraction <= spec.eclipse_fraction
-        if available:
-            css, saturated = to_counts(reading, CSS_FIELD)
-        else:
-            css, saturated = [0] * 6, False
-        valid = int(available and not eclipse)
-        status = {"valid": valid, "eclipse": int(eclipse), "saturated": int(saturated), **trailer}
+        ensure_block(self.spec.errors, self.err)
+        css_sample_kernel(self.model, self.data, truth.sun_body_unit, float(truth.sun_fraction),
+                          float(truth.solar_flux_Wpm2), truth.r_eci_m, truth.q_ib, self.err.block_total, available,
+                          self.out)
+        css_0, css_1, css_2, css_3, css_4, css_5, saturated, eclipse = out_values(self.out)
+        status = {"valid": int(available and not eclipse), "eclipse": eclipse, "saturated": saturated, **trailer}
         return [
-            ("CSS_A", {"css_0": css[0], "css_1": css[1], "css_2": css[2], "css_3": css[3], **status}),
-            ("CSS_B", {"css_4": css[4], "css_5": css[5], **status}),
+            ("CSS_A", {"css_0": css_0, "css_1": css_1, "css_2": css_2, "css_3": css_3, **status}),
+            ("CSS_B", {"css_4": css_4, "css_5": css_5, **status}),
         ]
 
 
@@ -142,12 +262,29 @@ class FineSunSensorSpec:
     flux_ref_Wpm2: float
 
 
+def fss_model(spec: FineSunSensorSpec) -> np.ndarray:
+    """The frozen model block of a fine-Sun-sensor spec."""
+    model = new_block(FSS_MODEL)
+    model["gain"] = spec.errors.gain
+    model["r_sensor_body"] = spec.r_sensor_body
+    model["tan_fov"] = spec.tan_fov
+    model["eclipse_fraction"] = spec.eclipse_fraction
+    model["flux_ref_Wpm2"] = spec.flux_ref_Wpm2
+    fill_count(model, "angle", FSS_ANGLE_FIELD)
+    fill_count(model, "intensity", FSS_INTENSITY_FIELD)
+    return freeze(model)
+
+
 class FineSunSensor(Sensor):
     device_class = "fss"
 
     def __init__(self, spec: FineSunSensorSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
+        self.model = fss_model(spec)
+        self.data = new_block(SUN_DATA)
+        self.err.bind_cursor(self.data["row"])
+        self.out = new_block(FSS_COUNTS)
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> FineSunSensor:
@@ -169,18 +306,9 @@ class FineSunSensor(Sensor):
         return {"angles": self.err}
 
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
-        spec = self.spec
-        s_x, s_y, s_z = (spec.r_sensor_body @ truth.sun_body_unit).tolist()
-        angles_rad = measure(spec.errors, self.err, np.array([math.atan2(s_x, s_z), math.atan2(s_y, s_z)]))
-        eclipse = truth.sun_fraction <= spec.eclipse_fraction
-        in_fov = (not eclipse and s_z > 0.0
-                  and abs(s_x) <= spec.tan_fov * s_z and abs(s_y) <= spec.tan_fov * s_z)
-        valid = available and in_fov
-        if valid:
-            (alpha, beta), _ = to_counts(angles_rad, FSS_ANGLE_FIELD)
-            intensity_counts = 255.0 * truth.sun_fraction * truth.solar_flux_Wpm2 / spec.flux_ref_Wpm2 * s_z
-            intensity = min(round(intensity_counts), FSS_INTENSITY_FIELD.hi)
-        else:
-            alpha = beta = intensity = 0
+        ensure_block(self.spec.errors, self.err)
+        fss_sample_kernel(self.model, self.data, truth.sun_body_unit, float(truth.sun_fraction),
+                          float(truth.solar_flux_Wpm2), self.err.block_total, available, self.out)
+        alpha, beta, intensity, valid, in_fov, eclipse = out_values(self.out)
         return [("FSS", {"alpha": alpha, "beta": beta, "intensity": intensity,
-                         "valid": int(valid), "in_fov": int(in_fov), "eclipse": int(eclipse), **trailer})]
+                         "valid": valid, "in_fov": in_fov, "eclipse": eclipse, **trailer})]
