@@ -27,7 +27,7 @@ from typing import Any, ClassVar, Mapping
 
 from protocols.can_codec import CanCodec
 
-from .faults import ACTUATOR_FAULTS, ArmedFault
+from .faults import ACTUATOR_FAULTS, ArmedFault, checked_fault_params
 
 # A drive watchdog of 1 s: the flight software sends every actuator command every
 # cycle (one cycle per plant tick in all three run modes), so a clean run never
@@ -174,14 +174,7 @@ class ActuatorDevice:
     def add_fault(self, index: int, kind: str, params: dict | None = None) -> ArmedFault:
         """Arm fault `index` of a plan (a type of `ACTUATOR_FAULTS[device_class]`, its
         parameters checked by the scenario); it acts from now on, commands or not."""
-        known = ACTUATOR_FAULTS.get(self.device_class, {})
-        if kind not in known:
-            raise ValueError(f"{self.name}: no fault type {kind!r}; implemented: {sorted(known)}")
-        params = dict(params or {})
-        unknown = set(params) - set(known[kind])
-        if unknown:
-            raise ValueError(f"{self.name}: fault {kind} has no parameters {sorted(unknown)}; "
-                             f"known: {sorted(known[kind])}")
+        params = checked_fault_params(self.name, kind, params, ACTUATOR_FAULTS.get(self.device_class, {}))
         self._check_fault(kind, params)
         fault = ArmedFault(int(index), kind, params)
         self.faults.append(fault)

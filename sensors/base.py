@@ -24,7 +24,7 @@ import numpy as np
 from plant.truth import TruthSample
 
 from .errors import BLOCK_SAMPLES, update_block
-from .faults import SENSOR_FAULTS, ArmedFault, apply_sensor_faults, fault_rng
+from .faults import SENSOR_FAULTS, ArmedFault, apply_sensor_faults, checked_fault_params, fault_rng
 
 Frame = tuple[str, dict[str, int]]
 
@@ -177,13 +177,7 @@ class Sensor:
         bias step and an intermittent fault may be armed together."""
         if kind == "dead":
             kind = "off"
-        if kind not in SENSOR_FAULTS:
-            raise ValueError(f"unknown fault kind {kind!r}; expected one of {FAULT_KINDS}")
-        params = dict(params or {})
-        unknown = set(params) - set(SENSOR_FAULTS[kind])
-        if unknown:
-            raise ValueError(f"{self.name}: fault {kind} has no parameters {sorted(unknown)}; "
-                             f"known: {sorted(SENSOR_FAULTS[kind])}")
+        params = checked_fault_params(self.name, kind, params, SENSOR_FAULTS)
         errors = self._error_states()
         if kind == "bias_step":
             channels = params.get("channels") or next(iter(errors))

@@ -131,6 +131,21 @@ ACTUATOR_FAULTS: dict[str, dict[str, dict[str, FaultParam]]] = {
 }
 
 
+def checked_fault_params(device: str, kind: str, params: dict | None,
+                         catalogue: dict[str, dict[str, FaultParam]]) -> dict:
+    """A copy of one fault's parameters for a device whose fault types are `catalogue`
+    (`SENSOR_FAULTS`, or an `ACTUATOR_FAULTS` entry); refused by name when the device
+    has no such type or the type no such parameter (a misspelt key would do nothing)."""
+    if kind not in catalogue:
+        raise ValueError(f"{device}: no fault type {kind!r}; implemented: {sorted(catalogue)}")
+    params = dict(params or {})
+    unknown = set(params) - set(catalogue[kind])
+    if unknown:
+        raise ValueError(f"{device}: fault {kind} has no parameters {sorted(unknown)}; "
+                         f"known: {sorted(catalogue[kind])}")
+    return params
+
+
 @lru_cache(maxsize=1)
 def _codec() -> CanCodec:
     return CanCodec()
