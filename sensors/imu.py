@@ -132,6 +132,10 @@ class Imu(Sensor):
         self.gyro_err.bind_cursor(self.data["gyro_row"])
         self.accel_err.bind_cursor(self.data["accel_row"])
         self.out = new_block(IMU_COUNTS)
+        # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
+        z = np.zeros(3)
+        imu_sample_kernel(self.model, new_block(IMU_DATA), z, z, np.zeros((1, 3)), np.zeros((1, 3)), False,
+                          new_block(IMU_COUNTS))
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> Imu:

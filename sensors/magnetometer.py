@@ -105,6 +105,9 @@ class Magnetometer(Sensor):
         self.data = new_block(MAG_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(MAG_COUNTS)
+        # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
+        mag_sample_kernel(self.model, new_block(MAG_DATA), np.zeros(3), np.zeros(spec.wheel_nT_per_Nm.shape[1]),
+                          np.zeros((1, 3)), False, new_block(MAG_COUNTS))
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> Magnetometer:

@@ -211,6 +211,10 @@ class CoarseSunSensors(Sensor):
         self.data = new_block(SUN_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(CSS_COUNTS)
+        # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
+        css_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0,
+                          np.array([7e6, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros((1, 6)), False,
+                          new_block(CSS_COUNTS))
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> CoarseSunSensors:
@@ -285,6 +289,9 @@ class FineSunSensor(Sensor):
         self.data = new_block(SUN_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(FSS_COUNTS)
+        # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
+        fss_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0, np.zeros((1, 2)),
+                          False, new_block(FSS_COUNTS))
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> FineSunSensor:

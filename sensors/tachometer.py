@@ -82,6 +82,9 @@ class Tachometers(Sensor):
         self.data = new_block(TACH_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(TACH_COUNTS)
+        # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
+        tach_sample_kernel(self.model, new_block(TACH_DATA), np.zeros(spec.n_wheels), np.zeros((1, spec.n_wheels)),
+                           False, new_block(TACH_COUNTS))
 
     @classmethod
     def from_params(cls, name: str, params: dict, tick_us: int, run_seed: int) -> Tachometers:
