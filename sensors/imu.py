@@ -29,7 +29,7 @@ from .base import Availability, Frame, Sensor, SensorTiming, check_params, commo
 from .errors import (ChannelErrorSpec, CountField, ensure_block, gm_sigma_for_bias_instability, make_error_spec,
                      make_error_state, measure_into, quantise_into)
 from .frames import dcm_from_quat, misalignment_dcm
-from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block
 
 GYRO_FIELD = CountField(lsb=1e-5, bits=16, signed=True)    # GYRO wx/wy/wz: i16, factor 1e-5 rad/s
 ACCEL_FIELD = CountField(lsb=1e-7, bits=20, signed=True)   # ACCEL ax/ay/az: i20, factor 1e-7 m/s²
@@ -132,6 +132,7 @@ class Imu(Sensor):
         self.gyro_err.bind_cursor(self.data["gyro_row"])
         self.accel_err.bind_cursor(self.data["accel_row"])
         self.out = new_block(IMU_COUNTS)
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         z = np.zeros(3)
         imu_sample_kernel(self.model, new_block(IMU_DATA), z, z, np.zeros((1, 3)), np.zeros((1, 3)), False,
@@ -155,7 +156,7 @@ class Imu(Sensor):
         ensure_block(self.spec.accel, self.accel_err)
         imu_sample_kernel(self.model, self.data, truth.w_body_radps, truth.f_ng_body_mps2,
                           self.gyro_err.block_total, self.accel_err.block_total, available, self.out)
-        wx, wy, wz, ax, ay, az, saturated = out_values(self.out)
+        wx, wy, wz, ax, ay, az, saturated = self.out_counts.tolist()
         return [
             ("GYRO", {"wx": wx, "wy": wy, "wz": wz, "valid": int(available), "saturated": saturated, **trailer}),
             ("ACCEL", {"ax": ax, "ay": ay, "az": az, "seq": trailer["seq"]}),

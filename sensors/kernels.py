@@ -63,11 +63,6 @@ def freeze(block: np.ndarray) -> np.ndarray:
     return block
 
 
-def out_values(out: np.ndarray) -> list[int]:
-    """A kernel's counts block as plain ints, in field order (one call, not one per field)."""
-    return out.view(np.int64).tolist()
-
-
 @njit(cache=True)
 def power(x, y):
     """x ** y through the C library's pow, as Python's float ** computes it. Call it with

@@ -24,7 +24,7 @@ from .base import Availability, Frame, Sensor, SensorTiming, check_params, commo
 from .errors import (ChannelErrorSpec, CountField, ensure_block, make_error_spec, make_error_state, measure_into,
                      quantise_into)
 from .frames import dcm_from_quat, misalignment_dcm
-from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block
 
 MAG_FIELD = CountField(lsb=4.0, bits=16, signed=True)  # MAG.bx/by/bz: i16, factor 4 nT
 
@@ -105,6 +105,7 @@ class Magnetometer(Sensor):
         self.data = new_block(MAG_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(MAG_COUNTS)
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         mag_sample_kernel(self.model, new_block(MAG_DATA), np.zeros(3), np.zeros(spec.wheel_nT_per_Nm.shape[1]),
                           np.zeros((1, 3)), False, new_block(MAG_COUNTS))
@@ -146,5 +147,5 @@ class Magnetometer(Sensor):
         ensure_block(self.spec.errors, self.err)
         mag_sample_kernel(self.model, self.data, truth.b_body_nT, truth.wheel_torque_Nm, self.err.block_total,
                           available, self.out)
-        bx, by, bz, saturated = out_values(self.out)
+        bx, by, bz, saturated = self.out_counts.tolist()
         return [("MAG", {"bx": bx, "by": by, "bz": bz, "valid": int(available), "saturated": saturated, **trailer})]

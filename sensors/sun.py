@@ -39,7 +39,7 @@ from .base import Availability, Frame, Sensor, SensorTiming, check_params, commo
 from .errors import (ChannelErrorSpec, CountField, ensure_block, make_error_spec, make_error_state, measure_into,
                      quantise_into)
 from .frames import dcm_from_quat, dcm_from_quat_into, misalignment_dcm
-from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values, power
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, power
 
 CSS_FIELD = CountField(lsb=1.0, bits=12, signed=False)               # CSS_A/B css_i: u12 ADC counts
 FSS_ANGLE_FIELD = CountField(lsb=np.deg2rad(0.005), bits=16, signed=True)  # FSS alpha/beta: i16, 0.005°
@@ -211,6 +211,7 @@ class CoarseSunSensors(Sensor):
         self.data = new_block(SUN_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(CSS_COUNTS)
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         css_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0,
                           np.array([7e6, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros((1, 6)), False,
@@ -246,7 +247,7 @@ class CoarseSunSensors(Sensor):
         css_sample_kernel(self.model, self.data, truth.sun_body_unit, float(truth.sun_fraction),
                           float(truth.solar_flux_Wpm2), truth.r_eci_m, truth.q_ib, self.err.block_total, available,
                           self.out)
-        css_0, css_1, css_2, css_3, css_4, css_5, saturated, eclipse = out_values(self.out)
+        css_0, css_1, css_2, css_3, css_4, css_5, saturated, eclipse = self.out_counts.tolist()
         status = {"valid": int(available and not eclipse), "eclipse": eclipse, "saturated": saturated, **trailer}
         return [
             ("CSS_A", {"css_0": css_0, "css_1": css_1, "css_2": css_2, "css_3": css_3, **status}),
@@ -289,6 +290,7 @@ class FineSunSensor(Sensor):
         self.data = new_block(SUN_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(FSS_COUNTS)
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         fss_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0, np.zeros((1, 2)),
                           False, new_block(FSS_COUNTS))
@@ -316,6 +318,6 @@ class FineSunSensor(Sensor):
         ensure_block(self.spec.errors, self.err)
         fss_sample_kernel(self.model, self.data, truth.sun_body_unit, float(truth.sun_fraction),
                           float(truth.solar_flux_Wpm2), self.err.block_total, available, self.out)
-        alpha, beta, intensity, valid, in_fov, eclipse = out_values(self.out)
+        alpha, beta, intensity, valid, in_fov, eclipse = self.out_counts.tolist()
         return [("FSS", {"alpha": alpha, "beta": beta, "intensity": intensity,
                          "valid": valid, "in_fov": in_fov, "eclipse": eclipse, **trailer})]

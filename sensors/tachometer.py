@@ -20,7 +20,7 @@ from plant.truth import TruthSample
 from .base import Availability, Frame, Sensor, SensorTiming, check_params, common_from_params
 from .errors import (ChannelErrorSpec, CountField, ensure_block, make_error_spec, make_error_state, measure_into,
                      quantise_into)
-from .kernels import block_dtype, count_rows, fill_count, freeze, new_block, out_values
+from .kernels import block_dtype, count_rows, fill_count, freeze, new_block
 
 TACH_FIELD = CountField(lsb=0.05, bits=16, signed=True)  # TACH w_i: i16, factor 0.05 rad/s
 MAX_WHEELS = 6
@@ -82,6 +82,7 @@ class Tachometers(Sensor):
         self.data = new_block(TACH_DATA)
         self.err.bind_cursor(self.data["row"])
         self.out = new_block(TACH_COUNTS)
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         tach_sample_kernel(self.model, new_block(TACH_DATA), np.zeros(spec.n_wheels), np.zeros((1, spec.n_wheels)),
                            False, new_block(TACH_COUNTS))
@@ -108,7 +109,7 @@ class Tachometers(Sensor):
                              f"wheel speeds: set n_wheels to the wheels fitted")
         ensure_block(self.spec.errors, self.err)
         tach_sample_kernel(self.model, self.data, truth.wheel_speed_radps, self.err.block_total, available, self.out)
-        counts = out_values(self.out)
+        counts = self.out_counts.tolist()
         status = {"valid": int(available), **trailer}
         frames = [("TACH_0", {"w_0": counts[0], "w_1": counts[1], "w_2": counts[2], **status})]
         if n > 3:
