@@ -3,7 +3,9 @@ actuator devices (their own command frames in, plant commands out).
 
 Each sensor turns the plant's truth (`plant.truth.TruthSample`) into the integer signals
 of its CAN messages (names as in the team's CAN table, ``protocols/cubesat.dbc``) with
-its own rate, latency, dropouts, error model, quantisation and saturation.
+its own rate, latency, dropouts, error model, quantisation and saturation; one sample
+of each (truth in, counts out) is the device's compiled kernel over its frozen model
+block and mutable data block (`sensors.kernels`), which the class calls.
 `SensorSuite` builds a spacecraft's set from a plain configuration; `default_suite` is
 the quick-start set. Each actuator device (wheel drive electronics, thruster valve /
 power-processing unit, magnetorquer driver) decodes its own command messages through

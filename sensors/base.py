@@ -6,7 +6,8 @@ k − L (transport and processing latency, L ticks, stamped into ``epoch_mod``),
 on its own ticks (period and phase in ticks of the plant period), can lose samples
 (dropout probability) or report them invalid (outage windows), and accepts an injected
 faults (`sensors.faults`: the plan's types, several at once). What a sample contains
-is the subclass's business (`Sensor._sample`). The frozen
+is the subclass's business (`Sensor._sample`, which calls the device's compiled
+sample kernel over its model and data blocks, `sensors.kernels`). The frozen
 part (`SensorTiming`, `Availability`, the device spec) never changes during a run; the
 mutable part lives in `SensorState` and the error states, in the MjModel/MjData manner.
 Random numbers come from streams named after the sensor, so adding or removing a sensor

@@ -9,6 +9,9 @@ range, report saturation). The frozen `ChannelErrorSpec` is built once; the muta
 errors, refilled a few hundred samples at a time so that a sample costs no random-number
 call. Every sample consumes the same number of standard normals whatever the settings,
 so a fault or a changed noise level never shifts the rest of a device's random stream.
+The per-sample step and the integer conversion are compiled (`measure_into`,
+`quantise_into`) and are the same functions behind `measure` and `to_counts` and inside
+every device's sample kernel.
 """
 
 from __future__ import annotations
