@@ -113,6 +113,8 @@ class Sensor:
     ``name``, ``timing``, ``availability``) and the run seed."""
 
     device_class: ClassVar[str] = ""
+    # error-state name (`_error_states`) -> the data-block field holding its cursor
+    cursor_fields: ClassVar[dict[str, str]] = {}
 
     def __init__(self, spec: Any, run_seed: int):
         self.spec = spec
@@ -244,7 +246,24 @@ class Sensor:
         self.state.faults.clear()
         self._refresh_faults()
 
+    def __setstate__(self, state: dict) -> None:
+        # a copy (pickle, deepcopy) gets its arrays back as separate buffers: the views a
+        # device keeps into its own blocks must point into the copy's blocks again
+        self.__dict__.update(state)
+        self._bind_blocks()
+
     # -- subclass hooks ---------------------------------------------------------------
+    def _bind_blocks(self) -> None:
+        """Point the error states' cursors (`cursor_fields`) into this device's data
+        block and its flat counts view onto its counts block (devices with a compiled
+        kernel, which keep ``data`` and ``out``; called at construction and on a copy)."""
+        if not self.cursor_fields:
+            return
+        errors = self._error_states()
+        for name, field_name in self.cursor_fields.items():
+            errors[name].bind_cursor(self.data[field_name])
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
         """Frames of one sample describing ``truth``. ``available`` is False inside an
         outage window; ``trailer`` holds the epoch_mod, seq and fault values of this

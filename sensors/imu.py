@@ -122,6 +122,7 @@ def imu_model(spec: ImuSpec) -> np.ndarray:
 
 class Imu(Sensor):
     device_class = "imu"
+    cursor_fields = {"gyro": "gyro_row", "accel": "accel_row"}
 
     def __init__(self, spec: ImuSpec, run_seed: int):
         super().__init__(spec, run_seed)
@@ -129,10 +130,8 @@ class Imu(Sensor):
         self.accel_err = make_error_state(spec.accel, self.rng("accel_noise"), self.rng("accel_init"))
         self.model = imu_model(spec)
         self.data = new_block(IMU_DATA)
-        self.gyro_err.bind_cursor(self.data["gyro_row"])
-        self.accel_err.bind_cursor(self.data["accel_row"])
         self.out = new_block(IMU_COUNTS)
-        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+        self._bind_blocks()
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         z = np.zeros(3)
         imu_sample_kernel(self.model, new_block(IMU_DATA), z, z, np.zeros((1, 3)), np.zeros((1, 3)), False,

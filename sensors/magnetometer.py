@@ -97,15 +97,15 @@ def mag_model(spec: MagnetometerSpec) -> np.ndarray:
 
 class Magnetometer(Sensor):
     device_class = "mag"
+    cursor_fields = {"field": "row"}
 
     def __init__(self, spec: MagnetometerSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
         self.model = mag_model(spec)
         self.data = new_block(MAG_DATA)
-        self.err.bind_cursor(self.data["row"])
         self.out = new_block(MAG_COUNTS)
-        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+        self._bind_blocks()
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         mag_sample_kernel(self.model, new_block(MAG_DATA), np.zeros(3), np.zeros(spec.wheel_nT_per_Nm.shape[1]),
                           np.zeros((1, 3)), False, new_block(MAG_COUNTS))

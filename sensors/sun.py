@@ -203,15 +203,15 @@ def css_model(spec: CoarseSunSensorsSpec) -> np.ndarray:
 
 class CoarseSunSensors(Sensor):
     device_class = "css"
+    cursor_fields = {"counts": "row"}
 
     def __init__(self, spec: CoarseSunSensorsSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
         self.model = css_model(spec)
         self.data = new_block(SUN_DATA)
-        self.err.bind_cursor(self.data["row"])
         self.out = new_block(CSS_COUNTS)
-        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+        self._bind_blocks()
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         css_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0,
                           np.array([7e6, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros((1, 6)), False,
@@ -282,15 +282,15 @@ def fss_model(spec: FineSunSensorSpec) -> np.ndarray:
 
 class FineSunSensor(Sensor):
     device_class = "fss"
+    cursor_fields = {"angles": "row"}
 
     def __init__(self, spec: FineSunSensorSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
         self.model = fss_model(spec)
         self.data = new_block(SUN_DATA)
-        self.err.bind_cursor(self.data["row"])
         self.out = new_block(FSS_COUNTS)
-        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+        self._bind_blocks()
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         fss_sample_kernel(self.model, new_block(SUN_DATA), np.array([0.0, 0.0, 1.0]), 1.0, 1.0, np.zeros((1, 2)),
                           False, new_block(FSS_COUNTS))

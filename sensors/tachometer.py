@@ -74,15 +74,15 @@ def tach_model(spec: TachometerSpec) -> np.ndarray:
 
 class Tachometers(Sensor):
     device_class = "tach"
+    cursor_fields = {"speed": "row"}
 
     def __init__(self, spec: TachometerSpec, run_seed: int):
         super().__init__(spec, run_seed)
         self.err = make_error_state(spec.errors, self.rng("noise"), self.rng("init"))
         self.model = tach_model(spec)
         self.data = new_block(TACH_DATA)
-        self.err.bind_cursor(self.data["row"])
         self.out = new_block(TACH_COUNTS)
-        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+        self._bind_blocks()
         # load (or compile) the kernel now, on scratch blocks, not at the first sample inside a tick loop
         tach_sample_kernel(self.model, new_block(TACH_DATA), np.zeros(spec.n_wheels), np.zeros((1, spec.n_wheels)),
                            False, new_block(TACH_COUNTS))

@@ -208,3 +208,23 @@ def test_faults_act_through_the_kernel_path():
     imu.clear_fault()
     noisy = imu.step(truth)[0][1]
     assert noisy["wx"] != 1000 or noisy["wy"] != -2000   # the noise is back (σ = 3.2e-3 rad/s, 316 LSB)
+
+
+@pytest.mark.parametrize("copier", ["deepcopy", "pickle"])
+def test_a_copied_device_goes_on_with_its_own_blocks(copier):
+    """A copy (deepcopy, pickle) mid-run continues exactly as the original: the error
+    cursors and the counts view point into the copy's own blocks, not stale buffers."""
+    import copy
+    import pickle
+
+    from sensors import default_suite
+
+    suite = default_suite(run_seed=5)
+    truths = [synthetic_truth(k, TICK_US, w_body_radps=np.array([0.01, -0.02, 0.03]) * (1 + k % 7))
+              for k in range(700)]
+    for truth in truths[:300]:
+        suite.step(truth)
+    twin = copy.deepcopy(suite) if copier == "deepcopy" else pickle.loads(pickle.dumps(suite))
+    for truth in truths[300:]:      # past the next refill of every 10 Hz device's error block
+        assert twin.step(truth) == suite.step(truth)
+    assert twin["imu"].gyro_err.row == twin["imu"].data["gyro_row"][0] == suite["imu"].gyro_err.row
