@@ -7,7 +7,7 @@ and a mutable *data* block (the cursors into its pre-drawn error blocks, the inp
 other devices set), in the MjModel/MjData manner of `plant.block`; the device class
 calls that kernel for every sample, and a compiled tick loop can call the same one.
 This module owns the block layout from a table of named fields (`block_dtype`,
-`count_rows` for a signal's LSB and range), the small helpers that build and read
+`count_rows` for a signal's LSB and range), the small helpers that build and freeze
 blocks, and `power` (libm's pow, as Python's ``**``). The error model's per-sample step
 and the integer conversion the kernels call are `sensors.errors.measure_into` and
 `quantise_into`, the same functions behind `measure` and `to_counts`; the pre-drawn
