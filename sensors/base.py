@@ -6,7 +6,8 @@ k − L (transport and processing latency, L ticks, stamped into ``epoch_mod``),
 on its own ticks (period and phase in ticks of the plant period), can lose samples
 (dropout probability) or report them invalid (outage windows), and accepts an injected
 faults (`sensors.faults`: the plan's types, several at once). What a sample contains
-is the subclass's business (`Sensor._sample`). The frozen
+is the subclass's business (`Sensor._sample`, which calls the device's compiled
+sample kernel over its model and data blocks, `sensors.kernels`). The frozen
 part (`SensorTiming`, `Availability`, the device spec) never changes during a run; the
 mutable part lives in `SensorState` and the error states, in the MjModel/MjData manner.
 Random numbers come from streams named after the sensor, so adding or removing a sensor
@@ -24,7 +25,7 @@ import numpy as np
 from plant.truth import TruthSample
 
 from .errors import BLOCK_SAMPLES, update_block
-from .faults import SENSOR_FAULTS, ArmedFault, apply_sensor_faults, fault_rng
+from .faults import SENSOR_FAULTS, ArmedFault, apply_sensor_faults, checked_fault_params, fault_rng
 
 Frame = tuple[str, dict[str, int]]
 
@@ -112,6 +113,8 @@ class Sensor:
     ``name``, ``timing``, ``availability``) and the run seed."""
 
     device_class: ClassVar[str] = ""
+    # error-state name (`_error_states`) -> the data-block field holding its cursor
+    cursor_fields: ClassVar[dict[str, str]] = {}
 
     def __init__(self, spec: Any, run_seed: int):
         self.spec = spec
@@ -177,13 +180,7 @@ class Sensor:
         bias step and an intermittent fault may be armed together."""
         if kind == "dead":
             kind = "off"
-        if kind not in SENSOR_FAULTS:
-            raise ValueError(f"unknown fault kind {kind!r}; expected one of {FAULT_KINDS}")
-        params = dict(params or {})
-        unknown = set(params) - set(SENSOR_FAULTS[kind])
-        if unknown:
-            raise ValueError(f"{self.name}: fault {kind} has no parameters {sorted(unknown)}; "
-                             f"known: {sorted(SENSOR_FAULTS[kind])}")
+        params = checked_fault_params(self.name, kind, params, SENSOR_FAULTS)
         errors = self._error_states()
         if kind == "bias_step":
             channels = params.get("channels") or next(iter(errors))
@@ -249,7 +246,24 @@ class Sensor:
         self.state.faults.clear()
         self._refresh_faults()
 
+    def __setstate__(self, state: dict) -> None:
+        # a copy (pickle, deepcopy) gets its arrays back as separate buffers: the views a
+        # device keeps into its own blocks must point into the copy's blocks again
+        self.__dict__.update(state)
+        self._bind_blocks()
+
     # -- subclass hooks ---------------------------------------------------------------
+    def _bind_blocks(self) -> None:
+        """Point the error states' cursors (`cursor_fields`) into this device's data
+        block and its flat counts view onto its counts block (devices with a compiled
+        kernel, which keep ``data`` and ``out``; called at construction and on a copy)."""
+        if not self.cursor_fields:
+            return
+        errors = self._error_states()
+        for name, field_name in self.cursor_fields.items():
+            errors[name].bind_cursor(self.data[field_name])
+        self.out_counts = self.out.view(np.int64)   # the same memory, flat: one tolist() per sample
+
     def _sample(self, truth: TruthSample, available: bool, trailer: dict[str, int]) -> list[Frame]:
         """Frames of one sample describing ``truth``. ``available`` is False inside an
         outage window; ``trailer`` holds the epoch_mod, seq and fault values of this

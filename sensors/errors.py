@@ -9,6 +9,9 @@ range, report saturation). The frozen `ChannelErrorSpec` is built once; the muta
 errors, refilled a few hundred samples at a time so that a sample costs no random-number
 call. Every sample consumes the same number of standard normals whatever the settings,
 so a fault or a changed noise level never shifts the rest of a device's random stream.
+The per-sample step and the integer conversion are compiled (`measure_into`,
+`quantise_into`) and are the same functions behind `measure` and `to_counts` and inside
+every device's sample kernel.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from scipy.signal import lfilter
 
 BLOCK_SAMPLES = 256  # pre-drawn samples per refill; fixed so the stream layout is fixed
@@ -113,7 +117,23 @@ class ChannelErrorState:
     block_drift: np.ndarray      # (B, n) offset + GM + random walk of the coming samples
     block_noise: np.ndarray      # (B, n) white noise (σ applied) of the coming samples
     block_total: np.ndarray      # (B, n) drift + faults + scaled noise: what a sample adds
-    row: int                     # next unused row of the block
+    cursor: np.ndarray           # (1,) int64: next unused row of the block; a device with a compiled
+                                 # kernel points it into its data block (`bind_cursor`), so the kernel
+                                 # and this state advance one cursor
+
+    @property
+    def row(self) -> int:
+        return int(self.cursor[0])
+
+    @row.setter
+    def row(self, k: int) -> None:
+        self.cursor[0] = k
+
+    def bind_cursor(self, cursor: np.ndarray) -> None:
+        """Keep the cursor in `cursor` (a (1,) int64 view, e.g. a field of a device's
+        data block) from now on, carrying the current row over."""
+        cursor[0] = self.cursor[0]
+        self.cursor = cursor
 
 
 def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator,
@@ -131,7 +151,7 @@ def make_error_state(spec: ChannelErrorSpec, rng: np.random.Generator,
         fault_bias=np.zeros(n),
         noise_scale=1.0,
         block_drift=empty, block_noise=empty, block_total=empty,
-        row=0,
+        cursor=np.zeros(1, dtype=np.int64),
     )
 
 
@@ -181,12 +201,23 @@ def ensure_block(spec: ChannelErrorSpec, st: ChannelErrorState) -> None:
         _refill(spec, st)
 
 
+@njit(cache=True)
+def measure_into(gain, x, rand, row, y):
+    """y = gain·x + rand[row]: the reported physical value of one sample (the product
+    through BLAS, then the sample's row of pre-drawn errors, ``block_total``); returns
+    the next row. The one implementation, for `measure` and the sample kernels."""
+    np.dot(gain, x, y)
+    for i in range(y.shape[0]):
+        y[i] += rand[row, i]
+    return row + 1
+
+
 def measure(spec: ChannelErrorSpec, st: ChannelErrorState, x: np.ndarray) -> np.ndarray:
     """Reported physical value of the next sample for truth x: gain·x + errors."""
     ensure_block(spec, st)
-    k = st.row
-    st.row = k + 1
-    return spec.gain @ x + st.block_total[k]
+    y = np.empty(spec.n)
+    st.row = measure_into(spec.gain, np.ascontiguousarray(x, dtype=float), st.block_total, st.row, y)
+    return y
 
 
 @dataclass(frozen=True)
@@ -205,17 +236,33 @@ class CountField:
         return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
 
 
+@njit(cache=True)
+def quantise_into(y, lsb, lo, hi, out):
+    """Counts of y into out[:len(y)]: nearest LSB, ties to even (as Python's round),
+    clamped to [lo, hi]; True if any value was clamped. A NaN reads 0 and counts as
+    clamped (a reading the device cannot represent). The one implementation, for
+    `to_counts` and the sample kernels."""
+    saturated = False
+    for i in range(y.shape[0]):
+        c = np.rint(y[i] / lsb)
+        if c != c:
+            out[i] = 0
+            saturated = True
+        elif c > hi:
+            out[i] = hi
+            saturated = True
+        elif c < lo:
+            out[i] = lo
+            saturated = True
+        else:
+            out[i] = int(c)
+    return saturated
+
+
 def to_counts(y: np.ndarray, field: CountField) -> tuple[list[int], bool]:
     """Round to the nearest LSB (ties to even) and clamp to the field's range; the flag
-    is True if any value was clamped. Plain Python: cheaper than numpy for 2..6 values."""
-    lsb, lo, hi = field.lsb, field.lo, field.hi
-    counts = []
-    saturated = False
-    for v in y.tolist():
-        c = round(v / lsb)
-        if c > hi:
-            c, saturated = hi, True
-        elif c < lo:
-            c, saturated = lo, True
-        counts.append(c)
-    return counts, saturated
+    is True if any value was clamped (`quantise_into`)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    out = np.empty(y.shape[0], dtype=np.int64)
+    saturated = quantise_into(y, field.lsb, field.lo, field.hi, out)
+    return out.tolist(), bool(saturated)
