@@ -17,6 +17,8 @@ from pathlib import Path
 
 MODES = ("safe", "detumble", "sun_point", "nominal", "manoeuvre")
 MODE_ID = {name: i for i, name in enumerate(MODES)}
+# the orbit estimators firmware_sim.orbit.ukf.select_orbit_filter knows
+ORBIT_FILTER_NAMES = ("ekf", "ukf")
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,8 @@ class FswConfig:
     # as seed thesis 000 assumes; this computer flies orbit determination and the
     # energy controller only, and thrusts without an attitude gate)
     adcs: str = "onboard"
+    # the orbit estimator: "ekf" (compiled) or "ukf" (firmware_sim.orbit.ukf)
+    orbit_filter: str = "ekf"
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
@@ -125,6 +129,9 @@ class FswConfig:
     def __post_init__(self):
         if self.adcs not in ("onboard", "external"):
             raise ValueError(f"adcs must be 'onboard' or 'external', not {self.adcs!r}")
+        if self.orbit_filter not in ORBIT_FILTER_NAMES:
+            raise ValueError(f"orbit_filter {self.orbit_filter!r} is not one of {ORBIT_FILTER_NAMES}: "
+                             "set fsw.orbit_filter to \"ekf\" or \"ukf\"")
         if self.energy_direction not in (1, -1):
             raise ValueError(f"energy_direction must be +1 or -1, not {self.energy_direction!r}")
 

@@ -260,6 +260,7 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         sensors_fitted=_sensors_fitted(scn),
         mode_sequence=tuple(scn.fsw.mode_sequence),
         adcs=scn.fsw.adcs,
+        orbit_filter=scn.fsw.orbit_filter,
         burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
     )
     updates: dict = {k: _tuples(v) for k, v in knowledge_of(scn, spec).items()}

@@ -261,6 +261,8 @@ def eligible(plant, suite, fsw: FlightSoftware) -> str | None:
     c = fsw.cfg
     if c.adcs != "external" or tuple(c.sensors_fitted) != ("gps",):
         return "flight software with onboard attitude"
+    if c.orbit_filter != "ekf":
+        return f"orbit filter {c.orbit_filter!r} (the loop composes the EKF's kernels)"
     if not plant.spec.thrusters or c.thruster_id >= len(plant.spec.thrusters):
         return "no thruster for the flight software's command"
     if not fsw.reference_window_s > 0:

@@ -263,6 +263,9 @@ class FswSection(_Spec):
     # "external": a separate attitude unit holds the commanded pointing; the flight
     # software runs orbit determination and the energy controller only
     adcs: Literal["onboard", "external"] = "onboard"
+    # the orbit estimator (firmware_sim.orbit.ukf.select_orbit_filter): the compiled EKF,
+    # or filterpy's unscented filter on the same model (slower: no express ticks)
+    orbit_filter: Literal["ekf", "ukf"] = "ekf"
     gains: dict[str, dict[str, float]] = {}  # groups and keys of _GAINS: read by bench.run.build.fsw_config
     burns: list[Burn] = []
     target: TargetOrbit | None = None

@@ -14,8 +14,8 @@ the two differ only by what the linearisation drops: docs/validation.md compares
 on one open-loop orbit (bench.validation.measures.run_orbit_filter_comparison).
 
 ``select_orbit_filter`` is the one place a configuration key ("ekf" | "ukf") picks
-the estimator; the flight software's orbit stage calls it when it grows that key.
-The EKF stays the default: its compiled kernels fit a 10 Hz step of a mission, the
+the estimator: the scenario's ``[fsw] orbit_filter`` reaches it through the flight
+software's configuration and its estimation stage. The EKF stays the default: its compiled kernels fit a 10 Hz step of a mission, the
 UKF's 13 propagations per step through Python do not.
 """
 from __future__ import annotations
@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from firmware_sim.orbit import ekf
 from firmware_sim.orbit.ekf import GpsUpdate, OrbitEkfSpec
@@ -51,6 +50,14 @@ class OrbitUkfSpec(OrbitEkfSpec):
     beta: float = UKF_BETA
     kappa: float = UKF_KAPPA
 
+    @classmethod
+    def of(cls, spec: OrbitEkfSpec) -> "OrbitUkfSpec":
+        """The UKF on an EKF's tuning (the flight software's model block holds one)."""
+        if isinstance(spec, cls):
+            return spec
+        return cls(force=spec.force, q_sqrt_m_s1p5=spec.q_sqrt_m_s1p5, sigma_r_m=spec.sigma_r_m,
+                   sigma_v_mps=spec.sigma_v_mps)
+
 
 def _fx(x, dt, p, a_t_mps2):
     return rk4_step(np.asarray(x, float), p, a_t_mps2, dt)
@@ -72,6 +79,8 @@ class OrbitUkfState:
     in the filterpy filter that carries the sigma points."""
 
     def __init__(self, spec: OrbitUkfSpec, t_s: float, x, P):
+        # imported here: a flight software on the EKF never pays filterpy's import
+        from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
         points = MerweScaledSigmaPoints(6, alpha=spec.alpha, beta=spec.beta, kappa=spec.kappa,
                                         sqrt_method=_cholesky)
         self.filter = UnscentedKalmanFilter(dim_x=6, dim_z=6, dt=1.0, hx=_hx, fx=_fx, points=points)
@@ -88,13 +97,29 @@ class OrbitUkfState:
         sr, sv = max(sigma_r0_m, SIGMA_FLOOR_R_M), max(sigma_v0_mps, SIGMA_FLOOR_V_MPS)
         return cls(spec, t_s, x, np.diag([sr ** 2] * 3 + [sv ** 2] * 3))
 
+    @classmethod
+    def of(cls, spec: OrbitUkfSpec, state) -> "OrbitUkfState":
+        """An EKF state (e.g. restored from the persisted state) carried on by the UKF,
+        its covariance floored as in `initial`."""
+        floor = np.diag([SIGMA_FLOOR_R_M ** 2] * 3 + [SIGMA_FLOOR_V_MPS ** 2] * 3)
+        return cls(spec, state.t_s, state.x, np.asarray(state.P, float) + floor)
+
+    # settable, as the EKF state's fields: the flight software's guard restores them
     @property
     def x(self) -> np.ndarray:
         return self.filter.x
 
+    @x.setter
+    def x(self, value) -> None:
+        self.filter.x = np.asarray(value, float)
+
     @property
     def P(self) -> np.ndarray:
         return self.filter.P
+
+    @P.setter
+    def P(self, value) -> None:
+        self.filter.P = np.asarray(value, float)
 
 
 def process_noise(q_sqrt_m_s1p5: float, dt_s: float) -> np.ndarray:

@@ -27,6 +27,7 @@ from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.onboard import time as onboard_time
 from firmware_sim.onboard import wmm as onboard_wmm
 from firmware_sim.orbit import ekf as orbit_ekf
+from firmware_sim.orbit import ukf as orbit_ukf
 from firmware_sim.stages import fdir as fdir_stage
 
 TT_MINUS_UTC_S = 69.184  # 37 s leap seconds (since 2017) + 32.184 s; valid for the mission epochs
@@ -73,6 +74,8 @@ class Estimation:
         self.gps_used_t_s = -math.inf
         # the EKF spec during a burn (its process noise covers the thrust level), set at thrust on
         self.ekf_spec_burn = None
+        self._orbit_filter = None      # the estimator cfg.orbit_filter names (orbit_ukf.select_orbit_filter)
+        self._filter_specs: dict = {}  # id of an EKF spec -> (that spec, the selected filter's)
         self.q_quest = None
         self.quest_loss = math.nan
         self.quest_sigma_rad = np.full(3, math.nan)
@@ -145,6 +148,22 @@ class Estimation:
 
     # ------------------------------------------------------------------ orbit
 
+    def _filter(self, ekf_spec):
+        """The configured orbit estimator and its spec on the model's EKF tuning (the EKF's
+        own spec object when the EKF is configured, so its path is unchanged)."""
+        name = self.model.cfg.orbit_filter
+        if self._orbit_filter is None or self._orbit_filter.name != name:
+            self._orbit_filter, self._filter_specs = orbit_ukf.select_orbit_filter(name), {}
+        f = self._orbit_filter
+        if f.name == "ekf":
+            return f, ekf_spec
+        held = self._filter_specs.get(id(ekf_spec))
+        if held is None or held[0] is not ekf_spec:
+            held = self._filter_specs[id(ekf_spec)] = (ekf_spec, orbit_ukf.OrbitUkfSpec.of(ekf_spec))
+        if self.ekf is not None and not isinstance(self.ekf, orbit_ukf.OrbitUkfState):
+            self.ekf = orbit_ukf.OrbitUkfState.of(held[1], self.ekf)   # e.g. restored from the persisted state
+        return f, held[1]
+
     def orbit(self, t_s: float, dt: float, mass: float, actuation, burn, drivers) -> bool:
         """Predict over the last tick with the thrust `actuation` (the control stage's
         state) commanded for it, then take a GPS fix from `drivers` (at most one a
@@ -154,14 +173,16 @@ class Estimation:
             if actuation.thrust_on and burn is not None:
                 # a burn is a known input along the commanded axis (ZOH over the tick),
                 # its level uncertain: the burn's process noise covers that
-                orbit_ekf.predict(self.ekf_spec_burn, self.ekf, dt, 0.0, mass)
+                f, spec = self._filter(self.ekf_spec_burn)
+                f.predict(spec, self.ekf, dt, 0.0, mass)
                 a = actuation.thrust_eci_N / mass
                 self.ekf.x[3:] += a * dt
                 self.ekf.x[:3] += 0.5 * a * dt * dt
             else:
                 # the commanded thrust along T̂, signed: retrograde in a −T̂ attitude
                 thrust_t = actuation.thrust_cmd_N * cfg.energy_direction if actuation.thrust_on else 0.0
-                orbit_ekf.predict(self.model.ekf_spec, self.ekf, dt, thrust_t, mass)
+                f, spec = self._filter(self.model.ekf_spec)
+                f.predict(spec, self.ekf, dt, thrust_t, mass)
             if burn is not None:
                 mnv.step_coast(burn, self.model.ekf_spec, self.ekf, dt, t_s, mass)
         gps = drivers.fresh("gps", t_s, max_age_s=0.5 * dt, isolated_too=True)
@@ -182,8 +203,10 @@ class Estimation:
         if self.ekf is None:
             if isolated:
                 return False
-            self.ekf = orbit_ekf.OrbitEkfState.initial(t_s, r, v, cfg.gps_sigma_r_m, cfg.gps_sigma_v_mps)
-            self.ledger.event(t_s, "orbit EKF initialised from GPS")
+            f, spec = self._filter(self.model.ekf_spec)
+            self.ekf = f.initial(spec, t_s, r, v, cfg.gps_sigma_r_m, cfg.gps_sigma_v_mps)
+            self.ledger.event(t_s, "orbit EKF initialised from GPS" if f.name == "ekf" else
+                              f"orbit {f.name.upper()} initialised from GPS")
             return False
         # the innovation gate (FDIR): the fix against the prediction, within its spread
         P = self.ekf.P
@@ -192,7 +215,8 @@ class Estimation:
         if not self.fdir.gate("gps", t_s, gps.t_s, miss, sigma, fdir_stage.GATE_FLOOR_M) or isolated:
             return False
         self.ekf.t_s = t_s
-        self.last_gps_update = orbit_ekf.update_gps(self.model.ekf_spec, self.ekf, r, v)
+        f, spec = self._filter(self.model.ekf_spec)
+        self.last_gps_update = f.update_gps(spec, self.ekf, r, v)
         self.ledger.counters["gps_updates"] += 1
         return True
 
