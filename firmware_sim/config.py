@@ -107,6 +107,12 @@ class FswConfig:
     adcs: str = "onboard"
     # the orbit estimator: "ekf" (compiled) or "ukf" (firmware_sim.orbit.ukf)
     orbit_filter: str = "ekf"
+    # the phase ends on the flight software's own estimate: once the orbit estimate's
+    # energy has reached the target (checked at the first cycle of each period of
+    # end_check_period_s), it reports it and steps to the next mode of the sequence,
+    # which stops the energy law's thrust (seed 000 Phase I: "the target altitude is attained")
+    end_on_target_energy: bool = False
+    end_check_period_s: float = 10.0
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
@@ -132,6 +138,12 @@ class FswConfig:
         if self.orbit_filter not in ORBIT_FILTER_NAMES:
             raise ValueError(f"orbit_filter {self.orbit_filter!r} is not one of {ORBIT_FILTER_NAMES}: "
                              "set fsw.orbit_filter to \"ekf\" or \"ukf\"")
+        if self.end_on_target_energy and "nominal" in self.mode_sequence and \
+                self.mode_sequence.index("nominal") + 1 >= len(self.mode_sequence):
+            raise ValueError("end_on_target_energy: the mode sequence needs a mode after \"nominal\" to step to "
+                             "when the target is reached (e.g. [\"nominal\", \"sun_point\"])")
+        if not self.end_check_period_s > 0:
+            raise ValueError(f"end_check_period_s must be > 0 s, not {self.end_check_period_s!r}")
         if self.energy_direction not in (1, -1):
             raise ValueError(f"energy_direction must be +1 or -1, not {self.energy_direction!r}")
 

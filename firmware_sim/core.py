@@ -276,6 +276,7 @@ class FlightSoftware:
         ctl.keep_rates(w, h_w)
         guard.run("burn_estimates", None, None, est.thrust_estimates, t_s, modes.burn, gps_updated, w, h_w,
                   drivers, ctl.mass_kg())
+        guard.run("modes", None, None, modes.end_check, t_s, est.ekf, ctl.energy_spec)
         cmds = guard.run("commands_out", None, None, commands.encode, drivers.codec, self.model, ctl, tick_mod)
         if cmds is None:   # not encodable: the safe answer
             ctl.zero_outputs()

@@ -18,7 +18,7 @@ from dataclasses import replace
 import numpy as np
 
 from bench.scenario import Scenario
-from firmware_sim.config import BurnConfig, FswConfig
+from firmware_sim.config import MODE_ID, BurnConfig, FswConfig
 from plant import forces as plant_forces
 from plant.constants import GM_EARTH_M3PS2
 from plant.environment.time import Epoch
@@ -261,6 +261,7 @@ def fsw_config(scn: Scenario, spec: SpacecraftSpec, suite: SensorSuite) -> FswCo
         mode_sequence=tuple(scn.fsw.mode_sequence),
         adcs=scn.fsw.adcs,
         orbit_filter=scn.fsw.orbit_filter,
+        end_on_target_energy=scn.fsw.end_on_target_energy,
         burns=tuple(BurnConfig(**b.model_dump()) for b in scn.fsw.burns),
     )
     updates: dict = {k: _tuples(v) for k, v in knowledge_of(scn, spec).items()}
@@ -298,3 +299,26 @@ def _params(scn: Scenario, device: str) -> dict | None:
         return resolve_params(device, dev.params, dev.overrides or None)
     except (KeyError, ValueError):
         return None
+
+
+def fsw_end_mode(cfg: FswConfig) -> int | None:
+    """The mode number with which the flight software reports that its phase has
+    reached its target (cfg.end_on_target_energy: the mode after "nominal" in its
+    sequence, firmware_sim.stages.modes.Modes.end_check); the run stops when the
+    flight software answers a tick in it. None: the flight software declares no end."""
+    if not cfg.end_on_target_energy or "nominal" not in cfg.mode_sequence:
+        return None
+    seq = list(cfg.mode_sequence)
+    return MODE_ID[seq[seq.index("nominal") + 1]]
+
+
+def fsw_end_detail(fsw) -> str:
+    """The run's end detail for the flight software's declared end: its estimate's
+    E − E_t and 1σ when the flight software runs in this process (its event on the
+    ground link otherwise)."""
+    m = getattr(fsw, "modes", None)
+    if m is None or m.target_reached_t_s is None:
+        return "the flight software reported its orbit target reached (mode change)"
+    return (f"the flight software declared its orbit target reached at t = {m.target_reached_t_s:.1f} s: "
+            f"estimated E - E_t {m.target_energy_error_m2ps2:+.2f} m^2/s^2, 1 sigma "
+            f"{m.target_energy_sigma_m2ps2:.2f} m^2/s^2")

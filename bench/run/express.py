@@ -329,6 +329,13 @@ class ExpressTicks:
                 # refused input or a failed stage lately: the Python path, which checks its input
                 and not f.troubled(f.t_s))
 
+    def end_check(self) -> bool:
+        """The end of the flight software's cycle the loop does not compose: its phase-end
+        check (firmware_sim.stages.modes.Modes.end_check) on the state the last express
+        tick left. True when it declared the phase done."""
+        f = self.fsw
+        return bool(f.guard.run("modes", None, None, f.modes.end_check, f.t_s, f.ekf, f.energy_spec))
+
     def run(self, tick0: int, n_max: int, config_frames: int = 0, delta_v_mps: float = 0.0) -> tuple[int, int]:
         """Up to n_max ticks from tick0 (the caller keeps log and period-start ticks
         alone, and has logged the first tick's truth row); `config_frames`: the

@@ -40,7 +40,8 @@ import can
 import numpy as np
 
 from bench.run import express as express_mod
-from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
+from bench.run.build import (build_actuators, build_plant, build_sensors, fsw_config, fsw_end_detail, fsw_end_mode,
+                             spacecraft_of, tick_us_of)
 from bench.run.faults import FaultLayer, check_plan
 from bench.run.progress import Progress
 from bench.scenario import Scenario
@@ -64,7 +65,7 @@ from protocols.transport import RemoteServer, echoes_own_frames, open_bus
 
 BITRATE = 1_000_000
 # the ends a scenario asks for (its duration, or one of its own stop conditions): exit status 0
-END_OK = ("completed", "reentry", "propellant_exhausted", "target_energy")
+END_OK = ("completed", "reentry", "propellant_exhausted", "target_energy", "fsw_target_reached")
 
 def _versions() -> dict:
     import importlib.metadata as md
@@ -118,6 +119,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     procs: list[subprocess.Popen] = []
     express = None
     stop_energy = _target_energy(cfg) if scn.run.stop_on_target_energy else None
+    stop_fsw_mode = fsw_end_mode(cfg)   # the mode the flight software reports its phase's end with
     server = None
     fsw_thread = None
     fsw_lockstep = None   # the inprocess flight software's end of the lockstep counters
@@ -230,6 +232,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
                     n_done, code = express.run(tick, span, link.link.take_config_frames(plant.t_us), delta_v)
                     tick += n_done - 1
+                    declared = stop_fsw_mode is not None and express.end_check()   # before its row is logged
                     in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
                     delta_v = float(express.F[express_mod.F_DELTA_V])
                     profile.express_s += perf() - t0
@@ -241,6 +244,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                         break
                     if code == express_mod.STOP_TARGET_ENERGY:
                         end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                        break
+                    if declared:
+                        end_reason, detail = "fsw_target_reached", fsw_end_detail(in_fsw.fsw)
                         break
                     progress.update(plant.t_us * 1e-6)
                     continue
@@ -295,6 +301,9 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     break
                 if stop_energy is not None and _orbit_energy(plant) <= stop_energy:
                     end_reason, detail = "target_energy", f"energy {stop_energy:.1f} m^2/s^2 reached"
+                    break
+                if stop_fsw_mode is not None and link.fsw_mode == stop_fsw_mode:
+                    end_reason, detail = "fsw_target_reached", fsw_end_detail(in_fsw.fsw if in_fsw else None)
                     break
                 if tick == n_ticks - 1 and isinstance(link, BusLink):
                     link.finish_pacing(n_ticks)

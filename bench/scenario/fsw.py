@@ -266,6 +266,11 @@ class FswSection(_Spec):
     # the orbit estimator (firmware_sim.orbit.ukf.select_orbit_filter): the compiled EKF,
     # or filterpy's unscented filter on the same model (slower: no express ticks)
     orbit_filter: Literal["ekf", "ukf"] = "ekf"
+    # the phase ends on the flight software's own estimate: when its orbit estimate's
+    # energy reaches the target's it reports it, steps to the mode after "nominal" in
+    # mode_sequence (no thrust), and the run stops on that report (run.duration_s
+    # supervises: a flight software that never declares is stopped there)
+    end_on_target_energy: bool = False
     gains: dict[str, dict[str, float]] = {}  # groups and keys of _GAINS: read by bench.run.build.fsw_config
     burns: list[Burn] = []
     target: TargetOrbit | None = None
@@ -319,6 +324,15 @@ class FswSection(_Spec):
                 if problem is not None:
                     raise _rule(problem, ".".join(["fsw", "gains", group] + ([key] if key else [])))
         return value
+
+    @model_validator(mode="after")
+    def _end_has_a_next_mode(self) -> FswSection:
+        seq = self.mode_sequence
+        if self.end_on_target_energy and ("nominal" not in seq or seq.index("nominal") + 1 >= len(seq)):
+            raise _rule("end_on_target_energy needs a mode after \"nominal\" in mode_sequence, the one the "
+                        "flight software steps to when the target is reached — e.g. [\"nominal\", \"sun_point\"]",
+                        "mode_sequence")
+        return self
 
     @model_validator(mode="after")
     def _burns_have_a_mode(self) -> FswSection:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from bench.validation.rows import (CALIBRATED, CROSS_CHECK, ORBIT_TWIN, SENSITIVITY, Case, Figure,
+from bench.validation.rows import (BEYOND_KIND, CALIBRATED, CROSS_CHECK, ORBIT_TWIN, SENSITIVITY, Case, Figure,
                                    beyond)
 
 # (the rows they touch are "calibrated", and not counted in the headline)
@@ -25,8 +25,15 @@ E_TOL = ("±5 m²/s²: the reproduction issue's band; the thesis reads its mean 
 EKF_TOL = "±25 %: the reproduction issue's band for an RMS over one noisy run; not derived"
 # the apogee-perigee band of Fig. 11 is read to whole kilometres
 KM_TOL = "±1 km: the thesis gives whole kilometres read off Fig. 11 (±0.5 km), doubled for the reading"
-PHASE1_XCHECK = ("the same deorbit as the open-loop rows: the run ends on the truth's energy and the law sits at "
-                 "T_max throughout, so it repeats the open-loop physics")
+PHASE1_XCHECK = ("the same deorbit physics as the open-loop rows (the law sits at T_max until the last tens of "
+                 "m²/s²), so not a separate result; here the end is the flight software's own declaration, from "
+                 "its EKF's energy, not the truth's")
+# the flight software's declared end against the truth: the EKF's 1σ of its energy is what
+# the declaration can know, so a consistent estimate puts the truth within 3σ of the target
+PHASE1_END_TOL = ("≤ 3σ: the EKF's own 1σ of its energy at the declared end (its covariance through ∂E/∂x); "
+                  "a consistent estimate leaves the truth within 3σ 99.7 % of the time")
+# the declared end falls on a 10 s check (fsw.end_check_period_s): logged at 0.1 Hz, its row is in both logs
+PHASE1_LOG = ("output.truth_rate_hz=0.1", "output.fsw_rate_hz=0.1")
 SEED000_ORBIT1 = ("run.duration_s=5400.0", "output.truth_rate_hz=1.0", "output.fsw_rate_hz=1.0")
 
 SEED000_CASES: tuple[Case, ...] = (
@@ -37,7 +44,14 @@ SEED000_CASES: tuple[Case, ...] = (
                unit="m/s", kind=CROSS_CHECK, tol_reason=P3_TOL),
         Figure("Phase I propellant (§5.2.1), flown by the flight software", "propellant_used_kg", 0.07780,
                tol_rel=0.03, scale=1e3, unit="g", kind=CROSS_CHECK, tol_reason=P3_TOL),
-    ), slice_s=86400.0),
+        Figure("Phase I end declared by the flight software (its EKF's energy down to the target's): the truth's "
+               "E − E_t then, in units of the EKF's energy 1σ", "end_energy_error_truth_sigmas", 3.0, bound=True,
+               kind=BEYOND_KIND, tol_reason=PHASE1_END_TOL),
+        beyond("same: the truth's E − E_t at the declared end", "end_energy_error_truth_m2ps2", unit="m²/s²"),
+        beyond("same: the flight software's estimate E − E_t at the declared end", "end_energy_error_est_m2ps2",
+               unit="m²/s²"),
+        beyond("same: the EKF's 1σ of its energy at the declared end", "end_energy_sigma_m2ps2", unit="m²/s²"),
+    ), overrides=PHASE1_LOG, slice_s=86400.0),
     Case("seed000_phase1_open_loop", "000", "scenarios/seed000_phase1.toml", (
         Figure("Phase I duration (§5.2.1), open loop on the plant", "duration_days", 25.21, tol_rel=0.03, unit="d",
                kind=CALIBRATED, calibration=CAL_DENSITY, tol_reason=P3_TOL),

@@ -64,6 +64,38 @@ def steady_figures(out_dir: Path, t_from_s: float) -> dict:
     return out
 
 
+def phase_end_figures(out_dir: Path) -> dict:
+    """A phase ended by the flight software (fsw.end_on_target_energy), checked against
+    the truth: at the first logged cycle that reports the target reached, the truth's
+    specific energy (the run's gravity, truth.parquet) minus the target's (J2-J6, seed
+    thesis 000 Eq. 4, as steady_figures), the same for the flight software's estimate,
+    and the EKF's 1σ of its energy then (fsw.parquet energy_sigma_m2ps2); the truth's
+    error in units of that σ is what a consistent estimate keeps within ±3."""
+    import pandas as pd
+
+    from plant.environment.gravity import specific_energy_zonal
+    out_dir = Path(out_dir)
+    cfg = json.loads((out_dir / "fsw_config.json").read_text())
+    e_t = float(specific_energy_zonal(np.asarray(cfg["target_r_eci_m"]), np.asarray(cfg["target_v_eci_mps"])))
+    fsw = pd.read_parquet(out_dir / "fsw.parquet")
+    done = fsw[fsw["target_reached"].astype(bool)]
+    if done.empty:
+        return {}
+    row = done.iloc[0]
+    truth = pd.read_parquet(out_dir / "truth.parquet", columns=["tick", "t_s", "energy_m2ps2"])
+    at = truth[truth["tick"] == int(row["tick"])]
+    if at.empty:
+        return {}
+    e_truth = float(at["energy_m2ps2"].iloc[0])
+    sigma = float(row["energy_sigma_m2ps2"])
+    err = e_truth - e_t
+    return {"fsw_end_time_days": float(row["t_s"]) / 86400.0,
+            "end_energy_error_truth_m2ps2": err,
+            "end_energy_error_est_m2ps2": float(row["energy_error_m2ps2"]),
+            "end_energy_sigma_m2ps2": sigma,
+            "end_energy_error_truth_sigmas": err / sigma if sigma > 0 else float("nan")}
+
+
 def mission_figures(out_dir: Path) -> dict:
     """Seed thesis 000 §5.2.2's end-of-mission figures from a whole Phase II run's truth:
     the nodal rate (least-squares slope of the unwrapped RAAN of h = r × v, °/day;

@@ -33,8 +33,8 @@ from pathlib import Path
 
 from bench.validation.cases import CASES, REPO, Case, CaseResult, add_attitude_cost
 from bench.validation.doc import BEYOND_NOTES, SEED_NOTES, write_doc
-from bench.validation.measures import (fall_time_s, mission_figures, raan_thrust_figures, run_open_loop_burn,
-                                       run_orbit_filter_comparison,
+from bench.validation.measures import (fall_time_s, mission_figures, phase_end_figures, raan_thrust_figures,
+                                       run_open_loop_burn, run_orbit_filter_comparison,
                                        seed000_phase2_energy_m2ps2, steady_figures)
 
 
@@ -120,6 +120,8 @@ def _run_once(case: Case, scn, out: Path) -> dict:
         summary = run_scenario(scn, RunOptions(out_dir=out, quiet=True, report=False, overwrite=True))
         if summary.get("end_reason") == "reentry":
             summary.setdefault("metrics", {})["fall_time_s"] = fall_time_s(summary)
+        if summary.get("end_reason") == "fsw_target_reached":
+            summary.setdefault("metrics", {}).update(phase_end_figures(out))
         if case.steady_from_s is not None and scn.run.duration_s > case.steady_from_s:
             summary.setdefault("metrics", {}).update(steady_figures(out, case.steady_from_s))
         if case.raan_burn:

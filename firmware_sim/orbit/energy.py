@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from firmware_sim.orbit.models import ForceModelSpec, specific_energy, specific_energy_kernel
+from firmware_sim.orbit.models import MU_EARTH_M3PS2, ForceModelSpec, specific_energy, specific_energy_kernel
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,23 @@ class EnergyCommand(NamedTuple):
     thrust_t_N: float
     e_minus_et_m2ps2: float
     thrust_unclamped_N: float
+
+
+def energy_sigma_m2ps2(x, P, mu_m3ps2: float = MU_EARTH_M3PS2) -> float:
+    """1σ of the specific energy of an orbit estimate x = [r, v] with covariance P:
+    √(gᵀ P g), g = ∂E/∂x = [μ r / |r|³, v] (the point-mass gradient: the zonal terms
+    change it by ~1e-3, far below what a σ needs), correlations between r and v kept."""
+    x = np.asarray(x, float)
+    r = x[:3]
+    g = np.concatenate([mu_m3ps2 * r / float(r @ r) ** 1.5, x[3:]])
+    return float(np.sqrt(max(0.0, float(g @ np.asarray(P, float) @ g))))
+
+
+def target_reached(e_est_m2ps2: float, e_t_m2ps2: float, direction: float) -> bool:
+    """Whether the law has brought the estimated energy to the target: down to it when
+    the thruster points against the velocity (direction −1, the deorbit), up to it
+    when along it (+1)."""
+    return direction * (e_t_m2ps2 - e_est_m2ps2) <= 0.0
 
 
 def target_energy(r_eci_m, v_eci_mps, force: ForceModelSpec = ForceModelSpec()) -> float:

@@ -9,7 +9,11 @@ goes silent or FDIR holds it safe (a lasting isolation, wheels that no longer sp
 three axes) and comes back when that is over (unless safe was commanded). Burns
 (planned in the configuration or commanded from the ground) are planned one slew
 lead ahead, fly in the manoeuvre mode, are aborted when the thruster axis is not on
-the burn direction in time, and end after the thrust-estimation window.
+the burn direction in time, and end after the thrust-estimation window. A phase that
+ends on its target (cfg.end_on_target_energy) is declared done here, from the orbit
+estimate's energy against the target, after the cycle's commands (`end_check`): the
+event says when, by how much and with what 1σ, and the next mode of the sequence
+stops the thrust from the following cycle on.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import math
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
 from firmware_sim.config import MODE_ID, MODES, BurnConfig
+from firmware_sim.orbit.energy import energy_sigma_m2ps2, target_reached
+from firmware_sim.orbit.models import specific_energy
 
 # FSW_HEALTH.stale_sensor_mask bit of each driver (protocols/cubesat.dbc)
 STALE_BIT = {"gps": 0, "mag": 1, "css": 2, "fss": 3, "gyro": 4, "accel": 5, "tach": 6}
@@ -45,6 +51,12 @@ class Modes:
         self.burn: mnv.BurnRun | None = None
         self.last_burn: mnv.BurnRun | None = None
         self.mode_before_burn: str | None = None
+        # the phase's end on its target (end_check): when it was declared, the estimate's
+        # E − E_t and its 1σ then
+        self.target_reached_t_s: float | None = None
+        self.target_energy_error_m2ps2 = math.nan
+        self.target_energy_sigma_m2ps2 = math.nan
+        self._end_check_period = None
 
     @property
     def name(self) -> str:
@@ -130,6 +142,33 @@ class Modes:
             if self._held(ok, t_s) and ekf is not None:
                 self._advance(t_s, "Sun acquired")
         self._burn_logic(t_s, ekf, drivers.tick_us)
+
+    def end_check(self, t_s: float, ekf, energy_spec) -> bool:
+        """After a cycle in nominal flight: at the first cycle of each end-check period,
+        whether the orbit estimate's energy has reached the energy law's target; if so
+        the phase is declared done (event, the next mode of the sequence). Runs on the
+        cycle's final state, so a path that composes the cycle's kernels (the bench's
+        express ticks) calls it after the same cycle with the same result. Returns True
+        on the cycle it declares."""
+        c = self.model.cfg
+        if (not c.end_on_target_energy or self.target_reached_t_s is not None or ekf is None
+                or energy_spec is None or MODES[self.mode] != "nominal"):
+            return False
+        period = int(round(t_s * 1e6)) // int(round(c.end_check_period_s * 1e6))
+        if period == self._end_check_period:
+            return False
+        self._end_check_period = period
+        e_t = energy_spec.target_energy_m2ps2
+        e_est = specific_energy(ekf.x[:3], ekf.x[3:], self.model.force)
+        if not target_reached(e_est, e_t, c.energy_direction):
+            return False
+        self.target_reached_t_s = t_s
+        self.target_energy_error_m2ps2 = e_est - e_t
+        self.target_energy_sigma_m2ps2 = energy_sigma_m2ps2(ekf.x, ekf.P)
+        self.ledger.event(t_s, f"target reached: E-Et {self.target_energy_error_m2ps2:+.1f} "
+                               f"s {self.target_energy_sigma_m2ps2:.1f} m2/s2")
+        self._advance(t_s, "orbit target energy reached")
+        return True
 
     # ------------------------------------------------------------------ manoeuvres
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from firmware_sim import manoeuvre as mnv
 from firmware_sim.config import MODES
+from firmware_sim.orbit.energy import energy_sigma_m2ps2
 
 # telemetry column names: vector name -> its component columns
 COLUMNS = {name: tuple(f"{name}_{a}" for a in axes) for name, axes in (
@@ -56,12 +57,15 @@ def record(t_s: float, ledger, estimation, modes, control, fdir=None) -> dict:
         sd = np.sqrt(np.diag(ekf.P))
         _put(tm, "pos_sigma_m", sd[:3])
         _put(tm, "vel_sigma_mps", sd[3:])
+        tm["energy_sigma_m2ps2"] = energy_sigma_m2ps2(ekf.x, ekf.P)
     else:
         for k in ("r_est_eci_m", "v_est_eci_mps", "pos_sigma_m", "vel_sigma_mps"):
             _put(tm, k, None)
+        tm["energy_sigma_m2ps2"] = nan
     _put(tm, "q_target", control.q_target)
     # manoeuvres: the burn in progress (or the last one) and its thrust estimates
     run = modes.burn if modes.burn is not None else modes.last_burn
+    tm["target_reached"] = modes.target_reached_t_s is not None   # the phase declared done (Modes.end_check)
     tm["burn_active"] = modes.burn is not None
     tm["burn_ticks_fired"] = run.ticks_fired if run is not None else 0
     tm["thrust_axis_error_deg"] = math.degrees(control.thrust_axis_error_rad)
