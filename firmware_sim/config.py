@@ -73,6 +73,15 @@ class FswConfig:
     css_normals_body: tuple = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
     css_full_scale_counts: float = 3500.0        # counts at normal incidence, 1 au, full Sun
     css_sigma_rad: float = 0.035
+    # the correlated part of the vector sensors' error (1 sigma: a magnetometer's residual
+    # bias, scale and misalignment; a coarse Sun sensor's rectified dark-diode noise, gain
+    # spread and albedo), slow against the filter's 10 Hz updates: the attitude filter
+    # weights a sample as noise sigma^2 + sys^2 * att_sys_corr_s / dt, the white noise
+    # that carries the same information over the error's correlation time (QUEST's
+    # own weights stay the white sigmas)
+    mag_sys_nT: float = 0.0
+    css_sys_rad: float = 0.0
+    att_sys_corr_s: float = 100.0
     fss_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
     fss_sigma_rad: float = 0.0035
     gps_sigma_r_m: float = 12.35 / 3 ** 0.5

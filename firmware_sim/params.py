@@ -58,6 +58,10 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ("GPS_SIGMA_V", "gps_sigma_v_mps"),
     ("ACC_SIGMA", "accel_sigma_mps2"),
     ("ACC_BIAS_SIGMA", "accel_bias_sigma_mps2"),
+    ("MODE_END_CHK_S", "end_check_period_s"),
+    ("MAG_SYS", "mag_sys_nT"),
+    ("CSS_SYS", "css_sys_rad"),
+    ("ATT_CORR_S", "att_sys_corr_s"),
 )
 FIELD_OF = dict(PARAMS)
 PARAM_OF = {f: p for p, f in PARAMS}

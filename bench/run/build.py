@@ -182,8 +182,23 @@ GAIN_FIELDS = {
 # [fsw.knowledge] keys (bench.scenario.Knowledge): the FswConfig fields of the same names
 KNOWLEDGE_KEYS = ("mass_kg", "inertia_kgm2", "com_body_m", "drag_area_m2", "drag_cd", "thruster_axis_body",
                   "thruster_position_body_m", "thrust_min_N", "thrust_max_N", "isp_s", "mag_sigma_nT",
-                  "css_sigma_rad", "fss_sigma_rad", "gps_sigma_r_m", "gps_sigma_v_mps", "gyro_arw_rad_sqrts",
+                  "mag_sys_nT", "css_sigma_rad", "css_sys_rad", "fss_sigma_rad", "gps_sigma_r_m", "gps_sigma_v_mps", "gyro_arw_rad_sqrts",
                   "gyro_rrw_rad_s1p5", "accel_sigma_mps2", "accel_bias_sigma_mps2")
+
+
+def css_systematic_rad(css: dict) -> float:
+    """The coarse Sun sensors' correlated direction error (1 sigma, rad per axis) from
+    their data sheet: a dark diode reads its noise clipped at zero (a photodiode current
+    cannot go negative), whose mean sigma/sqrt(2 pi) counts biases the axis it shares
+    with a lit one; the gain spread (1 sigma of the diodes' scale errors over sqrt 2,
+    the two diodes of an axis); the Earth's albedo on the nadir-facing diodes (up to
+    albedo (R_E/r)^2 of full scale: taken at 400 km, half of it as the 1 sigma)."""
+    g = float(css.get("full_scale_counts", 3500.0))
+    dark = float(css.get("noise_counts", 0.0)) / math.sqrt(2.0 * math.pi) / g
+    scale = np.asarray(css.get("scale", 0.0), float).ravel()
+    gain = float(np.sqrt(np.mean(scale * scale))) / math.sqrt(2.0) if scale.size else 0.0
+    albedo = 0.5 * float(css.get("albedo", 0.0)) * (6378.137 / 6778.137) ** 2
+    return math.sqrt(dark ** 2 + gain ** 2 + albedo ** 2)
 
 
 def nominal_knowledge(scn: Scenario, spec: SpacecraftSpec) -> dict:
@@ -207,12 +222,17 @@ def nominal_knowledge(scn: Scenario, spec: SpacecraftSpec) -> dict:
         b_typ = 45000.0
         bias = np.asarray(mag.get("bias_nT", (0.0, 0.0, 0.0)), float)
         mis = np.asarray(mag.get("misalignment_rad", (0.0, 0.0, 0.0)), float)
-        budget = math.sqrt(float(mag.get("noise_nT", 150.0)) ** 2 + float(bias @ bias) / 3.0
-                           + (float(mag.get("scale", 0.0)) * b_typ) ** 2 + float(mis @ mis) / 3.0 * b_typ ** 2)
+        sys2 = (float(bias @ bias) / 3.0 + (float(mag.get("scale", 0.0)) * b_typ) ** 2
+                + float(mis @ mis) / 3.0 * b_typ ** 2)
+        budget = math.sqrt(float(mag.get("noise_nT", 150.0)) ** 2 + sys2)
         out["mag_sigma_nT"] = max(budget, 50.0)
+        out["mag_sys_nT"] = math.sqrt(sys2)   # fixed in the body: correlated over the orbit
     css = _params(scn, "css")
     if css is not None and "noise_counts" in css:
-        out["css_sigma_rad"] = max(float(css["noise_counts"]) / float(css.get("full_scale_counts", 3500.0)), 0.01)
+        g = float(css.get("full_scale_counts", 3500.0))
+        out["css_sigma_rad"] = max(float(css["noise_counts"]) / g, 0.01)
+    if css is not None:
+        out["css_sys_rad"] = css_systematic_rad(css)
     fss = _params(scn, "fss")
     if fss is not None and "noise_rad" in fss:
         out["fss_sigma_rad"] = max(float(fss["noise_rad"]), 1e-4)
@@ -223,6 +243,11 @@ def nominal_knowledge(scn: Scenario, spec: SpacecraftSpec) -> dict:
     imu = _params(scn, "imu")
     if imu is not None:
         out["gyro_arw_rad_sqrts"] = max(float(imu.get("gyro_arw_rad_per_sqrt_s", 5e-5)), 1e-6)
+        # the data sheet's bias instability as a first-order Gauss-Markov bias of correlation
+        # time tau: over tau it wanders like a random walk of density sigma_b^2 * 2 / tau
+        b_inst, tau = float(imu.get("gyro_bias_instability_radps", 0.0)), float(imu.get("gyro_bias_corr_time_s", 0.0))
+        if b_inst > 0.0 and tau > 0.0:
+            out["gyro_rrw_rad_s1p5"] = max(b_inst * math.sqrt(2.0 / tau), out["gyro_rrw_rad_s1p5"])
         # white noise per sample: velocity random walk times the square root of the sample rate
         vrw = float(imu.get("accel_vrw_mps_per_sqrt_s", 1e-5))
         out["accel_sigma_mps2"] = max(vrw * math.sqrt(float(imu.get("rate_hz", 10.0))), 1e-7)

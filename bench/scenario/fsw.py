@@ -113,6 +113,9 @@ class Knowledge(_Spec):
     # data-sheet noise (1 sigma) the estimators weight the measurements with
     mag_sigma_nT: _bounded(1.0e6) | None = None
     css_sigma_rad: _bounded(3.2) | None = None
+    # the correlated part of their error (1 sigma), which the attitude filter must not average away
+    mag_sys_nT: _bounded(1.0e6, strict=False) | None = None
+    css_sys_rad: _bounded(3.2, strict=False) | None = None
     fss_sigma_rad: _bounded(3.2) | None = None
     gps_sigma_r_m: _bounded(1.0e5) | None = None
     gps_sigma_v_mps: _bounded(1.0e3) | None = None

@@ -96,6 +96,55 @@ def phase_end_figures(out_dir: Path) -> dict:
             "end_energy_error_truth_sigmas": err / sigma if sigma > 0 else float("nan")}
 
 
+def attitude_consistency(out_dir: Path, t_from_s: float = 0.0, window_s: float = 100.0) -> dict:
+    """The attitude filter's consistency against the truth in nominal flight from
+    `t_from_s` on: the error δθ = rotvec(q̂* ⊗ q) in the body frame (the MEKF's error
+    state) per axis against its 1σ (fsw.parquet att_sigma_rad, the diagonal of P):
+    the fraction of samples inside ±3σ per axis (99.7 % for a consistent Gaussian
+    error), the median |δθ|/σ (0.67), the NEES Σ(δθ_i/σ_i)² (diagonal form, mean 3)
+    averaged over windows of `window_s`, and the fraction of windows whose mean lies in
+    the two-sided 95 % χ² interval of 3 degrees of freedom (a window's samples are
+    correlated, so the interval is that of one sample's worth, chi2(3)/3 per window
+    mean: the loose test). Errors in degrees."""
+    import pandas as pd
+    from scipy.stats import chi2
+
+    out_dir = Path(out_dir)
+    truth = pd.read_parquet(out_dir / "truth.parquet", columns=["tick", "q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"])
+    fsw = pd.read_parquet(out_dir / "fsw.parquet")
+    j = truth.merge(fsw, on="tick")
+    j = j[(j["mode_name"] == "nominal") & (j["t_s"] >= t_from_s) & j["q_est_w"].notna()]
+    if j.empty:
+        return {}
+    q = j[["q_ib_w", "q_ib_x", "q_ib_y", "q_ib_z"]].to_numpy()
+    qe = j[["q_est_w", "q_est_x", "q_est_y", "q_est_z"]].to_numpy()
+    # q̂* ⊗ q (Hamilton, scalar first)
+    w1, v1 = qe[:, 0], -qe[:, 1:]
+    w2, v2 = q[:, 0], q[:, 1:]
+    w = w1 * w2 - np.einsum("ij,ij->i", v1, v2)
+    v = w1[:, None] * v2 + w2[:, None] * v1 + np.cross(v1, v2)
+    sgn = np.where(w < 0, -1.0, 1.0)
+    w, v = w * sgn, v * sgn[:, None]
+    nv = np.linalg.norm(v, axis=1)
+    ang = 2.0 * np.arctan2(nv, w)
+    err = v * np.where(nv > 0, ang / np.where(nv > 0, nv, 1.0), 2.0)[:, None]
+    sig = j[["att_sigma_rad_x", "att_sigma_rad_y", "att_sigma_rad_z"]].to_numpy()
+    z = err / sig
+    nees = np.sum(z * z, axis=1)
+    t = j["t_s"].to_numpy()
+    k = np.floor((t - t[0]) / window_s).astype(int)
+    means = np.array([nees[k == i].mean() for i in np.unique(k)])
+    lo, hi = chi2.ppf([0.025, 0.975], 3) / 3.0 * 3.0
+    out = {"att_samples": float(len(t)), "att_nees_mean": float(nees.mean()),
+           "att_nees_window_in_95_frac": float(np.mean((means >= lo) & (means <= hi)))}
+    for i, a in enumerate("xyz"):
+        out[f"att_in_3sigma_frac_{a}"] = float(np.mean(np.abs(z[:, i]) <= 3.0))
+        out[f"att_abs_over_sigma_median_{a}"] = float(np.median(np.abs(z[:, i])))
+        out[f"att_error_rms_deg_{a}"] = float(np.degrees(np.sqrt(np.mean(err[:, i] ** 2))))
+        out[f"att_sigma_median_deg_{a}"] = float(np.degrees(np.median(sig[:, i])))
+    return out
+
+
 def mission_figures(out_dir: Path) -> dict:
     """Seed thesis 000 §5.2.2's end-of-mission figures from a whole Phase II run's truth:
     the nodal rate (least-squares slope of the unwrapped RAAN of h = r × v, °/day;

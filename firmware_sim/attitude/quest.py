@@ -153,6 +153,12 @@ def _quest_cov(b, a):
     return np.linalg.inv(F)
 
 
+def quest_covariance(b_body, weights) -> np.ndarray:
+    """The QUEST covariance (rad²) of unit vectors ``b_body`` (n, 3) weighted a_i = 1/σ_i²."""
+    return _quest_cov(np.ascontiguousarray(b_body, dtype=float).reshape(-1, 3),
+                      np.ascontiguousarray(weights, dtype=float).reshape(-1))
+
+
 def quest(b_body, r_ref, weights) -> QuestResult:
     """QUEST solution of Wahba's problem.
 

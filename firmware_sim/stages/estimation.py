@@ -21,7 +21,7 @@ from numba import njit
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
 from firmware_sim.attitude import mekf
-from firmware_sim.attitude.quest import quest
+from firmware_sim.attitude.quest import quest, quest_covariance
 from firmware_sim.onboard import frames as onboard_frames
 from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.onboard import time as onboard_time
@@ -244,10 +244,16 @@ class Estimation:
             mag, mag_refused = None, True
         if sun is not None and sun_key in drivers.isolated:
             sun = None
+        # the filter's weight of a sample: its white noise plus the correlated error as the
+        # white noise that carries as much information over the error's correlation time
+        # (cfg.att_sys_corr_s); QUEST's solution keeps the white weights
+        n_corr = c.att_sys_corr_s / dt if dt > 0 else 0.0
+        sun_sys = c.css_sys_rad if sun_key == "css" else 0.0
+        sun_eff = math.sqrt(sun_sigma ** 2 + sun_sys ** 2 * n_corr)
         if mag_refused and self.att is not None and sun is not None and s_ref is not None:
             # the field refused: the Sun alone still fixes two axes (Markley &
             # Crassidis 2014, §6.2), the gyro carries the third
-            mekf.update_vector(self.att, sun.value, s_ref, sun_sigma)
+            mekf.update_vector(self.att, sun.value, s_ref, sun_eff)
             return
         if sun is not None and sun_key in drivers.isolated:
             sun = None
@@ -255,11 +261,12 @@ class Estimation:
             return
         b_norm = mu.norm3(mag.value)
         mag_sigma = c.mag_sigma_nT * 1e-9 / b_norm
+        mag_eff = math.sqrt(mag_sigma ** 2 + (c.mag_sys_nT * 1e-9 / b_norm) ** 2 * n_corr)
         if s_ref is None or sun is None:
             # no Sun (eclipse, or no sun sensor): the field alone still fixes two axes
             # (Markley & Crassidis 2014, §6.2 vector measurement update)
             if self.att is not None:
-                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_eff)
             return
         b_body = np.array([sun.value, mag.value / b_norm])
         r_ref = np.array([s_ref, b_ref / mu.norm3(b_ref)])
@@ -268,7 +275,7 @@ class Estimation:
             # QUEST's covariance singular; the field alone still fixes two axes
             self.guard.faults[("attitude", "collinear_vectors")] += 1
             if self.att is not None:
-                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_eff)
             return
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
         self.q_quest, self.quest_loss = res.q_ib, res.loss
@@ -278,7 +285,9 @@ class Estimation:
                 self.att = mekf.MekfState.initial(t_s, res.q_ib, np.zeros(3), 0.2, 1e-3)
                 self.ledger.event(t_s, "attitude filter initialised from QUEST")
             return
-        mekf.update_attitude(self.att, res.q_ib, res.cov_rad2)
+        cov = res.cov_rad2 if sun_eff == sun_sigma and mag_eff == mag_sigma else \
+            quest_covariance(b_body, np.array([1.0 / sun_eff ** 2, 1.0 / mag_eff ** 2]))
+        mekf.update_attitude(self.att, res.q_ib, cov)
 
     # ------------------------------------------------------------------ thrust determination
 

@@ -13,7 +13,7 @@ import pytest
 
 from bench.validation import doc as vdoc
 from bench.validation import validate as vval
-from bench.validation.cases import (CALIBRATED, CASES, CROSS_CHECK, REPRODUCED, SENSITIVITY, CaseResult,
+from bench.validation.cases import (BEYOND_KIND, CALIBRATED, CASES, CROSS_CHECK, REPRODUCED, SENSITIVITY, CaseResult,
                                     Figure)
 
 BY_NAME = {c.name: c for c in CASES}
@@ -66,7 +66,11 @@ def test_every_thesis_row_says_what_it_is_and_why_its_tolerance():
     assert kinds["energy_error_mean_steady_m2ps2"] == CALIBRATED
     assert kinds["ekf_pos_rms_steady_m"] == CALIBRATED
     assert kinds["nodal_rate_degpd"] == REPRODUCED
-    assert {f.kind for f in BY_NAME["seed000_phase1"].figures} == {CROSS_CHECK}
+    # Phase I flown: the deorbit's physics is the open loop's (cross-checks); its end, declared
+    # by the flight software and checked against the truth, is the bench's own (beyond the thesis)
+    p1 = {f.metric: f.kind for f in BY_NAME["seed000_phase1"].figures}
+    assert {p1[k] for k in ("duration_days", "delta_v_mps", "propellant_used_kg")} == {CROSS_CHECK}
+    assert p1["end_energy_error_truth_sigmas"] == BEYOND_KIND
 
 
 def test_a_calibrated_row_must_name_its_calibration():
