@@ -158,6 +158,13 @@ _RANGE = {
     "GPS_SIGMA_V": _around(SIGMA_FACTOR),
     "ACC_SIGMA": _around(SIGMA_FACTOR),
     "ACC_BIAS_SIGMA": _around(SIGMA_FACTOR),
+    # > 0, or every cycle checks; longer than a day ends a phase a day late
+    "MODE_END_CHK_S": _duration(1e-3),
+    # >= 0 (0: the error taken as white); the floors keep a zero nominal tunable
+    "MAG_SYS": lambda nom: (0.0, max(SIGMA_FACTOR * nom, 1.0e4)),
+    "CSS_SYS": lambda nom: (0.0, max(SIGMA_FACTOR * nom, 0.1)),
+    # >= 0 s: 0 takes the correlated error as white; a day is beyond any error's memory in LEO
+    "ATT_CORR_S": _duration(),
 }
 
 

@@ -171,8 +171,18 @@ def _ekf_initial(spec, t_s, r, v, sigma_r0_m=0.0, sigma_v0_mps=0.0):
     return ekf.OrbitEkfState.initial(t_s, r, v, sigma_r0_m, sigma_v0_mps)
 
 
+# the EKF's functions looked up at each call: a test's or a tool's replacement of
+# firmware_sim.orbit.ekf.predict / update_gps reaches the flight software as before
+def _ekf_predict(*args, **kwargs):
+    return ekf.predict(*args, **kwargs)
+
+
+def _ekf_update_gps(*args, **kwargs):
+    return ekf.update_gps(*args, **kwargs)
+
+
 ORBIT_FILTERS = {
-    "ekf": OrbitFilter("ekf", OrbitEkfSpec, _ekf_initial, ekf.predict, ekf.update_gps),
+    "ekf": OrbitFilter("ekf", OrbitEkfSpec, _ekf_initial, _ekf_predict, _ekf_update_gps),
     "ukf": OrbitFilter("ukf", OrbitUkfSpec, OrbitUkfState.initial, predict, update_gps),
 }
 
