@@ -226,7 +226,15 @@ def test_ukf_with_thrust_and_mass_follows_the_ekf_model():
 
 
 def test_select_orbit_filter_names_the_choices():
-    assert select_orbit_filter("ekf").predict is ekf.predict
+    # the EKF's own functions, looked up at each call (a replacement of ekf.predict reaches it)
+    f = select_orbit_filter("ekf")
+    r, v = np.array([6778137.0, 0.0, 0.0]), np.array([0.0, 7668.6, 0.0])
+    a, b = ekf.OrbitEkfState.initial(0.0, r, v, 5.0, 0.05), ekf.OrbitEkfState.initial(0.0, r, v, 5.0, 0.05)
+    spec = ekf.OrbitEkfSpec()
+    f.predict(spec, a, 1.0)
+    ekf.predict(spec, b, 1.0)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)
+    assert f.update_gps(spec, a, r, v).nis == ekf.update_gps(spec, b, r, v).nis
     assert select_orbit_filter("ukf").predict is ukf_predict
     with pytest.raises(ValueError, match="fsw.orbit_filter"):
         select_orbit_filter("particle")
