@@ -94,6 +94,10 @@ class Figure:
         return None
 
 
+# metrics of a phase ended by the flight software: `validate` adds them to the run's
+VALIDATE_ONLY_PREFIXES = ("end_energy_", "fsw_end_")
+
+
 @dataclass(frozen=True)
 class Case:
     """One run: a scenario with overrides, and the figures it reproduces."""
@@ -112,7 +116,10 @@ class Case:
     slice_s: float | None = None
 
     def command(self, out_root: str = "out/validation") -> str:
-        if self.driver == "run" and self.steady_from_s is None and not self.raan_burn and not self.mission:
+        # figures only `validate` computes from a run's logs (bench.validation.measures.phase_end_figures)
+        derived = any(f.metric.startswith(VALIDATE_ONLY_PREFIXES) for f in self.figures)
+        if (self.driver == "run" and self.steady_from_s is None and not self.raan_burn and not self.mission
+                and not derived):
             sets = " ".join(f'--set "{o}"' for o in self.overrides)
             return f"{CLI} run {self.scenario} {sets} --out {out_root}/{self.name}".replace("  ", " ")
         return f"{VALIDATE_CMD} --only {self.name} --out {out_root}"
