@@ -17,6 +17,8 @@ from pathlib import Path
 
 MODES = ("safe", "detumble", "sun_point", "nominal", "manoeuvre")
 MODE_ID = {name: i for i, name in enumerate(MODES)}
+# the orbit estimators firmware_sim.orbit.ukf.select_orbit_filter knows
+ORBIT_FILTER_NAMES = ("ekf", "ukf")
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,15 @@ class FswConfig:
     css_normals_body: tuple = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
     css_full_scale_counts: float = 3500.0        # counts at normal incidence, 1 au, full Sun
     css_sigma_rad: float = 0.035
+    # the correlated part of the vector sensors' error (1 sigma: a magnetometer's residual
+    # bias, scale and misalignment; a coarse Sun sensor's rectified dark-diode noise, gain
+    # spread and albedo), slow against the filter's 10 Hz updates: the attitude filter
+    # weights a sample as noise sigma^2 + sys^2 * att_sys_corr_s / dt, the white noise
+    # that carries the same information over the error's correlation time (QUEST's
+    # own weights stay the white sigmas)
+    mag_sys_nT: float = 0.0
+    css_sys_rad: float = 0.0
+    att_sys_corr_s: float = 100.0
     fss_q_sensor_body: tuple = (1.0, 0.0, 0.0, 0.0)
     fss_sigma_rad: float = 0.0035
     gps_sigma_r_m: float = 12.35 / 3 ** 0.5
@@ -103,6 +114,14 @@ class FswConfig:
     # as seed thesis 000 assumes; this computer flies orbit determination and the
     # energy controller only, and thrusts without an attitude gate)
     adcs: str = "onboard"
+    # the orbit estimator: "ekf" (compiled) or "ukf" (firmware_sim.orbit.ukf)
+    orbit_filter: str = "ekf"
+    # the phase ends on the flight software's own estimate: once the orbit estimate's
+    # energy has reached the target (checked at the first cycle of each period of
+    # end_check_period_s), it reports it and steps to the next mode of the sequence,
+    # which stops the energy law's thrust (seed 000 Phase I: "the target altitude is attained")
+    end_on_target_energy: bool = False
+    end_check_period_s: float = 10.0
     # modes
     mode_sequence: tuple = ("detumble", "sun_point", "nominal")
     detumble_exit_rate_radps: float = 0.0087    # 0.5 deg/s
@@ -125,6 +144,15 @@ class FswConfig:
     def __post_init__(self):
         if self.adcs not in ("onboard", "external"):
             raise ValueError(f"adcs must be 'onboard' or 'external', not {self.adcs!r}")
+        if self.orbit_filter not in ORBIT_FILTER_NAMES:
+            raise ValueError(f"orbit_filter {self.orbit_filter!r} is not one of {ORBIT_FILTER_NAMES}: "
+                             "set fsw.orbit_filter to \"ekf\" or \"ukf\"")
+        if self.end_on_target_energy and "nominal" in self.mode_sequence and \
+                self.mode_sequence.index("nominal") + 1 >= len(self.mode_sequence):
+            raise ValueError("end_on_target_energy: the mode sequence needs a mode after \"nominal\" to step to "
+                             "when the target is reached (e.g. [\"nominal\", \"sun_point\"])")
+        if not self.end_check_period_s > 0:
+            raise ValueError(f"end_check_period_s must be > 0 s, not {self.end_check_period_s!r}")
         if self.energy_direction not in (1, -1):
             raise ValueError(f"energy_direction must be +1 or -1, not {self.energy_direction!r}")
 

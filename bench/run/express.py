@@ -215,6 +215,8 @@ def eligible(plant, suite, fsw: FlightSoftware) -> str | None:
     c = fsw.cfg
     if c.adcs != "external" or tuple(c.sensors_fitted) != ("gps",):
         return "flight software with onboard attitude"
+    if c.orbit_filter != "ekf":
+        return f"orbit filter {c.orbit_filter!r} (the loop composes the EKF's kernels)"
     if not plant.spec.thrusters or c.thruster_id >= len(plant.spec.thrusters):
         return "no thruster for the flight software's command"
     if not fsw.reference_window_s > 0:
@@ -270,6 +272,13 @@ class ExpressTicks:
                 and MODES[f.mode] == "nominal" and f.tick_us == self.plant.tick_us
                 # refused input or a failed stage lately: the Python path, which checks its input
                 and not f.troubled(f.t_s))
+
+    def end_check(self) -> bool:
+        """The end of the flight software's cycle the loop does not compose: its phase-end
+        check (firmware_sim.stages.modes.Modes.end_check) on the state the last express
+        tick left. True when it declared the phase done."""
+        f = self.fsw
+        return bool(f.guard.run("modes", None, None, f.modes.end_check, f.t_s, f.ekf, f.energy_spec))
 
     def run(self, tick0: int, n_max: int, config_frames: int = 0) -> tuple[int, int]:
         """Up to n_max ticks from tick0 (the caller keeps log and period-start ticks

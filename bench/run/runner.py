@@ -43,7 +43,8 @@ import can
 import numpy as np
 
 from bench.run import express as express_mod
-from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
+from bench.run.build import (build_actuators, build_plant, build_sensors, fsw_config, fsw_end_detail, fsw_end_mode,
+                             spacecraft_of, tick_us_of)
 from bench.run.faults import FaultLayer, check_plan
 from bench.run.progress import Progress
 from bench.scenario import Scenario
@@ -53,7 +54,8 @@ from bench.run.links import BusLink, DirectPlantLink, RunAborted, open_link
 from bench.run.options import RunOptions, check_options, resolve_transport
 from bench.run.outdir import prepare_out_dir
 from bench.run.processes import Watchdog, fsw_thread_of, shielded, signals_as_interrupt, start_fsw, stop_process
-from bench.run.stops import PlantStops, StopList, duration_stop, interrupt_stop, supervision_stop
+from bench.run.stops import (PlantStops, StopList, duration_stop, fsw_declared_stop, interrupt_stop,
+                             supervision_stop)
 from firmware_sim.config import MODES
 from firmware_sim.core import FlightSoftware
 from firmware_sim.log import RowLog, finish_stream
@@ -65,7 +67,7 @@ from protocols.transport import RemoteServer, echoes_own_frames, open_bus
 
 BITRATE = 1_000_000
 # the ends a scenario asks for (its duration, or one of its own stop conditions): exit status 0
-END_OK = ("completed", "reentry", "propellant_exhausted", "target_energy")
+END_OK = ("completed", "reentry", "propellant_exhausted", "target_energy", "fsw_target_reached")
 
 def _versions() -> dict:
     import importlib.metadata as md
@@ -122,6 +124,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                                 on_propellant=scn.run.stop_on_propellant_exhausted,
                                 **({"target_r_eci_m": cfg.target_r_eci_m, "target_v_eci_mps": cfg.target_v_eci_mps}
                                    if scn.run.stop_on_target_energy else {}))
+    stop_fsw_mode = fsw_end_mode(cfg)   # the mode the flight software reports its phase's end with
     server = None
     fsw_thread = None
     fsw_lockstep = None   # the inprocess flight software's end of the lockstep counters
@@ -209,6 +212,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             # the run's end conditions, one list for the Python ticks (and, through the same
             # compiled predicates, the express ticks): bench.run.stops
             stops = StopList([interrupt_stop(signals), supervision_stop(link), *plant_stops.stops(),
+                              *fsw_declared_stop(link, stop_fsw_mode, lambda: fsw_end_detail(in_fsw.fsw if in_fsw else None)),
                               duration_stop(n_ticks)])
             # everything built so far lives for the whole run: keep it out of the collector's
             # scans, which otherwise walk the plant, the flight software and their imports
@@ -232,10 +236,14 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                     span = _quiet_span(tick, n_ticks, truth_every, fsw_every, plant.tick_us) or 1
                     n_done, code = express.run(tick, span, link.link.take_config_frames(plant.t_us))
                     tick += n_done - 1
+                    declared = stop_fsw_mode is not None and express.end_check()   # before its row is logged
                     in_fsw.after_cycle(plant.t_us - plant.tick_us)   # logs if the last tick is a log tick
                     profile.express_s += perf() - t0
                     if code == express_mod.STOP_PLANT:
                         end_reason, detail = plant_stops.describe(express.plant_code, plant)
+                        break
+                    if declared:
+                        end_reason, detail = "fsw_target_reached", fsw_end_detail(in_fsw.fsw)
                         break
                     progress.update(plant.t_us * 1e-6)
                     continue

@@ -2,7 +2,7 @@
 
 Owns the list of stop conditions a run is given (its duration, the scenario's
 re-entry altitude, propellant exhausted and target energy, an interrupt, the
-supervision of the flight software): each is a small object with a name (the
+supervision of the flight software, the flight software's declared end of its phase): each is a small object with a name (the
 run's `end_reason` when it fires), the phase of the tick at which it is checked and
 a check. The tick loop of `bench.run.runner` evaluates the list; the compiled loop
 of `bench.run.express` evaluates the plant conditions through the same numba
@@ -162,6 +162,16 @@ class StopList:
 def duration_stop(n_ticks: int) -> Stop:
     """The scenario's duration: the run completes after its last tick."""
     return Stop("completed", "step", lambda tick, plant: "" if tick >= n_ticks - 1 else None)
+
+
+def fsw_declared_stop(link, end_mode: int | None, detail) -> list[Stop]:
+    """The flight software's own end of its phase (seed 000 Phase I: it declares the
+    deorbit done from its EKF's energy and steps to the next mode): the run ends when a
+    tick is answered in `end_mode` (bench.run.build.fsw_end_mode); `detail()` says
+    what the flight software estimated. No stop when it declares no end."""
+    if end_mode is None:
+        return []
+    return [Stop("fsw_target_reached", "step", lambda tick, plant: detail() if link.fsw_mode == end_mode else None)]
 
 
 def interrupt_stop(signals: list) -> Stop:

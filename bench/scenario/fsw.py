@@ -113,6 +113,9 @@ class Knowledge(_Spec):
     # data-sheet noise (1 sigma) the estimators weight the measurements with
     mag_sigma_nT: _bounded(1.0e6) | None = None
     css_sigma_rad: _bounded(3.2) | None = None
+    # the correlated part of their error (1 sigma), which the attitude filter must not average away
+    mag_sys_nT: _bounded(1.0e6, strict=False) | None = None
+    css_sys_rad: _bounded(3.2, strict=False) | None = None
     fss_sigma_rad: _bounded(3.2) | None = None
     gps_sigma_r_m: _bounded(1.0e5) | None = None
     gps_sigma_v_mps: _bounded(1.0e3) | None = None
@@ -263,6 +266,14 @@ class FswSection(_Spec):
     # "external": a separate attitude unit holds the commanded pointing; the flight
     # software runs orbit determination and the energy controller only
     adcs: Literal["onboard", "external"] = "onboard"
+    # the orbit estimator (firmware_sim.orbit.ukf.select_orbit_filter): the compiled EKF,
+    # or filterpy's unscented filter on the same model (slower: no express ticks)
+    orbit_filter: Literal["ekf", "ukf"] = "ekf"
+    # the phase ends on the flight software's own estimate: when its orbit estimate's
+    # energy reaches the target's it reports it, steps to the mode after "nominal" in
+    # mode_sequence (no thrust), and the run stops on that report (run.duration_s
+    # supervises: a flight software that never declares is stopped there)
+    end_on_target_energy: bool = False
     gains: dict[str, dict[str, float]] = {}  # groups and keys of _GAINS: read by bench.run.build.fsw_config
     burns: list[Burn] = []
     target: TargetOrbit | None = None
@@ -316,6 +327,15 @@ class FswSection(_Spec):
                 if problem is not None:
                     raise _rule(problem, ".".join(["fsw", "gains", group] + ([key] if key else [])))
         return value
+
+    @model_validator(mode="after")
+    def _end_has_a_next_mode(self) -> FswSection:
+        seq = self.mode_sequence
+        if self.end_on_target_energy and ("nominal" not in seq or seq.index("nominal") + 1 >= len(seq)):
+            raise _rule("end_on_target_energy needs a mode after \"nominal\" in mode_sequence, the one the "
+                        "flight software steps to when the target is reached — e.g. [\"nominal\", \"sun_point\"]",
+                        "mode_sequence")
+        return self
 
     @model_validator(mode="after")
     def _burns_have_a_mode(self) -> FswSection:

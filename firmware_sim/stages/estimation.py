@@ -21,12 +21,13 @@ from numba import njit
 from firmware_sim import manoeuvre as mnv
 from firmware_sim import mathutil as mu
 from firmware_sim.attitude import mekf
-from firmware_sim.attitude.quest import quest
+from firmware_sim.attitude.quest import quest, quest_covariance
 from firmware_sim.onboard import frames as onboard_frames
 from firmware_sim.onboard import references as onboard_refs
 from firmware_sim.onboard import time as onboard_time
 from firmware_sim.onboard import wmm as onboard_wmm
 from firmware_sim.orbit import ekf as orbit_ekf
+from firmware_sim.orbit import ukf as orbit_ukf
 from firmware_sim.stages import fdir as fdir_stage
 
 TT_MINUS_UTC_S = 69.184  # 37 s leap seconds (since 2017) + 32.184 s; valid for the mission epochs
@@ -73,6 +74,8 @@ class Estimation:
         self.gps_used_t_s = -math.inf
         # the EKF spec during a burn (its process noise covers the thrust level), set at thrust on
         self.ekf_spec_burn = None
+        self._orbit_filter = None      # the estimator cfg.orbit_filter names (orbit_ukf.select_orbit_filter)
+        self._filter_specs: dict = {}  # id of an EKF spec -> (that spec, the selected filter's)
         self.q_quest = None
         self.quest_loss = math.nan
         self.quest_sigma_rad = np.full(3, math.nan)
@@ -145,6 +148,22 @@ class Estimation:
 
     # ------------------------------------------------------------------ orbit
 
+    def _filter(self, ekf_spec):
+        """The configured orbit estimator and its spec on the model's EKF tuning (the EKF's
+        own spec object when the EKF is configured, so its path is unchanged)."""
+        name = self.model.cfg.orbit_filter
+        if self._orbit_filter is None or self._orbit_filter.name != name:
+            self._orbit_filter, self._filter_specs = orbit_ukf.select_orbit_filter(name), {}
+        f = self._orbit_filter
+        if f.name == "ekf":
+            return f, ekf_spec
+        held = self._filter_specs.get(id(ekf_spec))
+        if held is None or held[0] is not ekf_spec:
+            held = self._filter_specs[id(ekf_spec)] = (ekf_spec, orbit_ukf.OrbitUkfSpec.of(ekf_spec))
+        if self.ekf is not None and not isinstance(self.ekf, orbit_ukf.OrbitUkfState):
+            self.ekf = orbit_ukf.OrbitUkfState.of(held[1], self.ekf)   # e.g. restored from the persisted state
+        return f, held[1]
+
     def orbit(self, t_s: float, dt: float, mass: float, actuation, burn, drivers) -> bool:
         """Predict over the last tick with the thrust `actuation` (the control stage's
         state) commanded for it, then take a GPS fix from `drivers` (at most one a
@@ -154,14 +173,16 @@ class Estimation:
             if actuation.thrust_on and burn is not None:
                 # a burn is a known input along the commanded axis (ZOH over the tick),
                 # its level uncertain: the burn's process noise covers that
-                orbit_ekf.predict(self.ekf_spec_burn, self.ekf, dt, 0.0, mass)
+                f, spec = self._filter(self.ekf_spec_burn)
+                f.predict(spec, self.ekf, dt, 0.0, mass)
                 a = actuation.thrust_eci_N / mass
                 self.ekf.x[3:] += a * dt
                 self.ekf.x[:3] += 0.5 * a * dt * dt
             else:
                 # the commanded thrust along T̂, signed: retrograde in a −T̂ attitude
                 thrust_t = actuation.thrust_cmd_N * cfg.energy_direction if actuation.thrust_on else 0.0
-                orbit_ekf.predict(self.model.ekf_spec, self.ekf, dt, thrust_t, mass)
+                f, spec = self._filter(self.model.ekf_spec)
+                f.predict(spec, self.ekf, dt, thrust_t, mass)
             if burn is not None:
                 mnv.step_coast(burn, self.model.ekf_spec, self.ekf, dt, t_s, mass)
         gps = drivers.fresh("gps", t_s, max_age_s=0.5 * dt, isolated_too=True)
@@ -182,8 +203,10 @@ class Estimation:
         if self.ekf is None:
             if isolated:
                 return False
-            self.ekf = orbit_ekf.OrbitEkfState.initial(t_s, r, v, cfg.gps_sigma_r_m, cfg.gps_sigma_v_mps)
-            self.ledger.event(t_s, "orbit EKF initialised from GPS")
+            f, spec = self._filter(self.model.ekf_spec)
+            self.ekf = f.initial(spec, t_s, r, v, cfg.gps_sigma_r_m, cfg.gps_sigma_v_mps)
+            self.ledger.event(t_s, "orbit EKF initialised from GPS" if f.name == "ekf" else
+                              f"orbit {f.name.upper()} initialised from GPS")
             return False
         # the innovation gate (FDIR): the fix against the prediction, within its spread
         P = self.ekf.P
@@ -192,7 +215,8 @@ class Estimation:
         if not self.fdir.gate("gps", t_s, gps.t_s, miss, sigma, fdir_stage.GATE_FLOOR_M) or isolated:
             return False
         self.ekf.t_s = t_s
-        self.last_gps_update = orbit_ekf.update_gps(self.model.ekf_spec, self.ekf, r, v)
+        f, spec = self._filter(self.model.ekf_spec)
+        self.last_gps_update = f.update_gps(spec, self.ekf, r, v)
         self.ledger.counters["gps_updates"] += 1
         return True
 
@@ -220,10 +244,16 @@ class Estimation:
             mag, mag_refused = None, True
         if sun is not None and sun_key in drivers.isolated:
             sun = None
+        # the filter's weight of a sample: its white noise plus the correlated error as the
+        # white noise that carries as much information over the error's correlation time
+        # (cfg.att_sys_corr_s); QUEST's solution keeps the white weights
+        n_corr = c.att_sys_corr_s / dt if dt > 0 else 0.0
+        sun_sys = c.css_sys_rad if sun_key == "css" else 0.0
+        sun_eff = math.sqrt(sun_sigma ** 2 + sun_sys ** 2 * n_corr)
         if mag_refused and self.att is not None and sun is not None and s_ref is not None:
             # the field refused: the Sun alone still fixes two axes (Markley &
             # Crassidis 2014, §6.2), the gyro carries the third
-            mekf.update_vector(self.att, sun.value, s_ref, sun_sigma)
+            mekf.update_vector(self.att, sun.value, s_ref, sun_eff)
             return
         if sun is not None and sun_key in drivers.isolated:
             sun = None
@@ -231,11 +261,12 @@ class Estimation:
             return
         b_norm = mu.norm3(mag.value)
         mag_sigma = c.mag_sigma_nT * 1e-9 / b_norm
+        mag_eff = math.sqrt(mag_sigma ** 2 + (c.mag_sys_nT * 1e-9 / b_norm) ** 2 * n_corr)
         if s_ref is None or sun is None:
             # no Sun (eclipse, or no sun sensor): the field alone still fixes two axes
             # (Markley & Crassidis 2014, §6.2 vector measurement update)
             if self.att is not None:
-                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_eff)
             return
         b_body = np.array([sun.value, mag.value / b_norm])
         r_ref = np.array([s_ref, b_ref / mu.norm3(b_ref)])
@@ -244,7 +275,7 @@ class Estimation:
             # QUEST's covariance singular; the field alone still fixes two axes
             self.guard.faults[("attitude", "collinear_vectors")] += 1
             if self.att is not None:
-                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_sigma)
+                mekf.update_vector(self.att, mag.value / b_norm, b_ref, mag_eff)
             return
         res = quest(b_body, r_ref, np.array([1.0 / sun_sigma ** 2, 1.0 / mag_sigma ** 2]))
         self.q_quest, self.quest_loss = res.q_ib, res.loss
@@ -254,7 +285,9 @@ class Estimation:
                 self.att = mekf.MekfState.initial(t_s, res.q_ib, np.zeros(3), 0.2, 1e-3)
                 self.ledger.event(t_s, "attitude filter initialised from QUEST")
             return
-        mekf.update_attitude(self.att, res.q_ib, res.cov_rad2)
+        cov = res.cov_rad2 if sun_eff == sun_sigma and mag_eff == mag_sigma else \
+            quest_covariance(b_body, np.array([1.0 / sun_eff ** 2, 1.0 / mag_eff ** 2]))
+        mekf.update_attitude(self.att, res.q_ib, cov)
 
     # ------------------------------------------------------------------ thrust determination
 
