@@ -2,9 +2,9 @@
 
 Owns the list of stop conditions a run is given (its duration, the scenario's
 re-entry altitude, propellant exhausted and target energy, an interrupt, the
-supervision of the flight software, the flight software's declared end of its phase): each is a small object with a name (the
-run's `end_reason` when it fires), the phase of the tick at which it is checked and
-a check. The tick loop of `bench.run.runner` evaluates the list; the compiled loop
+supervision of the flight software, the flight software's declared end of its
+phase): each is a small object with a name (the run's `end_reason` when it fires),
+the phase of the tick at which it is checked and a check. The tick loop of `bench.run.runner` evaluates the list; the compiled loop
 of `bench.run.express` evaluates the plant conditions through the same numba
 predicates (`plant_stop_code`) over the same limits (`PlantStops.limits`), so both
 stop at the same tick for the same reason. The energy of the target-energy stop is
