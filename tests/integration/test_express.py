@@ -98,7 +98,9 @@ def test_express_stops_on_target_energy_like_the_python_path(tmp_path):
     byte equal up to it, and the energy the stop compared is the plant's own (J2 only,
     bench.run.stops), reached within a tick of thrust."""
     p1 = REPO_ROOT / "scenarios" / "seed000_phase1.toml"
+    # the bench's truth stop, not the flight software's declared end (test_phase_end.py)
     sets = ["output.truth_rate_hz=0.1", "output.fsw_rate_hz=0.1", "environment.zonal_degree=2",
+            "run.stop_on_target_energy=true", "fsw.end_on_target_energy=false",
             *[f"fsw.target.{k}={v}" for k, v in (("perigee_altitude_km", 413.9), ("apogee_altitude_km", 413.9),
                                                   ("inclination_deg", 51.64), ("raan_deg", 0.0),
                                                   ("argp_deg", 0.0), ("true_anomaly_deg", 0.0))]]
