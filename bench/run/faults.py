@@ -20,27 +20,42 @@ receiver drops it. Every fault armed is one record (`records`) of faults.parquet
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import signal
+import threading
 from collections import Counter
 
 import numpy as np
 
 from bench.scenario import Problem, ScenarioError
-from bench.scenario.faults import SENSOR_UNITS, sensor_messages
+from bench.scenario.faults import PROCESS_UNITS, SENSOR_UNITS, sensor_messages
 from protocols.can_codec import CanCodec
 from protocols.lockstep import COMMAND_MESSAGES
 from sensors.base import stable_hash
 from sensors.faults import SENSOR_MESSAGES
 
 TO_FSW, TO_DEVICES = "to_fsw", "to_devices"
+# the bundled flight software's radio switch (firmware_sim.process): the ground link
+# lost, and back
+RADIO_DOWN, RADIO_UP = signal.SIGUSR1, signal.SIGUSR2
 
 
-def check_plan(scn, spacecraft) -> None:
+def _signal(pid: int, sig) -> bool:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.kill(pid, sig)
+        return True
+    return False
+
+
+def check_plan(scn, spacecraft, opts=None) -> None:
     """Refuse, before a run starts, a fault the built spacecraft cannot carry: a wheel
     or thruster that is not fitted, rods on a spacecraft without them, a tachometer
-    channel beyond its wheels."""
-    problems = []
+    channel beyond its wheels; and a process fault the run's mode and transport have
+    no process for (`opts`: the run's options, which may change both)."""
+    problems = _process_problems(scn, opts) if opts is not None else []
     n_wheels, n_thrusters = len(spacecraft.wheels), len(spacecraft.thrusters)
     for n, f in enumerate(scn.faults):
         p = f.resolved()
@@ -64,6 +79,49 @@ def check_plan(scn, spacecraft) -> None:
                                                        f"one value or {n_wheels}"))
     if problems:
         raise ScenarioError(str(scn.source or "<scenario>"), problems)
+
+
+def _process_problems(scn, opts) -> list[Problem]:
+    """A process fault needs the process: the flight software as a process (hil), its
+    radio the bundled one's (a foreign one's MAVLink is its own), the relay the bench's."""
+    from bench.run.options import resolve_transport
+    mode = opts.mode or scn.run.mode
+    foreign = bool(opts.fsw_command or scn.fsw.command)
+    problems = []
+    for n, f in enumerate(scn.faults):
+        if f.unit not in PROCESS_UNITS:
+            continue
+        if mode != "hil":
+            problems.append(Problem(f"faults.{n}.unit", f"{f.unit} {f.type} needs the flight software as a process "
+                                                        f"of its own: run.mode = \"hil\" (not {mode!r})"))
+        elif f.unit == "ground_link" and foreign:
+            problems.append(Problem(f"faults.{n}.unit", "ground_link lost acts on the bundled flight software's "
+                                                        "radio; a foreign one (fsw.command) owns its MAVLink — drop "
+                                                        "the fault"))
+        elif f.unit == "bus_server" and not resolve_transport(scn, opts, mode)[2]:
+            problems.append(Problem(f"faults.{n}.unit", "bus_server killed needs the relay the bench starts "
+                                                        "(run.transport = \"remote\" or \"auto\" where no "
+                                                        "SocketCAN exists), not another server or a kernel bus"))
+    return problems
+
+
+class ProcessTargets:
+    """What a process fault acts on, as the runner knows it: `fsw()` the flight
+    software's process now (the watchdog replaces it), `server` the bus relay
+    (protocols.transport.RemoteServer) or None."""
+
+    def __init__(self, fsw, server=None):
+        self.fsw, self.server = fsw, server
+
+
+class _ProcessFault:
+    """One process fault armed: what it did and to which process."""
+
+    def __init__(self, index: int, unit: str, kind: str, params: dict):
+        self.index, self.unit, self.kind, self.p = index, unit, kind, params
+        self.pid: int | None = None
+        self.affected = 0
+        self.timer: threading.Timer | None = None
 
 
 class _BusFault:
@@ -111,6 +169,8 @@ class FaultLayer:
         self._row_of: dict[int, dict] = {}
         self._owner = {m: u for u, ms in SENSOR_MESSAGES.items() for m in ms}
         self._sensor_messages = sensor_messages()
+        self.processes: ProcessTargets | None = None   # set by the runner in hil (process faults)
+        self._radio: _ProcessFault | None = None         # the ground link lost, while it is
 
     # -- the schedule -------------------------------------------------------------------
     def inject(self, tick: int, unit: str, type_: str, params: dict) -> None:
@@ -128,6 +188,8 @@ class FaultLayer:
                 self._disarm(n, entry, t_us)
             if tick == start and (end is None or end > start):
                 self._arm(n, entry, params, t_us)
+        if self._radio is not None:
+            self._radio_down(self._radio)   # a flight software restarted meanwhile has its radio up
 
     def _arm(self, n: int, entry, params: dict, t_us: int) -> None:
         if entry.unit in SENSOR_UNITS:
@@ -136,6 +198,8 @@ class FaultLayer:
             fault = _BusFault(n, entry.type, params, self.run_seed)
             self.bus.append(fault)
             self._bus_all.append(fault)
+        elif entry.unit in PROCESS_UNITS:
+            fault = self._process_fault(n, entry.unit, entry.type, params)
         else:
             fault = self.actuators[entry.unit].add_fault(n, entry.type, params)
         self.armed[n] = fault
@@ -152,6 +216,8 @@ class FaultLayer:
             self.suite[entry.unit].remove_fault(n)
         elif entry.unit == "bus":
             self.bus.remove(fault)
+        elif entry.unit in PROCESS_UNITS:
+            self._process_clear(fault)
         else:
             self.actuators[entry.unit].remove_fault(n)
         row = self._row_of[n]
@@ -163,6 +229,72 @@ class FaultLayer:
         if isinstance(fault, _BusFault):
             return int(sum(fault.counts.values()))
         return int(getattr(fault, "affected", 0))
+
+    # -- the processes ----------------------------------------------------------------------
+    def _process_fault(self, n: int, unit: str, kind: str, params: dict) -> _ProcessFault:
+        """Kill or stop the flight software, cut its radio, or kill the relay: signals
+        to the process, which reacts as it would to the real failure (the lockstep sees
+        no answer, the watchdog restarts, the bus ends)."""
+        f = _ProcessFault(n, unit, kind, params)
+        targets = self.processes
+        if targets is None:   # check_plan refuses these outside hil; an injection cannot make them
+            return f
+        if unit == "bus_server":
+            proc = targets.server.proc if targets.server is not None else None
+            if proc is not None and proc.poll() is None:
+                f.pid = proc.pid
+                _signal(proc.pid, signal.SIGKILL)
+                f.affected = 1
+            return f
+        proc = targets.fsw()
+        if proc is None or proc.poll() is not None:
+            return f
+        f.pid = proc.pid
+        if unit == "ground_link":
+            self._radio = f
+            self._radio_down(f)
+        elif kind == "crash":
+            _signal(f.pid, signal.SIGKILL)
+            f.affected = 1
+        else:   # hang
+            _signal(f.pid, signal.SIGSTOP)
+            f.affected = 1
+            if params.get("resume_after_s") is not None:
+                f.timer = threading.Timer(params["resume_after_s"], self._resume, args=(f,))
+                f.timer.daemon = True
+                f.timer.start()
+        return f
+
+    def _radio_down(self, f: _ProcessFault) -> None:
+        """Tell the flight software's life now that its radio is off, once per life."""
+        proc = self.processes.fsw() if self.processes is not None else None
+        if proc is None or proc.poll() is not None or (f.affected and proc.pid == f.pid):
+            return
+        if _signal(proc.pid, RADIO_DOWN):
+            f.pid = proc.pid
+            f.affected += 1
+
+    def _resume(self, f: _ProcessFault) -> None:
+        proc = self.processes.fsw() if self.processes is not None else None
+        if proc is not None and proc.pid == f.pid and proc.poll() is None:   # not replaced by the watchdog
+            _signal(f.pid, signal.SIGCONT)
+
+    def _process_clear(self, f: _ProcessFault) -> None:
+        if f.unit == "ground_link":
+            self._radio = None
+            proc = self.processes.fsw() if self.processes is not None else None
+            if proc is not None and proc.poll() is None:
+                _signal(proc.pid, RADIO_UP)
+        elif f.kind == "hang":
+            if f.timer is not None:
+                f.timer.cancel()
+            self._resume(f)
+
+    def close(self) -> None:
+        """Cancel the timers of hangs still armed (the run is ending)."""
+        for f in self.armed.values():
+            if isinstance(f, _ProcessFault) and f.timer is not None:
+                f.timer.cancel()
 
     # -- the bus --------------------------------------------------------------------------
     def to_fsw(self, tick: int, frames: list) -> list:

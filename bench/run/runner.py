@@ -41,7 +41,7 @@ import numpy as np
 
 from bench.run import express as express_mod
 from bench.run.build import build_actuators, build_plant, build_sensors, fsw_config, spacecraft_of, tick_us_of
-from bench.run.faults import FaultLayer, check_plan
+from bench.run.faults import FaultLayer, ProcessTargets, check_plan
 from bench.run.progress import Progress
 from bench.scenario import Scenario
 from bench.outputs.records import (CanLog, TickProfile, count_tlog, epoch_unix_us, jitter_figures, truth_row,
@@ -95,7 +95,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
     progress = Progress(duration, quiet=opts.quiet)   # start-up stages now, the bar from the first tick
     progress.stage(f"building the plant ({scn.run.fidelity}, {scn.spacecraft.file}) and its sensors")
     spec = spacecraft_of(scn)  # a bad spacecraft file is refused before the output directory exists
-    check_plan(scn, spec)      # as is a fault the spacecraft cannot carry
+    check_plan(scn, spec, opts)   # as is a fault the spacecraft (or the run's processes) cannot carry
     plant = build_plant(scn, spec)
     suite = build_sensors(scn, spec)
     cfg = fsw_config(scn, spec, suite)
@@ -201,6 +201,8 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
                             summary["mavlink"]["inject_url"] = injection.url
                         except (OSError, ValueError) as err:   # the run goes on without it, said so
                             summary["mavlink"]["inject_url"] = f"off: {err}"
+                if faults is not None and mode == "hil":   # process faults (bench.run.faults)
+                    faults.processes = ProcessTargets(lambda: watchdog.proc if watchdog is not None else proc, server)
                 if realtime:
                     progress.stage("compiling the plant's tick (real time: before the first deadline)")
                     _warm_plant(scn, spec, codec)   # meanwhile the flight software warms up its own
@@ -335,6 +337,7 @@ def run_scenario(scn: Scenario, opts: RunOptions) -> dict:
             injection.close()
         if faults is not None:
             from bench.outputs.faults import write_faults
+            faults.close()
             write_faults(out, faults.records())
             summary["faults"] = faults.summary()
         summary["contract_violations"] = violations = _contract_violations(summary)
@@ -439,6 +442,8 @@ def _figures(out, scn, plant, link, can_log, profile, realtime, t_wall0, t_loop0
         "ticks": int(plant.tick),
         "missed_ticks": int(stats.get("ticks", 0) - stats.get("acked", 0)),
         "lockstep": {k: int(v) for k, v in stats.items()},
+        # the bench's end of the bus: frames it sent and received (what can.log must hold)
+        "bus_pipe": {k: int(v) for k, v in link.pipe.stats.items()} if isinstance(link, BusLink) else {},
         "can_frames": can_log.frames,
         "can_bus_load": can_log.bits / (sim * BITRATE) if sim > 0 else 0.0,
         "mavlink_messages": count_tlog(out / "mavlink.tlog"),

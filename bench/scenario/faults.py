@@ -1,7 +1,8 @@
 """The [[faults]] section: the fault plan of a run, each entry checked against what the bench implements.
 
 An entry names a `unit` (a sensor: gps, mag, css, fss, imu, tach; an actuator device:
-wheel_drive, thruster_unit, mtq_driver; or the bus), a `type`, the sim time it starts
+wheel_drive, thruster_unit, mtq_driver; the bus; or a process of a hil run: fsw,
+ground_link, bus_server, `PROCESS_FAULTS`), a `type`, the sim time it starts
 and optionally ends (`start_s`, `end_s`, s from the scenario epoch; no end: to the end
 of the run) and its `parameters`. The device fault types and their parameters are the
 devices' own (`sensors.faults`); the bus fault types are defined here (`BUS_FAULTS`)
@@ -45,6 +46,19 @@ BUS_FAULTS: dict[str, dict[str, FaultParam]] = {
                                                     "should hear (an actuator's) are lost", required=True)},
 }
 
+# the processes of a hil run: the flight computer (killed at start_s, or stopped and
+# left to the watchdog), its ground link (the radio: every MAVLink message in and out
+# dropped between start_s and end_s) and the bus relay the bench serves (killed)
+PROCESS_FAULTS: dict[str, dict[str, dict[str, FaultParam]]] = {
+    "fsw": {"crash": {},
+            "hang": {"resume_after_s": FaultParam("float", None, 0.0, 600.0, "s", "wall seconds after which the "
+                                                  "stopped process continues (SIGCONT) unless the watchdog has "
+                                                  "restarted it; absent: only the watchdog ends the hang")}},
+    "ground_link": {"lost": {}},
+    "bus_server": {"killed": {}},
+}
+PROCESS_UNITS = tuple(PROCESS_FAULTS)
+
 SENSOR_UNITS = tuple(DATA_CHANNELS)
 ACTUATOR_UNITS = tuple(ACTUATOR_FAULTS)
 
@@ -54,6 +68,7 @@ def implemented() -> dict[str, tuple[str, ...]]:
     out = {u: tuple(SENSOR_FAULTS) for u in SENSOR_UNITS}
     out.update({u: tuple(t) for u, t in ACTUATOR_FAULTS.items()})
     out["bus"] = tuple(BUS_FAULTS)
+    out.update({u: tuple(t) for u, t in PROCESS_FAULTS.items()})
     return out
 
 
@@ -62,6 +77,8 @@ def fault_params(unit: str) -> dict[str, dict[str, FaultParam]]:
         return SENSOR_FAULTS
     if unit == "bus":
         return BUS_FAULTS
+    if unit in PROCESS_FAULTS:
+        return PROCESS_FAULTS[unit]
     return ACTUATOR_FAULTS[unit]
 
 
@@ -186,7 +203,7 @@ class FaultEntry(_Spec):
     """One [[faults]] entry."""
 
     unit: Annotated[str, Field(description="gps, mag, css, fss, imu, tach, wheel_drive, thruster_unit, "
-                                           "mtq_driver or bus")]
+                                           "mtq_driver, bus, fsw, ground_link or bus_server")]
     type: Annotated[str, Field(description="fault type of the unit (docs/scenarios.md, [[faults]])")]
     start_s: Annotated[float, Field(ge=0.0, le=MAX_DURATION_S, description="sim time the fault starts, s")]
     end_s: Annotated[float | None, Field(gt=0.0, le=MAX_DURATION_S,
@@ -219,6 +236,12 @@ def plan_problems(scn) -> list[tuple[str, str]]:
         if f.start_s >= scn.run.duration_s:
             problems.append((f"faults.{n}.start_s", f"the fault starts at {f.start_s} s, after the run ends "
                                                     f"(run.duration_s = {scn.run.duration_s} s)"))
+        if f.unit == "fsw" and scn.fsw.watchdog_s <= 0:
+            problems.append((f"faults.{n}.unit", f"fsw {f.type} without a watchdog would end the run "
+                                                 "(fsw_crashed / fsw_hung) — set fsw.watchdog_s > 0 (e.g. 5)"))
+        if f.unit == "fsw" and f.type == "crash" and f.end_s is not None:
+            problems.append((f"faults.{n}.end_s", "a crash has no end (the watchdog restarts the flight "
+                                                  "software) — leave end_s out"))
         targets = [f.unit] if f.unit in devices else []
         if f.unit == "bus" and f.type == "bus_off":
             targets = [f.parameters.get("node")] if f.parameters.get("node") in devices else []

@@ -106,7 +106,7 @@ def test_times_and_fitted_parts_checked(tmp_path):
 def test_every_unit_has_a_type_and_sensors_share_theirs():
     table = implemented()
     assert set(table) == {"gps", "mag", "css", "fss", "imu", "tach", "wheel_drive", "thruster_unit", "mtq_driver",
-                          "bus"}
+                          "bus", "fsw", "ground_link", "bus_server"}
     assert len({table[u] for u in ("gps", "mag", "css", "fss", "imu", "tach")}) == 1
 
 
