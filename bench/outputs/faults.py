@@ -5,14 +5,17 @@ index in the scenario's [[faults]] list, unit, type, the sim times it was armed 
 disarmed (``t_start_s``, ``t_end_s``; NaN when it lasted to the end of the run), the
 times the plan asked for, its parameters with defaults filled in (JSON) and how many
 samples, commands or frames it changed or removed (``affected``). `read_faults` gives
-the rows back, and `mark_faults` shades each fault's span on a matplotlib axes with
-sim time on x: the report calls it once per time plot.
+the rows back, `mark_faults` shades each fault's span on a matplotlib axes with sim
+time on x (bench.outputs.plots marks every time plot), and `fault_table` gives the
+report's table: each fault with the flight software's detection and recovery times.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+
+import numpy as np
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -54,3 +57,63 @@ def mark_faults(ax, faults: list[dict], t_end_s: float | None = None) -> None:
         ax.axvline(f["t_start_s"], color=color, lw=0.8, ls="--")
         ax.annotate(f"{f['unit']}.{f['type']}", (f["t_start_s"], 1.0), xycoords=("data", "axes fraction"),
                     xytext=(2, -10 - 9 * (k % 4)), textcoords="offset points", fontsize=7, color=color)
+
+
+PROCESS_UNITS = ("fsw", "ground_link", "bus_server")
+
+
+def fault_table(faults: list[dict], fsw, summary: dict) -> list[dict]:
+    """Each fault with what the flight software made of it: `detected_s`, the first
+    FDIR decision at or after its start (a sensor isolated or a wheel declared failed:
+    `fdir_detections` counting up in fsw.parquet; for the flight software's own crash
+    or hang, the watchdog's restart from summary.json), `detection_delay_s` from the
+    start, and `recovered_s`, the first time from the fault's end (or its detection,
+    for one lasting to the end) with nothing isolated and the mode it was in when the
+    fault started (for a restart: the restart, which resumed from the persisted state);
+    NaN where there was none. `how` says which evidence each time is from."""
+    restarts = (summary.get("watchdog") or {}).get("restarts") or []
+    have = fsw is not None and len(fsw) and {"t_s", "fdir_detections"} <= set(fsw.columns)
+    t = fsw["t_s"].to_numpy(float) if have else np.array([])
+    det = fsw["fdir_detections"].to_numpy(float) if have else np.array([])
+    iso = fsw["fdir_isolated_mask"].to_numpy(float) if have and "fdir_isolated_mask" in fsw.columns else None
+    mode = fsw["mode"].to_numpy(float) if have and "mode" in fsw.columns else None
+    rows = []
+    for f in faults:
+        t0, t1 = float(f["t_start_s"]), f["t_end_s"]
+        t1 = math.nan if t1 is None else float(t1)
+        detected = recovered = math.nan
+        how = ""
+        if f["unit"] == "fsw":
+            r = next((r for r in restarts if r["t_s"] >= t0 - 1e-9), None)
+            if r is not None:
+                detected = recovered = float(r["t_s"])
+                how = f"watchdog restart, resumed from t = {r.get('resumed_from_t_s')} s"
+        elif f["unit"] in PROCESS_UNITS:
+            how = "not visible to FDIR"
+            recovered = t1
+        elif have:
+            k0 = int(np.searchsorted(t, t0))
+            if k0 < len(t):
+                before = det[k0 - 1] if k0 > 0 else 0.0
+                hit = np.nonzero(det[k0:] > before)[0]
+                if len(hit):
+                    detected = float(t[k0 + hit[0]])
+                    how = "FDIR"
+                nominal_mode = mode[k0 - 1] if mode is not None and k0 > 0 else None
+                start = t1 if math.isfinite(t1) else detected
+                if math.isfinite(start):
+                    k1 = int(np.searchsorted(t, start))
+                    ok = np.ones(len(t) - k1, bool)
+                    if iso is not None:
+                        ok &= iso[k1:] == 0
+                    if nominal_mode is not None:
+                        ok &= mode[k1:] == nominal_mode
+                    good = np.nonzero(ok)[0]
+                    if len(good):
+                        recovered = float(t[k1 + good[0]])
+            if not how:
+                how = "no FDIR decision"
+        rows.append({"index": int(f["index"]), "unit": f["unit"], "type": f["type"], "start_s": t0, "end_s": t1,
+                     "detected_s": detected, "detection_delay_s": detected - t0, "recovered_s": recovered,
+                     "how": how})
+    return rows

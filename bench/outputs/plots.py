@@ -20,6 +20,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter, ScalarFormatter
 
+from bench.outputs.faults import mark_faults, read_faults
 from bench.outputs.figures import (R_EARTH_EQ_M, attitude_error_axes_rad, attitude_error_deg, indexed_columns,
                                     merge_on_time, osculating_perigee_apogee, quat_columns, vec_columns)
 
@@ -39,6 +40,17 @@ class RunFiles:
     fsw: pd.DataFrame | None
     notes: list[str] = field(default_factory=list)
     _both: pd.DataFrame | None = None
+    _faults: list | None = None
+
+    def faults(self) -> list[dict]:
+        """The rows of faults.parquet ([] without one, or when it cannot be read)."""
+        if self._faults is None:
+            try:
+                self._faults = read_faults(self.out_dir)
+            except Exception as exc:  # noqa: BLE001 - a crashed run's file: the plots go on unmarked
+                self.notes.append(f"faults.parquet could not be read ({type(exc).__name__}: {exc}).")
+                self._faults = []
+        return self._faults
 
     def need_truth(self, *cols: str) -> pd.DataFrame:
         return _need(self.truth, "truth.parquet", cols)
@@ -413,17 +425,43 @@ def _plot_modes(run: RunFiles) -> tuple[Figure, str]:
     return fig, "Mode timeline; shaded where the flight software reported degraded operation."
 
 
-# (file stem, section title, function): the order a person reads the report in.
-PLOTS: tuple[tuple[str, str, Callable[[RunFiles], tuple[Figure, str]]], ...] = (
-    ("altitude", "Altitude", _plot_altitude),
-    ("energy", "Energy error", _plot_energy),
-    ("thrust", "Thrust", _plot_thrust),
-    ("attitude_error", "Attitude error", _plot_attitude),
-    ("body_rate", "Body rate", _plot_rates),
-    ("wheels", "Reaction wheels", _plot_wheels),
-    ("residuals", "Sensor residuals", _plot_residuals),
-    ("orbit_ekf", "Orbit EKF", _plot_orbit_ekf),
-    ("bus", "CAN traffic", _plot_bus),
-    ("ground_track", "Ground track", _plot_ground_track),
-    ("modes", "Modes", _plot_modes),
-)
+_TIME_UNIT_S = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}   # _time_axis's labels
+
+
+def _with_faults(plot: Callable[[RunFiles], tuple[Figure, str]]) -> Callable[[RunFiles], tuple[Figure, str]]:
+    """`plot` with the run's faults marked (bench.outputs.faults.mark_faults) on each of
+    its axes when it is a time plot (an x axis labelled by `_time_axis`), in its unit."""
+    def draw(run: RunFiles) -> tuple[Figure, str]:
+        fig, caption = plot(run)
+        faults = run.faults()
+        labels = [ax.get_xlabel() for ax in fig.axes]
+        unit = next((lb[len("sim time ["):-1] for lb in labels if lb.startswith("sim time [")), None)
+        if not faults or unit not in _TIME_UNIT_S:
+            return fig, caption
+        k = _TIME_UNIT_S[unit]
+        scaled = [dict(f, t_start_s=f["t_start_s"] / k, t_end_s=(f["t_end_s"] / k if f["t_end_s"] is not None
+                                                                else None)) for f in faults]
+        for ax in fig.axes:
+            mark_faults(ax, scaled)
+        return fig, caption + f" Shaded from a dashed line: each of the {len(faults)} faults injected " \
+                              "(faults.parquet), labelled unit.type."
+    draw.__name__ = plot.__name__
+    return draw
+
+
+# (file stem, section title, function): the order a person reads the report in; every
+# time plot carries the run's faults
+PLOTS: tuple[tuple[str, str, Callable[[RunFiles], tuple[Figure, str]]], ...] = tuple(
+    (stem, title, _with_faults(plot)) for stem, title, plot in (
+        ("altitude", "Altitude", _plot_altitude),
+        ("energy", "Energy error", _plot_energy),
+        ("thrust", "Thrust", _plot_thrust),
+        ("attitude_error", "Attitude error", _plot_attitude),
+        ("body_rate", "Body rate", _plot_rates),
+        ("wheels", "Reaction wheels", _plot_wheels),
+        ("residuals", "Sensor residuals", _plot_residuals),
+        ("orbit_ekf", "Orbit EKF", _plot_orbit_ekf),
+        ("bus", "CAN traffic", _plot_bus),
+        ("ground_track", "Ground track", _plot_ground_track),
+        ("modes", "Modes", _plot_modes),
+    ))

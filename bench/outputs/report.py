@@ -20,6 +20,7 @@ from typing import Any
 
 import pandas as pd
 
+from bench.outputs.faults import fault_table
 from bench.outputs.figures import compute_figures
 from bench.outputs.plots import PLOTS, RunFiles, Skip
 
@@ -107,6 +108,30 @@ def _animation_html(out_dir: Path) -> str:
             f'{html.escape(reason)}.</p>')
 
 
+_FAULT_COLUMNS = (("index", "#"), ("unit", "unit"), ("type", "type"), ("start_s", "start [s]"),
+                  ("end_s", "end [s]"), ("detected_s", "detected [s]"), ("detection_delay_s", "after [s]"),
+                  ("recovered_s", "recovered [s]"), ("how", "evidence"))
+
+
+def _faults_html(run: RunFiles) -> str:
+    """The table of faults injected, with the flight software's detection and recovery
+    (bench.outputs.faults.fault_table); empty for a run without faults."""
+    faults = run.faults()
+    if not faults:
+        return ""
+    rows = fault_table(faults, run.fsw, run.summary)
+    head = "".join(f"<th>{html.escape(label)}</th>" for _, label in _FAULT_COLUMNS)
+    body = "".join(
+        "<tr data-fault=\"{}\">".format(r["index"]) + "".join(
+            f'<td class="num" data-col="{key}" data-value="{float(r[key])!r}">{_fmt(r[key])}</td>'
+            if isinstance(r[key], (int, float)) else f'<td data-col="{key}">{_fmt(r[key])}</td>'
+            for key, _ in _FAULT_COLUMNS) + "</tr>" for r in rows)
+    return (f"<h2>Faults</h2><table><tr>{head}</tr>{body}</table><p class=\"caption\">Detected: the first FDIR "
+            "decision at or after the start (a sensor isolated, a wheel declared failed), or the watchdog's "
+            "restart for the flight software's own faults; recovered: nothing isolated and the mode of the "
+            "fault's start again, from its end (nan: not within the run).</p>")
+
+
 def build_report(out_dir: Path) -> Path:
     """Write report.html and its PNGs into ``out_dir`` from the run's files; return the HTML path."""
     out_dir = Path(out_dir)
@@ -174,6 +199,7 @@ def build_report(out_dir: Path) -> Path:
         f"<p>{html.escape(str((summary.get('scenario') or {}).get('run', {}).get('description', '')) if isinstance(summary.get('scenario'), dict) else '')}</p>"
         f"<h2>Summary</h2>{_rows(_summary_pairs(summary), 'summary')}"
         f"<h2>Figures of merit</h2>{_rows(sorted(figures.items()), 'figure')}"
+        + _faults_html(run)
         + (f"<ul>{note_html}</ul>" if notes else "")
         + "".join(sections)
         + (f"<h2>Versions</h2>{_rows(sorted((summary.get('versions') or {}).items()))}" if summary.get("versions") else "")

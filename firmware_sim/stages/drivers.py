@@ -111,6 +111,7 @@ class Drivers:
             self._conv[name] = tuple((k, spec[k].factor, spec[k].offset) for k in keys)
         self.tick_us = 100_000
         self.epoch_jd_utc = None         # from BENCH_CONFIG / BENCH_EPOCH, else from GPS time
+        self.css_sum = math.nan          # the coarse cells' summed light, full-Sun units
         self._epoch_parts = [None, None]
         # the BENCH_CONFIG / BENCH_EPOCH values in force (the first ones accepted)
         self._bench_config: tuple | None = None
@@ -291,6 +292,7 @@ class Drivers:
             counts = np.array([*phys("CSS_A", a), *phys("CSS_B", b)])
             ok = a["valid"] == 1 and a["eclipse"] == 0 and a["fault"] == 0 and b["fault"] == 0
             s = (counts[:, None] * model.css_normals).sum(axis=0) / model.cfg.css_full_scale_counts
+            self.css_sum = float(counts.sum()) / model.cfg.css_full_scale_counts   # FDIR's illumination check
             n = mu.norm3(s)
             ok = ok and n > 0.3
             self._store("css", self._epoch_of(t_us, now8, a["epoch_mod"]), s / n if n > 0 else s, ok)

@@ -57,6 +57,30 @@ WHEEL_RESPONSE_MIN = 0.25
 WHEEL_MIN_IMPULSE_NMS = 1.0e-5   # 1 % of a 1 mN m wheel for a second: ~50 LSB of its tachometer
 WHEEL_WINDOWS = 2
 WHEEL_RESPONDS = 0.5   # a window showing this much of its impulse: the tachometers see the wheels answer
+# the body's angular momentum budget over MOMENTUM_WINDOW_S: I Δω (gyro) + Δh (wheels,
+# tachometers) against the torques the flight software knows of (gyroscopic ω × H,
+# the magnetorquers' m × B); what is left over is the environment's torques (< 1e-6 N m
+# s over the window in LEO), the gyro's noise (ARW 5e-5 rad/√s: ~1e-5 N m s of I Δω)
+# and the sample-time skew between gyro and tachometers (a tick at 1 mN m: 1e-4 N m s).
+# A residual beyond MOMENTUM_FLOOR_NMS and MOMENTUM_RATIO of the exchange itself, for
+# MOMENTUM_WINDOWS windows running, is a gyro or a tachometer lying: the gyro when the
+# tachometers show the impulse commanded, else the tachometers
+MOMENTUM_WINDOW_S = 2.0
+MOMENTUM_FLOOR_NMS = 2.0e-4
+MOMENTUM_RATIO = 0.5
+MOMENTUM_WINDOWS = 2
+# the coarse Sun sensors' summed photocurrents (in full-Sun counts at normal incidence)
+# against the illumination expected while the onboard model has the Sun in view: a
+# set of cosine-law cells sums to between the geometry's least and greatest
+# (1 and √3 for the six faces of a cube), plus the Earth's albedo (< 0.4 of the Sun),
+# times CSS_SUM_MARGIN for the Sun's distance and the cells' scale; the fine Sun
+# sensor's direction a unit vector (within FSS_NORM_TOL) and within FSS_CSS_MAX_RAD of
+# the coarse one (whose albedo error reaches ~20 deg). SUN_SAMPLES running isolate
+CSS_ALBEDO_MAX = 0.4
+CSS_SUM_MARGIN = 1.25
+FSS_NORM_TOL = 1.0e-6
+FSS_CSS_MAX_RAD = math.radians(30.0)
+SUN_SAMPLES = 10
 READMIT_S = 30.0     # a sensor passing every check this long is trusted again
 SAFE_AFTER_S = 60.0  # an attitude sensor isolated this long: safe mode
 ATTITUDE_KEYS = ("mag", "gyro")
@@ -84,6 +108,15 @@ class Fdir:
         self._wheel = None   # (window start t, tach at start, commanded impulse so far) per window
         self._wheel_bad: dict[int, int] = {}
         self.wheels_seen_responding = False
+        self._momentum = None   # window: [start t, I ω0, h0, known impulse, commanded Δh]
+        self._momentum_bad = 0
+        self.momentum_residual_Nms = math.nan   # |residual| of the last window (telemetry)
+        self._sun_t = -math.inf
+        self._sun_bad: dict[str, int] = {}
+        self.css_sum = math.nan                 # the last coarse sum checked, full-Sun units
+        self.fss_css_angle_rad = math.nan       # the last fine / coarse Sun disagreement
+        self._css_geometry = None               # (least, greatest) sum of the cells' geometry
+        self._fss_norm = 1.0
 
     # ------------------------------------------------------------------ decisions
 
@@ -172,6 +205,9 @@ class Fdir:
                 if not MAG_RATIO_BAND[0] <= ratio <= MAG_RATIO_BAND[1]:
                     suspect.add("mag")
                     self.isolate("mag", t_s, f"|B| {ratio:.2f} x WMM")
+        # isolated sensors are checked too (unused): how they show they are sound again
+        suspect |= self._momentum_check(t_s, drivers, control)
+        suspect |= self._sun_check(t_s, drivers, estimation)
         for key, run in self._gate_run.items():
             if run:
                 suspect.add(key)
@@ -183,6 +219,103 @@ class Fdir:
         changed = self._wheels(t_s, drivers, control)
         self._decide(t_s)
         return changed
+
+    def _momentum_check(self, t_s: float, drivers, control) -> set[str]:
+        """The body's momentum budget over a window: gyro and tachometers against each
+        other (MOMENTUM_*). Returns the keys it suspects."""
+        gyro, tach = drivers.samples.get("gyro"), drivers.samples.get("tach")
+        if gyro is None or tach is None or not (gyro.valid and tach.valid) or control.thrust_on \
+                or self.model.n_wheels == 0:
+            self._momentum = None   # a thruster's torque is not in the budget: start again after
+            return set()
+        m = self.model
+        dt = drivers.tick_us * 1e-6
+        w = gyro.value
+        h_w = m.wheel_axes.T @ (tach.value * m.cfg.wheel_rotor_inertia_kgm2)
+        if self._momentum is None:
+            self._momentum = [t_s, m.inertia @ w, h_w, np.zeros(3), np.zeros(3)]
+            return set()
+        win = self._momentum
+        known = -mu.cross3(w, m.inertia @ w + h_w)
+        mag = drivers.samples.get("mag")
+        if mag is not None and mag.valid and "mag" not in self.isolated:
+            known = known + mu.cross3(control.dipole_cmd, mag.value)
+        elif np.any(control.dipole_cmd):
+            self._momentum = None   # the rods' torque is unknown without the field
+            return set()
+        win[3] += known * dt
+        win[4] += m.wheel_axes.T @ control.wheel_torque_cmd * dt
+        if t_s - win[0] < MOMENTUM_WINDOW_S - 1e-9:
+            return set()
+        d_iw, d_h = m.inertia @ w - win[1], h_w - win[2]
+        r = d_iw + d_h - win[3]
+        res = mu.norm3(r)
+        self.momentum_residual_Nms = res
+        self._momentum = [t_s, m.inertia @ w, h_w, np.zeros(3), np.zeros(3)]
+        if res <= max(MOMENTUM_FLOOR_NMS, MOMENTUM_RATIO * (mu.norm3(d_iw) + mu.norm3(d_h))):
+            self._momentum_bad = 0
+            return set()
+        self._momentum_bad += 1
+        # the tachometers show the wheels taking the impulse commanded: the gyro lies
+        key = "gyro" if mu.norm3(d_h - win[4]) <= 0.5 * res else "tach"
+        if self._momentum_bad >= MOMENTUM_WINDOWS:
+            self.isolate(key, t_s, f"momentum off {res:.2g} Nms")
+        return {key}
+
+    def _css_bounds(self) -> tuple[float, float]:
+        """Least and greatest summed cosine response of the cells over Sun directions."""
+        if self._css_geometry is None:
+            n = self.model.css_normals
+            k = np.arange(2000) + 0.5   # a Fibonacci sphere of directions
+            z = 1.0 - 2.0 * k / 2000.0
+            phi = math.pi * (1.0 + 5.0 ** 0.5) * k
+            d = np.stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z], axis=1)
+            sums = np.maximum(d @ n.T, 0.0).sum(axis=1)
+            self._css_geometry = (float(sums.min()), float(sums.max()))
+        return self._css_geometry
+
+    def _sun_check(self, t_s: float, drivers, estimation) -> set[str]:
+        """Sun sensors' plausibility: the coarse cells' summed light against the Sun
+        expected in view, the fine sensor's unit norm and its agreement with the coarse
+        direction (CSS_*, FSS_*, SUN_SAMPLES). Returns the keys it suspects."""
+        css, fss = drivers.samples.get("css"), drivers.samples.get("fss")
+        latest = max(s.t_s for s in (css, fss) if s is not None) if (css or fss) else None
+        if latest is None or latest <= self._sun_t:
+            return set()   # nothing new
+        self._sun_t = latest
+        bad: set[str] = set()
+        css_ok = css is not None and css.valid
+        total = getattr(drivers, "css_sum", math.nan)
+        if css_ok and math.isfinite(total) and estimation.ekf is not None and drivers.epoch_jd_utc is not None:
+            sun, _ = estimation.references(t_s, drivers)
+            if sun is not None:
+                _, hi = self._css_bounds()
+                self.css_sum = total
+                if total > CSS_SUM_MARGIN * hi + CSS_ALBEDO_MAX:
+                    bad.add("css")
+        if fss is not None and fss.valid:
+            norm = mu.norm3(fss.value)
+            self._fss_norm = norm
+            if not abs(norm - 1.0) <= FSS_NORM_TOL:
+                bad.add("fss")
+            elif css_ok and "css" not in bad and "css" not in self.isolated:
+                self.fss_css_angle_rad = math.acos(min(1.0, max(-1.0, float(fss.value @ css.value))))
+                if self.fss_css_angle_rad > FSS_CSS_MAX_RAD:
+                    bad.add("fss")
+        for key in ("css", "fss"):
+            if key in bad:
+                n = self._sun_bad[key] = self._sun_bad.get(key, 0) + 1
+                if n >= SUN_SAMPLES:
+                    if key == "css":
+                        why = f"sum {self.css_sum:.2f} Suns > {CSS_SUM_MARGIN * self._css_bounds()[1] + CSS_ALBEDO_MAX:.2f}"
+                    elif not abs(self._fss_norm - 1.0) <= FSS_NORM_TOL:
+                        why = f"|v| {self._fss_norm:.6f}, not a unit"
+                    else:
+                        why = f"{math.degrees(self.fss_css_angle_rad):.0f} deg from CSS"
+                    self.isolate(key, t_s, why)
+            else:
+                self._sun_bad[key] = 0
+        return bad
 
     def _fresh_seen(self, key: str, samples) -> bool:
         s = samples.get(key)

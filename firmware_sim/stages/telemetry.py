@@ -84,6 +84,9 @@ def record(t_s: float, ledger, estimation, modes, control, fdir=None) -> dict:
     tm["fdir_safe_hold"] = fdir is not None and fdir.safe_hold is not None
     tm["fdir_detections"] = fdir.detections if fdir is not None else 0
     tm["fdir_gate_refused"] = counters["fdir_gate_refused"]
+    tm["fdir_momentum_residual_Nms"] = fdir.momentum_residual_Nms if fdir is not None else math.nan
+    tm["fdir_css_sum"] = fdir.css_sum if fdir is not None else math.nan
+    tm["fdir_fss_css_angle_rad"] = fdir.fss_css_angle_rad if fdir is not None else math.nan
     last = estimation.last_gps_update
     tm["gps_nis"] = last.nis if last is not None else nan
     _put(tm, "mtq_dipole_cmd_Am2", control.dipole_cmd)
