@@ -132,6 +132,21 @@ def test_set_and_campaign_address_entries_by_index(tmp_path):
     assert seen_types <= {"stuck", "off"}
 
 
+def test_campaign_disperses_a_faults_unit(tmp_path):
+    """The unit is a dimension too: each member's scenario holds the unit drawn, the
+    value the campaign recorded for it, and the type still checked against it."""
+    path = _with_faults(tmp_path, '[[faults]]\nunit = "mag"\ntype = "stuck"\nstart_s = 10.0\n')
+    spec = build_spec(path, out=str(tmp_path / "camp"), runs=8, seed=3,
+                      vary=['faults.0.unit=choice("mag", "gps", "css")', "faults.0.start_s=uniform(10, 50)"])
+    units = set()
+    for member in prepare(spec).members:
+        m = member_scenario(spec, member)
+        assert m.faults[0].unit == member.values["faults.0.unit"] and m.faults[0].type == "stuck"
+        assert 10.0 <= m.faults[0].start_s <= 50.0
+        units.add(m.faults[0].unit)
+    assert len(units) >= 2 and units <= {"mag", "gps", "css"}
+
+
 def test_mav_cmd_inject_failure_maps_onto_the_plan():
     """PX4's FAILURE_UNIT × FAILURE_TYPE (numbers from pymavlink's common.xml: GYRO 0,
     MAG 2, GPS 4, MOTOR 101; OFF 1, STUCK 2, DELAYED 6) become plan entries; a
