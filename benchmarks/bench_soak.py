@@ -26,10 +26,17 @@ software last persisted (fsw_state.json). Figures:
   acknowledged nor counted lost: must be 0);
 - `soak_faults_injected` (rows of faults.parquet), `soak_faults_survived` (those
   after which the run went on to its end: all of them when the run completed),
-  `soak_watchdog_restarts`, `soak_end_reason_ok` (1 when the run completed).
+  `soak_watchdog_restarts`, `soak_end_reason_ok` (1 when the run completed);
+- per fault k of the plan: `soak_fault_<k>_detected_after_s` (sim time from its start
+  to the flight software's first FDIR decision, or the watchdog's restart) and
+  `soak_fault_<k>_recovered_s` (sim time of recovery, bench.outputs.faults.fault_table),
+  NaN where there was none; `soak_fault_<k>` names it (unit.type at start_s).
 
-`measure(out)` computes the figures of a finished run directory; `run()` makes the
-run. docs/reliability.md (benchmarks/reliability_doc.py) quotes them.
+`measure(out)` computes the figures of a finished run directory (its memory samples
+are kept in the run's soak_rss.json); `run()` makes the run; `python -m
+benchmarks.bench_soak --faults-from DIR --merge-into RESULTS` adds the per-fault
+figures of a kept run directory (CUBESAT_BENCH_SOAK_KEEP) to a results file.
+docs/reliability.md (benchmarks/reliability_doc.py) quotes them.
 """
 
 from __future__ import annotations
@@ -166,6 +173,22 @@ def count_can_log(path: Path) -> int:
     return n
 
 
+def fault_figures(out: Path) -> dict:
+    """Per fault of the run in `out`: what it was, detection delay and recovery time."""
+    from bench.outputs.faults import fault_table, fsw_lives, read_faults
+    out = Path(out)
+    summary = json.loads((out / "summary.json").read_text())
+    fig: dict = {}
+    for r in fault_table(read_faults(out), fsw_lives(out), summary):
+        k = r["index"]
+        fig[f"soak_fault_{k}"] = f"{r['unit']}.{r['type']} at {r['start_s']:.0f} s"
+        # None (JSON null) where there was none
+        fig[f"soak_fault_{k}_detected_after_s"] = r["detection_delay_s"] if math.isfinite(r["detection_delay_s"]) \
+            else None
+        fig[f"soak_fault_{k}_recovered_s"] = r["recovered_s"] if math.isfinite(r["recovered_s"]) else None
+    return fig
+
+
 def measure(out: Path, rows, wall_s: float) -> dict:
     """The soak figures of the finished run in `out`, with the memory samples `rows`."""
     import pandas as pd
@@ -189,6 +212,8 @@ def measure(out: Path, rows, wall_s: float) -> dict:
            "soak_end_reason_ok": int(completed), "soak_memory_samples": len(rows)}
     for kind, slope in rss_slopes(rows).items():
         fig[f"soak_rss_slope_{kind}_MB_per_h"] = slope
+    (out / "soak_rss.json").write_text(json.dumps(rows))
+    fig.update(fault_figures(out))
     return fig
 
 
@@ -217,5 +242,26 @@ def run(sim_s: float | None = None) -> dict:
     return fig
 
 
+def _merge_fault_figures(run_dir: Path, results: Path) -> None:
+    """Add a kept soak run's per-fault figures to `results` (listed under bench_soak)."""
+    r = json.loads(results.read_text())
+    extra = fault_figures(run_dir)
+    r.update(extra)
+    info = r.setdefault("modules", {}).setdefault("bench_soak", {"figures": []})
+    info["figures"] = sorted(set(info.get("figures", [])) | set(extra))
+    results.write_text(json.dumps(r, indent=2, sort_keys=True) + "\n")
+
+
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=1))
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--faults-from", help="a kept soak run directory: only its per-fault figures")
+    ap.add_argument("--merge-into", help="results.json to add them to (with --faults-from)")
+    a = ap.parse_args()
+    if a.faults_from:
+        if a.merge_into:
+            _merge_fault_figures(Path(a.faults_from), Path(a.merge_into))
+        else:
+            print(json.dumps(fault_figures(Path(a.faults_from)), indent=1))
+    else:
+        print(json.dumps(run(), indent=1))

@@ -60,13 +60,47 @@ def mark_faults(ax, faults: list[dict], t_end_s: float | None = None) -> None:
 
 
 PROCESS_UNITS = ("fsw", "ground_link", "bus_server")
+# the fsw.parquet isolation bits (firmware_sim.stages.modes.STALE_BIT) a sensor's fault shows in
+SENSOR_KEYS = {"gps": ("gps",), "mag": ("mag",), "css": ("css",), "fss": ("fss",), "imu": ("gyro", "accel"),
+               "tach": ("tach",)}
+
+
+def _evidence(f: dict, fsw, det) -> np.ndarray:
+    """Rows of `fsw` showing FDIR's answer to fault `f`: its sensor isolated, its wheel
+    declared failed, or (a bus or another actuator fault, which may show anywhere) any
+    decision, the detection counter counting up (a restarted life counts from 0 again)."""
+    from firmware_sim.stages.modes import STALE_BIT
+    if f["unit"] in SENSOR_KEYS and "fdir_isolated_mask" in fsw.columns:
+        bits = sum(1 << STALE_BIT[k] for k in SENSOR_KEYS[f["unit"]])
+        return (fsw["fdir_isolated_mask"].to_numpy(np.int64) & bits) != 0
+    if f["unit"] == "wheel_drive" and "fdir_failed_wheel_mask" in fsw.columns:
+        import json
+        wheel = json.loads(f.get("parameters") or "{}").get("wheel")
+        bits = (1 << int(wheel)) if wheel is not None else -1
+        return (fsw["fdir_failed_wheel_mask"].to_numpy(np.int64) & bits) != 0
+    return np.diff(det, prepend=0.0) > 0
+
+
+def fsw_lives(out_dir: Path):
+    """fsw.parquet and the logs of the lives after watchdog restarts (fsw.restart-N.parquet)
+    as one table in sim-time order, or None when there is none."""
+    import pandas as pd
+    out_dir = Path(out_dir)
+    paths = [out_dir / "fsw.parquet"] + sorted(out_dir.glob("fsw.restart-*.parquet"),
+                                               key=lambda p: int(p.stem.rsplit("-", 1)[1]))
+    tables = [pd.read_parquet(p) for p in paths if p.is_file()]
+    tables = [t for t in tables if len(t)]
+    if not tables:
+        return None
+    return pd.concat(tables, ignore_index=True).sort_values("t_s", kind="stable").reset_index(drop=True)
 
 
 def fault_table(faults: list[dict], fsw, summary: dict) -> list[dict]:
     """Each fault with what the flight software made of it: `detected_s`, the first
-    FDIR decision at or after its start (a sensor isolated or a wheel declared failed:
-    `fdir_detections` counting up in fsw.parquet; for the flight software's own crash
-    or hang, the watchdog's restart from summary.json), `detection_delay_s` from the
+    FDIR decision at or after its start that answers it (its sensor isolated, its wheel
+    declared failed; for a bus or another actuator fault any decision, `fdir_detections`
+    counting up; for the flight software's own crash or hang, the watchdog's restart
+    from summary.json), `detection_delay_s` from the
     start, and `recovered_s`, the first time from the fault's end (or its detection,
     for one lasting to the end) with nothing isolated and the mode it was in when the
     fault started (for a restart: the restart, which resumed from the persisted state);
@@ -94,8 +128,8 @@ def fault_table(faults: list[dict], fsw, summary: dict) -> list[dict]:
         elif have:
             k0 = int(np.searchsorted(t, t0))
             if k0 < len(t):
-                before = det[k0 - 1] if k0 > 0 else 0.0
-                hit = np.nonzero(det[k0:] > before)[0]
+                evidence = _evidence(f, fsw, det)
+                hit = np.nonzero(evidence[k0:])[0]
                 if len(hit):
                     detected = float(t[k0 + hit[0]])
                     how = "FDIR"

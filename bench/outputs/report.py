@@ -20,7 +20,7 @@ from typing import Any
 
 import pandas as pd
 
-from bench.outputs.faults import fault_table
+from bench.outputs.faults import fault_table, fsw_lives
 from bench.outputs.figures import compute_figures
 from bench.outputs.plots import PLOTS, RunFiles, Skip
 
@@ -119,7 +119,12 @@ def _faults_html(run: RunFiles) -> str:
     faults = run.faults()
     if not faults:
         return ""
-    rows = fault_table(faults, run.fsw, run.summary)
+    try:   # every life of the flight software: a fault may be detected after a restart
+        fsw = fsw_lives(run.out_dir) if (run.summary.get("watchdog") or {}).get("restarts") else run.fsw
+    except Exception as exc:  # noqa: BLE001 - a crashed run's files: the first life's log
+        run.notes.append(f"a restarted flight software's log could not be read ({type(exc).__name__}: {exc}).")
+        fsw = run.fsw
+    rows = fault_table(faults, fsw, run.summary)
     head = "".join(f"<th>{html.escape(label)}</th>" for _, label in _FAULT_COLUMNS)
     body = "".join(
         "<tr data-fault=\"{}\">".format(r["index"]) + "".join(
