@@ -1,4 +1,4 @@
-"""Write docs/reliability.md from benchmarks/results.json (the figures of bench_fuzz and bench_reliability).
+"""Write docs/reliability.md from benchmarks/results.json (the figures of bench_fuzz, bench_reliability, bench_fdir and bench_soak).
 
 `python -m benchmarks.reliability_doc` after `make bench-perf` (or `python -m benchmarks.run
 --only bench_fuzz bench_reliability --merge`). Every number in the document's tables is
@@ -56,7 +56,7 @@ def _get(r: dict, key: str, default="—"):
 def render(r: dict) -> str:
     mods = r.get("modules", {})
     stamp = {m: f"commit {mods[m].get('commit', '?')}, {mods[m].get('finished_utc', '?')}, load "
-                f"{mods[m].get('load_average_1min', float('nan')):.1f}" for m in ("bench_fuzz", "bench_reliability", "bench_fdir")
+                f"{mods[m].get('load_average_1min', float('nan')):.1f}" for m in ("bench_fuzz", "bench_reliability", "bench_fdir", "bench_soak")
              if m in mods}
     lines = [
         "# Reliability: bad input, bus garbage, process faults",
@@ -158,6 +158,7 @@ def render(r: dict) -> str:
         "",
         f"Faults injected {_get(r, 'fdir_faults_injected')}, runs that completed {_get(r, 'fdir_faults_survived')}.",
         "",
+        *_soak(r),
         "## Tests per case",
         "",
         "| class | where | what each asserts |",
@@ -187,6 +188,73 @@ def render(r: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _num(v, fmt: str = ".3g") -> str:
+    if isinstance(v, bool) or v is None:
+        return "—"
+    if isinstance(v, int):
+        return f"{v:,}"
+    if isinstance(v, float):
+        return format(v, fmt) if v == v else "—"
+    return str(v)
+
+
+def _soak(r: dict) -> list[str]:
+    """The soak's section (benchmarks/bench_soak.py), or a line saying it has not run."""
+    if "soak_sim_s" not in r:
+        return ["## Soak", "", "Not run yet: `python -m benchmarks.run --only bench_soak --merge`.", ""]
+    sim_h = r["soak_sim_s"] / 3600.0
+    done = r.get("soak_end_reason_ok") == 1
+    lines = [
+        "## Soak",
+        "",
+        f"A hil quick-start run over the bench's own python-can-remote relay at full speed, the default traffic, "
+        f"the watchdog on and a fault plan spread over it (`benchmarks/bench_soak.py`): {sim_h:.1f} h of sim time "
+        f"in {r['soak_wall_s'] / 60:.0f} min of wall time ({_num(r.get('soak_rtf'))}× real time on a 2-core "
+        "machine shared with other work). "
+        + ("The run completed." if done else
+           "The run was stopped (SIGINT, an orderly end: summary and logs finished) before its 24 h, for want of "
+           "time on the loaded machine: the figures are those of the span it ran; faults planned later were not "
+           "reached."),
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| sim time [s] | {_num(r.get('soak_sim_s'), '.0f')} |",
+        f"| ticks / acknowledged / counted lost / unaccounted | {_num(r.get('soak_ticks'))} / "
+        f"{_num(r.get('soak_ticks_acked'))} / {_num(r.get('soak_ticks_lost'))} / "
+        f"{_num(r.get('soak_ticks_unaccounted'))} |",
+        f"| frames the bench sent and received / lines of can.log | {_num(r.get('soak_frames_sent'))} / "
+        f"{_num(r.get('soak_frames_logged'))} |",
+        f"| faults injected / survived (the run went on past them) | {_num(r.get('soak_faults_injected'))} / "
+        f"{_num(r.get('soak_faults_survived'))} |",
+        f"| watchdog restarts | {_num(r.get('soak_watchdog_restarts'))} |",
+    ]
+    for kind, title in (("bench", "bench (plant, sensors, links)"), ("fsw", "flight software (longest life)"),
+                        ("relay", "bus relay")):
+        lines.append(f"| resident memory slope, {title} [MB per sim hour] | "
+                     f"{_num(r.get(f'soak_rss_slope_{kind}_MB_per_h'), '.3f')} |")
+    unlogged = (r["soak_frames_sent"] - r["soak_frames_logged"]) if isinstance(r.get("soak_frames_sent"), int) \
+        and isinstance(r.get("soak_frames_logged"), int) else None
+    lines += ["", "Ticks counted lost are those the lockstep gave up on after its retries (a killed or hung flight "
+              "computer leaves its ticks unanswered until the watchdog's restart); unaccounted ticks, neither "
+              f"acknowledged nor counted lost: {_num(r.get('soak_ticks_unaccounted'))}. Frames sent but not in "
+              f"can.log: {_num(unlogged)}. Memory slopes are least-squares fits over each process's samples (every 5 s of "
+              "wall time) after its first tenth of sim time.", "",
+              "| fault | detected after [s] | recovered at [s] |", "|---|---|---|"]
+    k = 0
+    while f"soak_fault_{k}" in r:
+        lines.append(f"| {r[f'soak_fault_{k}']} | {_num(r.get(f'soak_fault_{k}_detected_after_s'))} | "
+                     f"{_num(r.get(f'soak_fault_{k}_recovered_s'), '.1f')} |")
+        k += 1
+    if k:
+        lines += ["", "Detected: the first FDIR decision answering the fault (its sensor isolated, its wheel "
+                  "declared failed; any decision for a bus or another actuator fault), or the watchdog's restart "
+                  "for the flight software's own faults; — where the flight software took none (the ground link "
+                  "and the bus's loss and delay of single messages make data stale, not wrong). "
+                  "Recovered: nothing isolated and the mode of the fault's start again, from its end "
+                  "(bench.outputs.faults.fault_table)."]
+    return lines + [""]
 
 
 def main(argv=None) -> int:
