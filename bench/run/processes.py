@@ -181,6 +181,7 @@ def shielded():
             signal.signal(s, h)
 
 MAVLINK_PORT_STRIDE = 10   # PX4 SITL's instance offset
+_INSTANCE_OF_RUN: dict[str, int] = {}   # output directory -> the MAVLink instance its flight software took
 MAVLINK_INSTANCES = 100    # instances tried before a run gives up
 SIGNING_PASSPHRASE_FILE = "signing_passphrase.txt"
 
@@ -221,15 +222,16 @@ def _with_port(url: str, port: int) -> str:
     return f"{head}:{port}"
 
 
-def plan_mavlink(scn: Scenario) -> MavlinkPlan:
+def plan_mavlink(scn: Scenario, instance: int | None = None) -> MavlinkPlan:
     """Instance, port, system id and bind address of this run's MAVLink link
-    (docs/interface.md, "MAVLink"): instance i = the scenario's, or the first one no
-    other run holds; port = the URL's port + 10 i; system id = 1 + i unless given."""
+    (docs/interface.md, "MAVLink"): instance i = `instance`, the scenario's, or the
+    first one no other run holds; port = the URL's port + 10 i; system id = 1 + i
+    unless given."""
     from protocols.mavlink_link import parse_mavlink_url
     fs = scn.fsw
     parsed = parse_mavlink_url(fs.mavlink_url)
-    fixed = fs.mavlink_instance != "auto"
-    candidates = [fs.mavlink_instance] if fixed else range(MAVLINK_INSTANCES)
+    fixed = instance is not None or fs.mavlink_instance != "auto"
+    candidates = [instance if instance is not None else fs.mavlink_instance] if fixed else range(MAVLINK_INSTANCES)
     instance, fd = candidates[0], None
     for i in candidates:
         if parsed.port and parsed.port + MAVLINK_PORT_STRIDE * i > 65535:
@@ -263,7 +265,9 @@ def start_fsw(scn: Scenario, opts: RunOptions, tspec: str, out: Path, fsw_every:
     number (the bundled one resumes from its persisted state, a foreign one is told
     by CUBESAT_BENCH_RESTART); the signing passphrase stays the one the ground has."""
     from protocols.mavlink_link import write_private_file
-    plan = plan_mavlink(scn)
+    # a restarted flight software keeps its instance: the ground station's port and system id
+    plan = plan_mavlink(scn, _INSTANCE_OF_RUN.get(str(out)) if restart else None)
+    _INSTANCE_OF_RUN[str(out)] = plan.instance
     secret = out / SIGNING_PASSPHRASE_FILE
     if not (restart and secret.exists()):
         with contextlib.suppress(FileNotFoundError):

@@ -73,6 +73,10 @@ def test_crash_and_hang_restarted_from_persisted_state(faulted):
     faults = pd.read_parquet(out / "faults.parquet").set_index("index")
     assert list(faults["unit"]) == ["ground_link", "fsw", "fsw"]
     assert faults.loc[1, "t_start_s"] == pytest.approx(10.0) and faults.loc[1, "affected"] == 1
+    # every life on the same MAVLink port and system id: the ground station keeps its link
+    import re
+    links = re.findall(r"MAVLink udpout (\S+) from \S+, system (\d+)", (out / "fsw_stderr.log").read_text())
+    assert len(links) == 3 and len(set(links)) == 1, links
     # every tick ran: acknowledged, or given up on while the flight computer rebooted
     assert s["ticks"] == 350 and s["lockstep"]["acked"] + s["lockstep"]["timeouts"] == s["ticks"]
 
