@@ -14,8 +14,14 @@ the same flight-software input in the three modes; its random draws come from on
 stream per planned fault, seeded by the run seed and the fault's index only. A
 bit-flipped frame is the one a receiver would decode: decoded again through the
 codec, and lost (counted) where its raw values leave the wire contract's limits, as a
-receiver drops it. Every fault armed is one record (`records`) of faults.parquet
-(bench.outputs.faults) and a count in the summary (`summary`).
+receiver drops it. The process faults of a hil run act on the processes the runner
+hands over (`ProcessTargets`): the flight software killed (SIGKILL) or hung (SIGSTOP,
+continued after `resume_after_s` wall seconds unless the watchdog restarted it first),
+its radio switched off and on again (firmware_sim.ground.Radio: SIGUSR1 / SIGUSR2, told
+again to a life the watchdog started meanwhile), the bus relay killed; the lockstep,
+the watchdog and the runner's end reasons then show what a real failure would.
+Every fault armed is one record (`records`) of faults.parquet (bench.outputs.faults)
+and a count in the summary (`summary`).
 """
 
 from __future__ import annotations
