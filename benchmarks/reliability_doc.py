@@ -250,7 +250,7 @@ def _soak(r: dict) -> list[str]:
     if k:
         lines += ["", "Detected: the first FDIR decision answering the fault (its sensor isolated, its wheel "
                   "declared failed; any decision for a bus or another actuator fault), or the watchdog's restart "
-                  "for the flight software's own faults; — where the flight software took none (the ground link "
+                  "for the flight software's own faults; — where the flight software took none (a receiver switched off, the ground link "
                   "and the bus's loss and delay of single messages make data stale, not wrong). "
                   "Recovered: nothing isolated and the mode of the fault's start again, from its end "
                   "(bench.outputs.faults.fault_table)."]

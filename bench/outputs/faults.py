@@ -70,14 +70,17 @@ def _evidence(f: dict, fsw, det) -> np.ndarray:
     declared failed, or (a bus or another actuator fault, which may show anywhere) any
     decision, the detection counter counting up (a restarted life counts from 0 again)."""
     from firmware_sim.stages.modes import STALE_BIT
+
+    def rising(flag: np.ndarray) -> np.ndarray:   # set now, not the row before: a new decision
+        return flag & ~np.concatenate([[False], flag[:-1]])
     if f["unit"] in SENSOR_KEYS and "fdir_isolated_mask" in fsw.columns:
         bits = sum(1 << STALE_BIT[k] for k in SENSOR_KEYS[f["unit"]])
-        return (fsw["fdir_isolated_mask"].to_numpy(np.int64) & bits) != 0
+        return rising((fsw["fdir_isolated_mask"].to_numpy(np.int64) & bits) != 0)
     if f["unit"] == "wheel_drive" and "fdir_failed_wheel_mask" in fsw.columns:
         import json
         wheel = json.loads(f.get("parameters") or "{}").get("wheel")
         bits = (1 << int(wheel)) if wheel is not None else -1
-        return (fsw["fdir_failed_wheel_mask"].to_numpy(np.int64) & bits) != 0
+        return rising((fsw["fdir_failed_wheel_mask"].to_numpy(np.int64) & bits) != 0)
     return np.diff(det, prepend=0.0) > 0
 
 
@@ -97,8 +100,8 @@ def fsw_lives(out_dir: Path):
 
 def fault_table(faults: list[dict], fsw, summary: dict) -> list[dict]:
     """Each fault with what the flight software made of it: `detected_s`, the first
-    FDIR decision at or after its start that answers it (its sensor isolated, its wheel
-    declared failed; for a bus or another actuator fault any decision, `fdir_detections`
+    FDIR decision at or after its start that answers it (its sensor newly isolated, its
+    wheel newly declared failed; for a bus or another actuator fault any decision, `fdir_detections`
     counting up; for the flight software's own crash or hang, the watchdog's restart
     from summary.json), `detection_delay_s` from the
     start, and `recovered_s`, the first time from the fault's end (or its detection,
