@@ -56,6 +56,19 @@ def children_of(pid: int) -> dict[int, str]:
     return out
 
 
+def kill_children(pid: int, words: tuple[str, ...]) -> list[int]:
+    """SIGCONT then SIGKILL every live child of `pid` whose command line holds one of
+    `words`: what a test starts its finally with, so that no process outlives it."""
+    killed = []
+    for child, cmd in children_of(pid).items():
+        if any(w in cmd for w in words):
+            for sig in (signal.SIGCONT, signal.SIGKILL):
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.kill(child, sig)
+            killed.append(child)
+    return killed
+
+
 def group_members(pgid: int) -> list[int]:
     """Live (not zombie) processes of process group `pgid`, from /proc; without /proc,
     [pgid] while the group exists."""

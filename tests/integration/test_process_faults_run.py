@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 
 import pandas as pd
 import pytest
 
-from bench.run.processes import children_of
+from bench.run.processes import kill_children
 from bench.scenario import ScenarioError
 from bench.testing import run_bench
 
@@ -32,13 +31,7 @@ PLAN = [{"unit": "ground_link", "type": "lost", "start_s": 4.0, "end_s": 14.0},
 
 
 def _stop_leftovers():
-    for pid, cmd in children_of(os.getpid()).items():
-        if "firmware_sim" in cmd or "can_remote" in cmd:
-            for sig in (signal.SIGCONT, signal.SIGKILL):
-                try:
-                    os.kill(pid, sig)
-                except ProcessLookupError:
-                    pass
+    kill_children(os.getpid(), ("firmware_sim", "can_remote"))
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,10 @@ two watchdog restarts (the plan's crash and hang); a least-squares slope of a li
 from __future__ import annotations
 
 import os
-import signal
 
 import pytest
 
-from bench.run.processes import children_of
+from bench.run.processes import kill_children
 from benchmarks import bench_soak
 
 SIM_S = 600.0
@@ -32,13 +31,7 @@ def test_ten_minute_soak_measured(tmp_path):
     try:
         fig = bench_soak.soak(out, SIM_S)
     finally:
-        for pid, cmd in children_of(os.getpid()).items():   # nothing the run started may stay
-            if "firmware_sim" in cmd or "can_remote" in cmd:
-                for sig in (signal.SIGCONT, signal.SIGKILL):
-                    try:
-                        os.kill(pid, sig)
-                    except ProcessLookupError:
-                        pass
+        kill_children(os.getpid(), ("firmware_sim", "can_remote"))   # nothing the run started may stay
     assert fig["soak_end_reason_ok"] == 1 and fig["soak_sim_s"] == pytest.approx(SIM_S)
     assert fig["soak_frames_sent"] == fig["soak_frames_logged"] > 0
     assert fig["soak_ticks"] == 6000 and fig["soak_ticks_unaccounted"] == 0
