@@ -106,7 +106,7 @@ def test_times_and_fitted_parts_checked(tmp_path):
 def test_every_unit_has_a_type_and_sensors_share_theirs():
     table = implemented()
     assert set(table) == {"gps", "mag", "css", "fss", "imu", "tach", "wheel_drive", "thruster_unit", "mtq_driver",
-                          "bus"}
+                          "bus", "fsw", "ground_link", "bus_server"}
     assert len({table[u] for u in ("gps", "mag", "css", "fss", "imu", "tach")}) == 1
 
 
@@ -130,6 +130,21 @@ def test_set_and_campaign_address_entries_by_index(tmp_path):
         assert 0.2 <= m.faults[1].parameters["rate"] <= 0.8
         seen_types.add(m.faults[0].type)
     assert seen_types <= {"stuck", "off"}
+
+
+def test_campaign_disperses_a_faults_unit(tmp_path):
+    """The unit is a dimension too: each member's scenario holds the unit drawn, the
+    value the campaign recorded for it, and the type still checked against it."""
+    path = _with_faults(tmp_path, '[[faults]]\nunit = "mag"\ntype = "stuck"\nstart_s = 10.0\n')
+    spec = build_spec(path, out=str(tmp_path / "camp"), runs=8, seed=3,
+                      vary=['faults.0.unit=choice("mag", "gps", "css")', "faults.0.start_s=uniform(10, 50)"])
+    units = set()
+    for member in prepare(spec).members:
+        m = member_scenario(spec, member)
+        assert m.faults[0].unit == member.values["faults.0.unit"] and m.faults[0].type == "stuck"
+        assert 10.0 <= m.faults[0].start_s <= 50.0
+        units.add(m.faults[0].unit)
+    assert len(units) >= 2 and units <= {"mag", "gps", "css"}
 
 
 def test_mav_cmd_inject_failure_maps_onto_the_plan():
