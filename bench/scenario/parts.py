@@ -33,7 +33,10 @@ def check_parts(scn: Scenario) -> None:
         raise ScenarioError(source, [Problem("actuators.thruster", f"{'.'.join(map(str, e['loc']))}: {e['msg']}")
                                      for e in err.errors()]) from None
     from bench.run.faults import check_plan
-    check_plan(scn, spec)   # a fault on a wheel, thruster or rods the spacecraft does not have
+    from bench.run.options import RunOptions
+    # a fault on a wheel, thruster or rods the spacecraft does not have, or on a process
+    # the scenario's own run (its mode and transport, no options) does not start
+    check_plan(scn, spec, RunOptions(out_dir="."))
     problems: list[Problem] = []
     entries = sensor_config(scn, spec)
     if scn.sensors.tach.enabled and not spec.wheels:

@@ -163,3 +163,27 @@ def test_mav_cmd_inject_failure_maps_onto_the_plan():
         from_inject_failure(3, 1)   # barometer
     with pytest.raises(ValueError, match="only FAILURE_TYPE_OFF"):
         from_inject_failure(101, 2, 1)
+
+
+def test_scenario_check_refuses_a_process_fault_its_own_run_cannot_carry(tmp_path):
+    """check_parts (what `cubesat-bench run` and a campaign call before anything starts)
+    refuses a flight-software crash in a scenario whose own run is `direct`, with the
+    fix named, as the runner's check with the run's options does."""
+    from bench.scenario import check_parts
+    scn = load_scenario(_with_faults(tmp_path, """
+[[faults]]
+unit = "fsw"
+type = "crash"
+start_s = 5.0
+"""), ['run.mode="direct"', "fsw.watchdog_s=3.0"])
+    with pytest.raises(ScenarioError) as err:
+        check_parts(scn)
+    assert [p.path for p in err.value.problems] == ["faults.0.unit"]
+    assert 'run.mode = "hil"' in err.value.problems[0].message
+    # the same scenario in hil passes the check
+    check_parts(load_scenario(_with_faults(tmp_path, """
+[[faults]]
+unit = "fsw"
+type = "crash"
+start_s = 5.0
+"""), ['run.mode="hil"', "fsw.watchdog_s=3.0"]))
