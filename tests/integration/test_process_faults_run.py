@@ -51,13 +51,15 @@ def test_crash_and_hang_restarted_from_persisted_state(faulted):
     restarts = s["watchdog"]["restarts"]
     assert len(restarts) == 2
     crash, hang = restarts
-    # the crash at the tick of 10 s: restarted on that tick; resumed from the state of
-    # at most one persistence period (1 s) before
+    # the crash at the tick of 10 s: restarted on that tick or the next; resumed from the
+    # state of at most one persistence period (1 s) before the fault, so at most that plus
+    # one tick (0.1 s: the fault can land just before a second's state is written) before
+    # the restart
     assert crash["t_s"] == pytest.approx(10.0, abs=0.1 + 1e-9) and "exited" in crash["why"]
-    assert 0.0 <= crash["t_s"] - crash["resumed_from_t_s"] <= 1.0 + 1e-9
+    assert 0.0 <= crash["t_s"] - crash["resumed_from_t_s"] <= 1.0 + 0.1 + 1e-9
     # the hang: restarted when no tick was acknowledged for the watchdog period
     assert hang["t_s"] == pytest.approx(22.0, abs=0.1 + 1e-9) and f"for {WATCHDOG_S:.0f} s" in hang["why"]
-    assert 0.0 <= hang["t_s"] - hang["resumed_from_t_s"] <= 1.0 + 1e-9
+    assert 0.0 <= hang["t_s"] - hang["resumed_from_t_s"] <= 1.0 + 0.1 + 1e-9
     for n, r in enumerate(restarts, start=1):
         life = pd.read_parquet(out / f"fsw.restart-{n}.parquet")
         state = json.loads((out / f"fsw_state.restart-{n}.json").read_text())
