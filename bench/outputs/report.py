@@ -88,6 +88,17 @@ def _read_parquet(path: Path, notes: list[str]) -> pd.DataFrame | None:
         return None
 
 
+def _arrow_legend() -> str:
+    """The colours of the direction arrows the key-instant pictures draw (plant.render)."""
+    from plant import render
+    swatch = '<span style="display:inline-block;width:14px;height:6px;background:rgb({});margin:0 4px 1px 10px">' \
+             '</span>{}'
+    items = "".join(swatch.format(",".join(str(round(255 * c)) for c in rgba[:3]), html.escape(name))
+                    for name, rgba in (("Sun", render.SUN_RGBA), ("velocity", render.VELOCITY_RGBA),
+                                       ("nadir", render.NADIR_RGBA), ("thrust (while firing)", render.THRUST_RGBA)))
+    return f'<p class="caption">Arrows from the centre of mass:{items}</p>'
+
+
 def _animation_html(out_dir: Path) -> str:
     """The attitude animation (attitude.gif, made at the end of the run), or why there is none."""
     gif = out_dir / "attitude.gif"
@@ -188,7 +199,7 @@ def build_report(out_dir: Path) -> Path:
             f'<figure style="display:inline-block;margin:0 8px"><img src="{p.name}" alt="{html.escape(p.stem)}" '
             f'style="width:320px"><figcaption>'
             f'{html.escape(f"t = {render_times[p.name]:.0f} s" if p.name in render_times else p.stem)}'
-            f'</figcaption></figure>' for p in renders)
+            f'</figcaption></figure>' for p in renders) + _arrow_legend()
     else:
         why = out_dir / "render_unavailable.txt"
         reason = f" ({why.read_text().strip()})" if why.exists() else ""

@@ -427,3 +427,17 @@ def test_report_shows_the_attitude_animation_or_why_not(tmp_path: Path):
     assert 'data-animation="attitude"' in text and '<img src="attitude.gif"' in text
     assert "3 frames from t = 0 s to 1200 s" in text
     assert "red, green, blue" in text and "Sun direction yellow" in text and "velocity direction magenta" in text
+
+
+def test_spacecraft_views_name_the_arrow_colours(tmp_path: Path):
+    """Beside the key-instant pictures, the legend gives each arrow's colour as
+    plant.render draws it (Sun yellow, velocity magenta, nadir cyan, thrust orange)."""
+    from plant import render
+    write_run(tmp_path)
+    (tmp_path / "render_iso.png").write_bytes((tmp_path / "summary.json").read_bytes())  # any file will do
+    text = build_report(tmp_path).read_text()
+    for name, rgba in (("Sun", render.SUN_RGBA), ("velocity", render.VELOCITY_RGBA), ("nadir", render.NADIR_RGBA),
+                       ("thrust (while firing)", render.THRUST_RGBA)):
+        rgb = ",".join(str(round(255 * c)) for c in rgba[:3])
+        assert f"background:rgb({rgb});" in text and f"</span>{name}" in text
+    assert "rgb(255,230,0)" in text   # the Sun's yellow: (1.0, 0.9, 0.0)
