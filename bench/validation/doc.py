@@ -7,8 +7,8 @@ import re
 from pathlib import Path
 
 
-from bench.validation.cases import (BEYOND, CALIBRATED, CASES, CROSS_CHECK, PENDING, REPRODUCED, SENSITIVITY,
-                                    VALIDATE_CMD, CaseResult)
+from bench.validation.cases import (BEYOND, BEYOND_KIND, CALIBRATED, CASES, CROSS_CHECK, PENDING, REPRODUCED,
+                                    SENSITIVITY, VALIDATE_CMD, CaseResult)
 
 # a number in a note: {case/metric:format} or {case/metric*scale:format}, from that case's run
 _REF = re.compile(r"\{([A-Za-z0-9_.]+)/([A-Za-z0-9_]+)(?:\*([0-9.eE+-]+))?(?::([^{}]*))?\}")
@@ -129,8 +129,9 @@ def write_doc(results: list[CaseResult], doc: Path, out_root: str, notes: dict |
                         diff = "—" if f.bound or not math.isfinite(f.thesis) else \
                             f"{d * f.scale:+.4g} {f.unit} ({rel:+.2f} %)".replace("  ", " ")
                         mark = {True: "yes", False: "**no**", None: "—"}[ok]
-                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) else \
-                        ("—" if f.kind == SENSITIVITY else BEYOND)
+                    # a beyond row's bound is the bench's own (its tolerance column says it), no thesis value
+                    thesis = f"{_fmt(f.thesis * f.scale)} {f.unit}" if math.isfinite(f.thesis) and \
+                        f.kind != BEYOND_KIND else ("—" if f.kind == SENSITIVITY else BEYOND)
                     lines.append(f"| {f.label} | {kind} | {thesis} | {bench} | {diff} | {tol} | {mark} | "
                                  f"{run_on} | {_fmt(r.wall_time_s, 4)} | `{r.case.command(out_root)}` |")
             lines.append("")
