@@ -81,7 +81,7 @@ def bases() -> dict[str, dict[str, Any]]:
         "thruster_position_body_m": [0.0, 0.0, -0.17025], "thrust_min_N": 6.0e-5, "thrust_max_N": 1.75e-4,
         "isp_s": 500.0, "mag_sigma_nT": 104.0, "css_sigma_rad": 0.0123, "fss_sigma_rad": 0.0035,
         "gps_sigma_r_m": 7.13, "gps_sigma_v_mps": 0.089, "gyro_arw_rad_sqrts": 2.9e-5, "gyro_rrw_rad_s1p5": 1.0e-7,
-        "accel_sigma_mps2": 3.1e-5, "accel_bias_sigma_mps2": 9.8e-6}
+        "accel_sigma_mps2": 3.1e-5, "accel_bias_sigma_mps2": 9.8e-6, "mag_sys_nT": 103.0, "css_sys_rad": 0.0049}
     out["full"] = full
     sh = copy.deepcopy(q)
     sh["environment"]["gravity"] = "sh"
