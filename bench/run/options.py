@@ -94,7 +94,7 @@ def check_options(scn: Scenario, opts: RunOptions) -> None:
     if opts.server_impl not in ("hub", "can_remote"):
         raise RunOptionsError(f"server_impl: {opts.server_impl!r} is not 'hub' or 'can_remote'")
     check_out_dir(opts.out_dir, opts.overwrite)
-    check_parts(scn)
+    check_parts(scn, opts)
 
 
 def _finite(value) -> bool:

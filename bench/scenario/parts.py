@@ -16,7 +16,7 @@ from bench.scenario.errors import Problem, ScenarioError
 from bench.scenario.model import Scenario
 
 
-def check_parts(scn: Scenario) -> None:
+def check_parts(scn: Scenario, opts=None) -> None:
     """Build every part of ``scn`` once, in the order a run does; raise ScenarioError."""
     # bench.run.build is the one place that builds parts from a scenario (and imports
     # this package): reuse it, imported here to keep the import order one-way
@@ -35,8 +35,8 @@ def check_parts(scn: Scenario) -> None:
     from bench.run.faults import check_plan
     from bench.run.options import RunOptions
     # a fault on a wheel, thruster or rods the spacecraft does not have, or on a process
-    # the scenario's own run (its mode and transport, no options) does not start
-    check_plan(scn, spec, RunOptions(out_dir="."))
+    # the run does not start (`opts`: the run's options; None: the scenario's own run)
+    check_plan(scn, spec, opts if opts is not None else RunOptions(out_dir="."))
     problems: list[Problem] = []
     entries = sensor_config(scn, spec)
     if scn.sensors.tach.enabled and not spec.wheels:

@@ -187,3 +187,20 @@ unit = "fsw"
 type = "crash"
 start_s = 5.0
 """), ['run.mode="hil"', "fsw.watchdog_s=3.0"]))
+
+
+def test_scenario_check_judges_process_faults_by_the_run_options(tmp_path):
+    """A direct-mode scenario with a flight-software crash run with `--mode hil`: the
+    options' check (bench.run.options.check_options -> check_parts) accepts it, and
+    refuses it when the options keep the scenario's direct mode."""
+    from bench.run.options import RunOptions, check_options
+    scn = load_scenario(_with_faults(tmp_path, """
+[[faults]]
+unit = "fsw"
+type = "crash"
+start_s = 5.0
+"""), ['run.mode="direct"', "fsw.watchdog_s=3.0"])
+    check_options(scn, RunOptions(out_dir=tmp_path / "hil", mode="hil"))
+    with pytest.raises(ScenarioError) as err:
+        check_options(scn, RunOptions(out_dir=tmp_path / "direct"))
+    assert [p.path for p in err.value.problems] == ["faults.0.unit"]
